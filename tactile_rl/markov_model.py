@@ -1,0 +1,256 @@
+"""The augmented Markov model of the paper's section 2.1.2 (DESIGN 2.3).
+
+For every transition (s, a, s') the model keeps a raw count c, a transition probability p, a
+duration d and, for each tracked module j, a short-term reward r_j, a termination
+probability z_j and a long-term reward q_j. An action is a primitive or a module call; both are
+columns of the same action axis.
+
+All state lives in float64 buffers so that ``state_dict`` saves it. Every buffer may carry
+leading agent dimensions (``batch_shape``): N independent agents share one module and are
+updated together. The per-sample update runs on NumPy views of the buffers (the buffers are
+CPU tensors, so the views write through); it is sequential in time, as Eq. 1 requires, and
+vectorised over agents.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from tactile_rl.config import ModelConfig
+
+SAMPLE_KEYS = ("state", "action", "next_state", "duration", "reward", "termination")
+"""Keys every sample batch must carry; ``failure`` and ``valid`` are optional."""
+
+
+class AugmentedMarkovModel(nn.Module):
+    """Counts, p, d and per-module r, z, q with the paper's forgetting updates.
+
+    Args:
+        n_states: |S|.
+        n_actions: |A|, primitives and callable modules together.
+        n_modules: modules whose reward and termination the model tracks (r_j, z_j, q_j).
+        config: the update weights (Table 1).
+        batch_shape: leading agent dimensions, ``()`` for a single agent.
+
+    Examples:
+        >>> model = AugmentedMarkovModel(3, 2, 1, ModelConfig())
+        >>> model.update_episode({"state": torch.tensor([0]), "action": torch.tensor([1]),
+        ...     "next_state": torch.tensor([1]), "duration": torch.tensor([1.0]),
+        ...     "reward": torch.tensor([[1.0]]), "termination": torch.tensor([[0.0]])})
+        >>> model.p[0, 1].tolist(), model.r[0, 0, 1, 1].item()
+        ([0.0, 1.0, 0.0], 0.2)
+    """
+
+    counts: Tensor  # [*B, S, A, S] raw transition counts c, never forgotten
+    p: Tensor  # [*B, S, A, S] transition probabilities; 0 outside the support
+    d: Tensor  # [*B, S, A, S] durations in primitive steps
+    r: Tensor  # [*B, M, S, A, S] short-term rewards r_j
+    z: Tensor  # [*B, M, S, A, S] termination probabilities z_j
+    q: Tensor  # [*B, M, S, A, S] long-term rewards q_j
+    dq: Tensor  # [*B, M, S, A, S] the last episode's change of q_j
+
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        n_modules: int,
+        config: ModelConfig | None = None,
+        batch_shape: Sequence[int] = (),
+    ) -> None:
+        super().__init__()
+        for name, value, least in (
+            ("n_states", n_states, 1),
+            ("n_actions", n_actions, 1),
+            ("n_modules", n_modules, 0),
+        ):
+            if int(value) != value or value < least:
+                raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
+        self.n_states = int(n_states)
+        self.n_actions = int(n_actions)
+        self.n_modules = int(n_modules)
+        self.config = config if config is not None else ModelConfig()
+        self.batch_shape = torch.Size(batch_shape)
+        sas = (*self.batch_shape, self.n_states, self.n_actions, self.n_states)
+        msas = (*self.batch_shape, self.n_modules, self.n_states, self.n_actions, self.n_states)
+        f64 = torch.float64
+        self.register_buffer("counts", torch.zeros(sas, dtype=f64))
+        self.register_buffer("p", torch.zeros(sas, dtype=f64))
+        self.register_buffer("d", torch.zeros(sas, dtype=f64))
+        for name in ("r", "z", "q", "dq"):
+            self.register_buffer(name, torch.zeros(msas, dtype=f64))
+
+    # ------------------------------------------------------------------ views
+    @property
+    def support(self) -> Tensor:
+        """Bool [*B, S, A, S]: the transitions the model currently holds (p > 0)."""
+        return self.p > 0
+
+    @property
+    def tried(self) -> Tensor:
+        """Bool [*B, S, A]: state-action pairs with at least one supported successor."""
+        return self.support.any(dim=-1)
+
+    def arrivals(self, actions: Sequence[int] | slice | None = None) -> Tensor:
+        """[*B, S']: how many recorded transitions through ``actions`` led to each s'.
+
+        ``None`` counts every action; the explorer passes the primitives, so that a module
+        call does not count the states it reaches twice.
+        """
+        counts = self.counts if actions is None else self.counts[..., actions, :]
+        return counts.sum(dim=(-3, -2))
+
+    # ----------------------------------------------------------------- updates
+    def update_episode(self, samples: Mapping[str, Tensor]) -> Tensor:
+        """Process one episode's samples in time order, then update q (DESIGN 2.3).
+
+        Args:
+            samples: tensors of shape ``[*B, N]`` (``reward``, ``termination`` and
+                ``failure``: ``[*B, N, M]``): ``state``, ``action``, ``next_state``,
+                ``duration`` (primitive steps), ``reward`` and ``termination`` (the observed
+                v of Eq. 1 per module), optional bool ``failure`` (module j ended this call
+                by tau_z: ``-w_f`` goes to r_j(s, a, .)) and optional bool ``valid`` (padding
+                for agents with fewer samples).
+
+        Returns:
+            The progress of every tracked module, ``[*B, M]`` (see :meth:`progress`).
+        """
+        arrays = self._check_samples(samples)
+        self._apply_samples(*arrays)
+        self._update_long_term_reward()
+        return self.progress()
+
+    def _check_samples(self, samples: Mapping[str, Tensor]) -> tuple[np.ndarray, ...]:
+        missing = [key for key in SAMPLE_KEYS if key not in samples]
+        if missing:
+            raise KeyError(f"samples lack key(s): {', '.join(missing)}")
+        lead = tuple(torch.as_tensor(samples["state"]).shape)
+        if lead[:-1] != tuple(self.batch_shape):
+            raise ValueError(
+                f"samples have batch shape {lead[:-1]}, model has {tuple(self.batch_shape)}"
+            )
+        n_agents = int(np.prod(lead[:-1], dtype=np.int64))
+        n = lead[-1]
+        m = self.n_modules
+
+        def flat(key: str, trailing: tuple[int, ...], dtype: type) -> np.ndarray:
+            value = torch.as_tensor(samples[key]).detach().cpu()
+            if tuple(value.shape) != lead + trailing:
+                raise ValueError(f"samples[{key!r}] has shape {tuple(value.shape)}, "
+                                 f"expected {lead + trailing}")
+            return value.numpy().astype(dtype, copy=False).reshape(n_agents, n, *trailing)
+
+        state = flat("state", (), np.int64)
+        action = flat("action", (), np.int64)
+        next_state = flat("next_state", (), np.int64)
+        duration = flat("duration", (), np.float64)
+        reward = flat("reward", (m,), np.float64)
+        termination = flat("termination", (m,), np.float64)
+        failure = (flat("failure", (m,), np.bool_) if "failure" in samples
+                   else np.zeros((n_agents, n, m), dtype=np.bool_))
+        valid = (flat("valid", (), np.bool_) if "valid" in samples
+                 else np.ones((n_agents, n), dtype=np.bool_))
+        for name, index, bound in (("state", state, self.n_states),
+                                   ("next_state", next_state, self.n_states),
+                                   ("action", action, self.n_actions)):
+            used = index[valid]
+            if used.size and (used.min() < 0 or used.max() >= bound):
+                raise ValueError(f"samples[{name!r}] must lie in [0, {bound}), "
+                                 f"got values in [{used.min()}, {used.max()}]")
+        if valid.any() and duration[valid].min() < 1:
+            raise ValueError("samples['duration'] must be >= 1 primitive step")
+        return state, action, next_state, duration, reward, termination, failure, valid
+
+    def _apply_samples(
+        self,
+        state: np.ndarray,  # [agents, N]
+        action: np.ndarray,
+        next_state: np.ndarray,
+        duration: np.ndarray,
+        reward: np.ndarray,  # [agents, N, M]
+        termination: np.ndarray,  # [agents, N, M]
+        failure: np.ndarray,  # [agents, N, M] bool
+        valid: np.ndarray,  # [agents, N] bool
+    ) -> None:
+        cfg = self.config
+        n_agents = state.shape[0]
+        S, A, M = self.n_states, self.n_actions, self.n_modules
+        counts = self.counts.numpy().reshape(n_agents, S, A, S)
+        p = self.p.numpy().reshape(n_agents, S, A, S)
+        d = self.d.numpy().reshape(n_agents, S, A, S)
+        r = self.r.numpy().reshape(n_agents, M, S, A, S)
+        z = self.z.numpy().reshape(n_agents, M, S, A, S)
+        for t in range(state.shape[1]):
+            ag = np.flatnonzero(valid[:, t])
+            if ag.size == 0:
+                continue
+            s, a, s2 = state[ag, t], action[ag, t], next_state[ag, t]
+            counts[ag, s, a, s2] += 1.0
+            row = p[ag, s, a]  # [b, S'] (a copy)
+            first = row.sum(axis=-1) == 0.0
+            new_entry = row[np.arange(ag.size), s2] == 0.0
+            # p: the first sample of (s, a) sets a one-hot; later ones add w_p and rescale.
+            row[np.arange(ag.size), s2] += np.where(first, 1.0, cfg.w_p)
+            row /= row.sum(axis=-1, keepdims=True)
+            p[ag, s, a] = row
+            # d: set by the first sample of an entry, then Eq. 1 with w_d.
+            v_d = duration[ag, t]
+            old_d = d[ag, s, a, s2]
+            d[ag, s, a, s2] = np.where(new_entry, v_d, old_d + cfg.w_d * (v_d - old_d))
+            # r_j, z_j: Eq. 1 from 0 for every observation, the first included.
+            r_old = r[ag, :, s, a, s2]  # [b, M]
+            z_old = z[ag, :, s, a, s2]
+            r[ag, :, s, a, s2] = r_old + cfg.w_r * (reward[ag, t] - r_old)
+            z[ag, :, s, a, s2] = z_old + cfg.w_z * (termination[ag, t] - z_old)
+            # A tau_z ending: -w_f on r_j(s, a, s'') for every supported s''.
+            fail = failure[ag, t]  # [b, M]
+            if fail.any():
+                supported = row > 0.0  # [b, S']
+                penalty = cfg.w_f * fail[:, :, None] * supported[:, None, :]
+                r[ag, :, s, a, :] = r[ag, :, s, a, :] - penalty
+            # Pruning of the row that changed: entries with p < w_o leave the support.
+            pruned = (row > 0.0) & (row < cfg.w_o)
+            if pruned.any():
+                self._prune_rows(p, d, r, z, ag, s, a, pruned)
+
+    @staticmethod
+    def _prune_rows(
+        p: np.ndarray, d: np.ndarray, r: np.ndarray, z: np.ndarray,
+        ag: np.ndarray, s: np.ndarray, a: np.ndarray, pruned: np.ndarray,
+    ) -> None:
+        keep = ~pruned  # [b, S']
+        row = p[ag, s, a] * keep
+        p[ag, s, a] = row / row.sum(axis=-1, keepdims=True)
+        d[ag, s, a] = d[ag, s, a] * keep
+        r[ag, :, s, a] = r[ag, :, s, a] * keep[:, None, :]
+        z[ag, :, s, a] = z[ag, :, s, a] * keep[:, None, :]
+
+    def _update_long_term_reward(self) -> None:
+        """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old."""
+        support = self.support.unsqueeze(-4)  # [*B, 1, S, A, S]
+        new_q = torch.where(support, (1 - self.config.w_q) * self.q + self.config.w_q * self.r,
+                            self.q)
+        self.dq.copy_(new_q - self.q)
+        self.q.copy_(new_q)
+
+    def progress(self, form: str | None = None) -> Tensor:
+        """Each tracked module's progress from the last q update, ``[*B, M]`` (DESIGN 2.3).
+
+        ``max`` (default): max over (s, a) of sum_s' |p(s'|s,a) dq_j(s,a,s')|;
+        ``sum``: Eq. 10 as printed, the sum over all (s, a, s');
+        ``mean``: the sum divided by the number of supported (s, a).
+        """
+        form = form or self.config.progress
+        per_sa = (self.p.unsqueeze(-4) * self.dq).abs().sum(dim=-1)  # [*B, M, S, A]
+        flat = per_sa.flatten(-2)
+        if form == "max":
+            return flat.amax(dim=-1)
+        if form == "sum":  # Eq. 10
+            return flat.sum(dim=-1)
+        if form == "mean":
+            n_tried = self.tried.flatten(-2).sum(dim=-1).clamp(min=1)  # [*B]
+            return flat.sum(dim=-1) / n_tried.unsqueeze(-1)
+        raise ValueError(f"progress form must be one of max, sum, mean; got {form!r}")
