@@ -1,0 +1,62 @@
+"""The common abstractor interface (paper section 2.1.1, DESIGN 2.5).
+
+An abstractor groups sensory inputs into ``num_clusters`` abstractor states y_j, one per
+inSkill. It is an ``nn.Module`` whose learned state lives in buffers, so ``state_dict`` saves
+it; ``kind`` names the implementation in checkpoints, and loading one kind's state into
+another is an error.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar
+
+from tensordict.nn import TensorDictModule
+from torch import Tensor, nn
+
+
+class Abstractor(nn.Module, ABC):
+    """Maps observations to cluster indices and adapts at every episode end.
+
+    Subclasses set ``kind`` and implement :meth:`forward`, :meth:`update` and
+    :meth:`centres`.
+    """
+
+    kind: ClassVar[str]
+    """The config value that selects this implementation (``abstractor = ...``)."""
+
+    def __init__(self, num_clusters: int) -> None:
+        super().__init__()
+        if int(num_clusters) != num_clusters or num_clusters < 1:
+            raise ValueError(f"num_clusters must be an integer >= 1, got {num_clusters!r}")
+        self.num_clusters = int(num_clusters)
+
+    @abstractmethod
+    def forward(self, x: Tensor) -> Tensor:
+        """The cluster index (long) of each observation in ``x``."""
+
+    @abstractmethod
+    def update(self, observations: Tensor) -> None:
+        """Adapt to an episode's observations (called once per episode end)."""
+
+    @abstractmethod
+    def centres(self) -> Tensor:
+        """A description of each cluster for plots: its centre, or the region's bounds."""
+
+    def get_extra_state(self) -> dict[str, Any]:
+        return {"kind": self.kind, "num_clusters": self.num_clusters}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        kind = state.get("kind")
+        if kind != self.kind:
+            raise ValueError(
+                f"this checkpoint holds a {kind!r} abstractor, not {self.kind!r}: "
+                f"set abstractor = {kind!r} to load it")
+        if state.get("num_clusters") != self.num_clusters:
+            raise ValueError(
+                f"this checkpoint's abstractor has {state.get('num_clusters')} clusters, "
+                f"this one {self.num_clusters}")
+
+    def as_module(self, in_key: str, out_key: str = "cluster") -> TensorDictModule:
+        """This abstractor as a ``TensorDictModule`` reading ``in_key``, writing ``out_key``."""
+        return TensorDictModule(self, in_keys=[in_key], out_keys=[out_key])

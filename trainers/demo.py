@@ -1,0 +1,88 @@
+"""``tactile-rl demo``: learn a chain-walk model from a random walk, then solve the goal task.
+
+The random walk runs through the TorchRL env (``ChainWalkEnv.rollout`` with a seeded random
+policy); its transitions update an :class:`AugmentedMarkovModel` whose one tracked module
+is the goal task's exSkill: rewarded by the env's external reward for arriving in the paper's
+states 16..20, and terminating there (DESIGN 2.1). LSPI's fast path on that model gives the
+greedy policy, printed state by state. The task never acts inside the goal region (it ends on
+arrival), so those states print ``G``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
+from tactile_rl.config import ModelConfig
+from tactile_rl.lspi import model_terms, policy_iteration
+from tactile_rl.markov_model import AugmentedMarkovModel
+
+ARROWS = {"left": "<", "right": ">"}
+
+
+class RandomActions(nn.Module):
+    """A uniform random policy drawing from its own generator (rollout's default would use
+    torch's global RNG)."""
+
+    def __init__(self, n_actions: int, seed: int) -> None:
+        super().__init__()
+        self.n_actions = n_actions
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        return torch.randint(self.n_actions, state.shape, generator=self.generator)
+
+
+def random_walk(steps: int, seed: int, config: ChainWalkConfig) -> TensorDictBase:
+    env = ChainWalkEnv(config, seed=seed)
+    policy = TensorDictModule(RandomActions(2, seed + 1), in_keys=["state"], out_keys=["action"])
+    return env.rollout(steps, policy=policy, break_when_any_done=False)
+
+
+def solve_goal_task(steps: int = 2000, seed: int = 0, episode_length: int = 25,
+                    gamma: float = 0.95) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Returns ``(policy [S], q [S, 2], visits [S])``."""
+    config = ChainWalkConfig()
+    walk = random_walk(steps, seed, config)
+    model = AugmentedMarkovModel(config.n_states, 2, 1, ModelConfig())
+    for start in range(0, steps, episode_length):
+        chunk = walk[start:start + episode_length]
+        model.update_episode({
+            "state": chunk["state"], "action": chunk["action"],
+            "next_state": chunk["next", "state"],
+            "duration": torch.ones(chunk.shape[0], dtype=torch.float64),
+            "reward": chunk["next", "reward"].double(),
+            "termination": chunk["next", "reward"].double(),  # the exSkill ends at the goal
+        })
+    R_sa, T = model_terms(model.p, model.d, model.r, model.z, gamma=gamma)
+    result = policy_iteration(R_sa, T, torch.ones(config.n_states, 2, dtype=torch.bool))
+    return result.policy[0], result.q[0], model.arrivals()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--steps", type=int, default=2000, help="random-walk length")
+    parser.add_argument("--seed", type=int, default=0)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    policy, q, visits = solve_goal_task(args.steps, args.seed)
+    print(f"Random walk of {args.steps} steps (seed {args.seed}) through ChainWalkEnv; "
+          f"goal: arrive in states 16-20.")
+    print("state   " + " ".join(f"{s + 1:>4}" for s in range(len(policy))))
+    print("visits  " + " ".join(f"{int(v):>4}" for v in visits))
+    print("max Q   " + " ".join(f"{v:>4.2f}" for v in q.max(-1).values))
+    goal = set(ChainWalkConfig().goal_states)
+    shown = ["G" if s in goal else ARROWS[ACTION_NAMES[a]] for s, a in enumerate(policy.tolist())]
+    print("policy  " + " ".join(f"{c:>4}" for c in shown))
+    outside = [s for s in range(len(policy)) if s not in goal]
+    right = sum(int(policy[s]) == 1 for s in outside)
+    print(f"greedy policy moves right, toward the goal, in {right} of the {len(outside)} states "
+          f"outside it")
+    return 0
