@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 import torch
-from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from envs.chain_walk import ChainWalkConfig, ChainWalkEnv, chain_walk_reset, chain_walk_step

@@ -11,6 +11,7 @@ from tactile_rl.lspi import (
     model_terms,
     policy_iteration,
     samples_from_model,
+    tabular,
     tabular_features,
 )
 
@@ -50,9 +51,9 @@ def test_fast_path_and_general_lspi_equal_value_iteration():
     S, A, gamma = 8, 3, 0.95
     p, d, r, z = random_model(gen, S, A)
     q_star = value_iteration(p, r, gamma)
-    R_sa, T = model_terms(p, d, r.unsqueeze(0), z.unsqueeze(0), gamma=gamma)
+    terms = model_terms(p, d, r.unsqueeze(0), z.unsqueeze(0), gamma=gamma)
     allowed = torch.ones(S, A, dtype=torch.bool)
-    fast = policy_iteration(R_sa, T, allowed)
+    fast = policy_iteration(terms, allowed)
     torch.testing.assert_close(fast.q[0], q_star, rtol=0, atol=1e-9)
     assert bool(fast.converged.all())
     general = lspi_general(tabular_features(S, A), gamma=gamma, allowed=allowed,
@@ -71,10 +72,10 @@ def test_general_and_fast_solvers_agree_with_durations_terminations_and_masks(se
     allowed[:, 0] = True
     rate = bool(seed % 2)
     optimistic = seed % 3 == 0
-    R_sa, T = model_terms(p, d, r.unsqueeze(0), z.unsqueeze(0), gamma=gamma,
-                          rate=torch.tensor([rate]), optimistic=torch.tensor([optimistic]),
-                          primitive=primitive)
-    fast = policy_iteration(R_sa, T, allowed)
+    terms = model_terms(p, d, r.unsqueeze(0), z.unsqueeze(0), gamma=gamma,
+                        rate=torch.tensor([rate]), optimistic=torch.tensor([optimistic]),
+                        primitive=primitive)
+    fast = policy_iteration(terms, allowed)
     general = lspi_general(tabular_features(S, A), gamma=gamma, allowed=allowed, rate=rate,
                            **samples_from_model(p, d, r, z, optimistic=optimistic,
                                                 primitive=primitive))
@@ -93,12 +94,11 @@ def test_fast_path_is_batched_over_modules_and_agents():
     r = torch.stack([m[2] for m in models]).reshape(2, 2, S, A, S)  # [agents, modules, ...]
     z = torch.stack([m[3] for m in models]).reshape(2, 2, S, A, S)
     allowed = torch.ones(S, A, dtype=torch.bool)
-    R_sa, T = model_terms(p, d, r, z, gamma=gamma)
-    batched = policy_iteration(R_sa, T, allowed)
+    batched = policy_iteration(model_terms(p, d, r, z, gamma=gamma), allowed)
     for agent in range(2):
         for module in range(2):
-            one = policy_iteration(*model_terms(p[agent], d[agent], r[agent, module][None],
-                                                z[agent, module][None], gamma=gamma), allowed)
+            one = policy_iteration(model_terms(p[agent], d[agent], r[agent, module][None],
+                                               z[agent, module][None], gamma=gamma), allowed)
             torch.testing.assert_close(batched.q[agent, module], one.q[0], rtol=0, atol=1e-12)
 
 
@@ -139,14 +139,44 @@ def test_empty_model_gives_zero_and_singular_a_is_finite():
 def test_policy_iteration_starts_from_a_given_policy_and_stops():
     gen = torch.Generator().manual_seed(3)
     p, d, r, z = random_model(gen, 10, 3)
-    R_sa, T = model_terms(p, d, r[None], z[None], gamma=0.95)
+    terms = model_terms(p, d, r[None], z[None], gamma=0.95)
     allowed = torch.ones(10, 3, dtype=torch.bool)
-    cold = policy_iteration(R_sa, T, allowed)
-    warm = policy_iteration(R_sa, T, allowed, start_policy=cold.policy)
+    cold = policy_iteration(terms, allowed)
+    warm = policy_iteration(terms, allowed, start_policy=cold.policy)
     assert int(warm.iterations) == 1 and torch.equal(warm.policy, cold.policy)
-    capped = policy_iteration(R_sa, T, allowed, start_policy=torch.zeros(1, 10, dtype=torch.long),
+    capped = policy_iteration(terms, allowed, start_policy=torch.zeros(1, 10, dtype=torch.long),
                               max_iterations=1)
-    assert int(capped.iterations) == 1
+    assert int(capped.iterations) == 1 and not bool(capped.converged)
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_terms_match_the_definition_in_both_representations(dense):
+    gen = torch.Generator().manual_seed(9)
+    S, A, gamma = 5, 3, 0.9
+    p, d, r, z = random_model(gen, S, A, durations=True, terminations=True, untried=0.2)
+    terms = model_terms(p, d, r[None], z[None], gamma=gamma, rate=[True], dense=dense)
+    assert (terms.T is not None) == dense
+    T = p * gamma**d * (1 - z)
+    scale = (1 - gamma**d) / (1 - gamma)
+    torch.testing.assert_close(terms.dense_T()[0], T, rtol=0, atol=1e-15)
+    torch.testing.assert_close(terms.R_sa[0], (p * scale * r).sum(-1), rtol=0, atol=1e-15)
+
+
+def test_dense_and_sparse_policy_iteration_agree_on_batched_modules(monkeypatch):
+    gen = torch.Generator().manual_seed(12)
+    S, A, M, gamma = 9, 6, 4, 0.95
+    p, d, _, _ = random_model(gen, S, A, durations=True, untried=0.2)
+    r = torch.rand(M, S, A, S, generator=gen, dtype=torch.float64) - 0.3
+    z = torch.rand(M, S, A, S, generator=gen, dtype=torch.float64)
+    allowed = torch.rand(M, S, A, generator=gen) < 0.6
+    allowed[..., 0] = True
+    kwargs = dict(gamma=gamma, rate=[False, False, True, False],
+                  optimistic=[False, True, False, False], primitive=torch.arange(A) < 4)
+    dense = policy_iteration(model_terms(p, d, r, z, dense=True, **kwargs), allowed)
+    monkeypatch.setattr(tabular, "DENSE_LIMIT", 0)  # evaluate from the entry list
+    sparse = policy_iteration(model_terms(p, d, r, z, dense=False, **kwargs), allowed)
+    torch.testing.assert_close(dense.q, sparse.q, rtol=0, atol=1e-12)
+    assert torch.equal(dense.policy, sparse.policy)
 
 
 def test_bad_sample_arrays_are_named():

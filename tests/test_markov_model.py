@@ -58,7 +58,8 @@ def test_failure_penalty_reaches_every_supported_successor():
         (0, 0, 1, 1, [0, 0], [0, 0]),
         (0, 0, 2, 1, [0, 0], [0, 0]),
     ], n_modules=2, failure=[[False, False], [True, False]]))
-    torch.testing.assert_close(model.r[0, 0, 0], torch.tensor([0.0, -0.1, -0.1], dtype=torch.float64))
+    expected = torch.tensor([0.0, -0.1, -0.1], dtype=torch.float64)
+    torch.testing.assert_close(model.r[0, 0, 0], expected)
     assert model.r[1].abs().sum() == 0
 
 

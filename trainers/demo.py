@@ -19,7 +19,7 @@ from torch import nn
 
 from envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
 from tactile_rl.config import ModelConfig
-from tactile_rl.lspi import model_terms, policy_iteration
+from tactile_rl.lspi import solve_model
 from tactile_rl.markov_model import AugmentedMarkovModel
 
 ARROWS = {"left": "<", "right": ">"}
@@ -59,8 +59,8 @@ def solve_goal_task(steps: int = 2000, seed: int = 0, episode_length: int = 25,
             "reward": chunk["next", "reward"].double(),
             "termination": chunk["next", "reward"].double(),  # the exSkill ends at the goal
         })
-    R_sa, T = model_terms(model.p, model.d, model.r, model.z, gamma=gamma)
-    result = policy_iteration(R_sa, T, torch.ones(config.n_states, 2, dtype=torch.bool))
+    result = solve_model(model.p, model.d, model.r, model.z,
+                         torch.ones(config.n_states, 2, dtype=torch.bool), gamma=gamma)
     return result.policy[0], result.q[0], model.arrivals()
 
 

@@ -1,0 +1,96 @@
+"""LSPI timings (issue 2): medians of several runs.
+
+(a) ``lspi_from_samples`` on 50,000 transitions of a random sparse MDP (36 states, 15 actions,
+    3 successors per pair);
+(b) the model solve at the finger's size (36 states, 8 primitives + 7 module actions,
+    8 modules together): ``model_terms`` + ``policy_iteration``, from a cold start and warm-
+    started from the previous policy as the agent does between episodes;
+(c) the same as (b) with 400 states.
+
+Run: ``python benchmarks/lspi.py`` (prints milliseconds).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+import torch
+
+from tactile_rl.lspi import lspi_from_samples, solve_model
+
+
+def median_ms(fn: Callable[[], object], repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
+def random_sparse_model(S: int, A: int, M: int, successors: int, generator: torch.Generator):
+    p = torch.zeros(S, A, S, dtype=torch.float64)
+    nxt = torch.rand(S, A, S, generator=generator).argsort(-1)[..., :successors]
+    p.scatter_(-1, nxt, torch.rand(S, A, successors, generator=generator, dtype=torch.float64))
+    p /= p.sum(-1, keepdim=True)
+    support = p > 0
+    d = torch.where(support, torch.randint(1, 6, (S, A, S), generator=generator), 0).double()
+    r = torch.rand(M, S, A, S, generator=generator, dtype=torch.float64) * support
+    z = torch.rand(M, S, A, S, generator=generator, dtype=torch.float64) * support * 0.5
+    return p, d, r, z
+
+
+def bench_samples(repeats: int) -> float:
+    gen = torch.Generator().manual_seed(0)
+    S, A, N = 36, 15, 50_000
+    successors = torch.rand(S, A, S, generator=gen).argsort(-1)[..., :3]  # [S, A, 3]
+    s = torch.randint(S, (N,), generator=gen)
+    a = torch.randint(A, (N,), generator=gen)
+    s2 = successors[s, a, torch.randint(3, (N,), generator=gen)]
+    r = torch.rand(N, generator=gen, dtype=torch.float64)
+    return median_ms(lambda: lspi_from_samples(s, a, r, s2, n_states=S, n_actions=A,
+                                               gamma=0.95), repeats)
+
+
+def bench_model(S: int, repeats: int) -> tuple[float, float, int]:
+    gen = torch.Generator().manual_seed(1)
+    P, A, M = 8, 15, 8
+    p, d, r, z = random_sparse_model(S, A, M, 3, gen)
+    allowed = torch.ones(M, S, A, dtype=torch.bool)
+    allowed[0, :, P:] = False  # one module with primitives only, as a real action set
+    rate = torch.zeros(M, dtype=torch.bool)
+    rate[-1] = True
+    optimistic = torch.zeros(M, dtype=torch.bool)
+    optimistic[1] = True
+    primitive = torch.arange(A) < P
+
+    def solve(start: torch.Tensor | None = None):
+        return solve_model(p, d, r, z, allowed, gamma=0.95, rate=rate, optimistic=optimistic,
+                           primitive=primitive, start_policy=start)
+
+    result = solve()
+    cold = median_ms(solve, repeats)
+    warm = median_ms(lambda: solve(result.policy), repeats)
+    return cold, warm, int(result.iterations.max())
+
+
+def main() -> None:
+    # Do not call torch.set_num_threads(2) here: with torch 2.13.0's CPU wheel, a batched
+    # float64 solve of 400 x 400 systems after that call aborts with "Intel oneMKL ERROR:
+    # Parameter 6 was incorrect on entry to DLASWP" and hangs (seen on this 2-core machine).
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads (torch's default)")
+    print(f"(a) lspi_from_samples, 50,000 transitions, 36 x 15:   "
+          f"{bench_samples(repeats=15):8.2f} ms (target <= 50)")
+    cold, warm, iters = bench_model(36, repeats=50)
+    print(f"(b) model solve, 36 states, 15 actions, 8 modules:     {cold:8.2f} ms cold "
+          f"({iters} policy iterations), {warm:.2f} ms warm-started (target <= 2)")
+    cold, warm, iters = bench_model(400, repeats=7)
+    print(f"(c) model solve, 400 states, 15 actions, 8 modules:    {cold:8.2f} ms cold "
+          f"({iters} policy iterations), {warm:.2f} ms warm-started (target <= 100)")
+
+
+if __name__ == "__main__":
+    main()
