@@ -1,0 +1,361 @@
+"""SpectrumTransform: MEMS windows to filtered magnitude spectra (paper section 3.2.1, DESIGN 2.6).
+
+Per window ``[*batch, C, T]`` read from ``mems``:
+
+1. keep the selected channels (by hand, or chosen by
+   :func:`tactile_rl.transforms.channel_selection.select_channels` from a calibration
+   recording; the paper keeps its three best channels);
+2. high-pass (0.5 Hz) and notch (50 Hz) them as a stream: the IIR state of every batch
+   element carries over from its previous window and is cleared when that element resets;
+3. Hann window, ``torch.fft.rfft`` magnitude scaled to amplitude (the Hann window's coherent
+   gain is divided out, so a sinusoid of amplitude A at a bin's centre reads A, and between
+   two bins at least 0.85 A), optionally in dB; keep the bins of the band.
+
+At the paper's 380 Hz and T = 125 every one of the 63 bins (0 to 188.5 Hz in steps of
+3.04 Hz) is kept, and ``spectrum`` is ``[*batch, channels, 63]`` (or flattened).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor
+from torchrl.data import Composite, TensorSpec, Unbounded
+from torchrl.envs.transforms import Transform
+
+from tactile_rl.transforms.iir import BlockSosFilter, design_filter_sos
+
+MIN_WINDOW_LENGTH = 8
+"""Fewest samples per window: a Hann window of fewer has almost no usable bins."""
+
+InitialState = Literal["steady", "zero"]
+
+
+@dataclass(frozen=True)
+class SpectrumConfig:
+    """Parameters of :class:`SpectrumTransform`; defaults are the paper's finger (section 3.2.1)."""
+
+    sample_rate_hz: float = 380.0
+    """Sampling rate of the stream (Hz)."""
+    window_length: int = 125
+    """Samples per window T (the paper: round(0.33 s x 380 Hz) = 125)."""
+    num_channels: int = 16
+    """Channels C of the incoming windows (the 2x2 MEMS array: 16)."""
+    channels: tuple[int, ...] | None = None
+    """Channels kept, in this order; None keeps all. The paper keeps its 3 best: choose them
+    with ``select_channels`` on a calibration recording, or give them by hand."""
+    highpass_hz: float | None = 0.5
+    """Butterworth high-pass cut-off (Hz); None for none."""
+    highpass_order: int = 2
+    """High-pass order (2 also removes a linear drift)."""
+    notch_hz: float | None = 50.0
+    """Mains notch centre (Hz); None for none; skipped with a warning at or above Nyquist."""
+    notch_q: float = 30.0
+    """Notch quality factor (centre / -3 dB bandwidth: 50 Hz / 30 = 1.7 Hz wide)."""
+    band_hz: tuple[float, float] | None = None
+    """Bins kept: those whose frequency lies in [low, high] Hz (inclusive); None keeps all
+    ``T // 2 + 1`` bins from 0 Hz to Nyquist."""
+    log: bool = False
+    """Return 20 log10(amplitude) (dB) instead of the amplitude."""
+    log_floor: float = 1e-8
+    """Amplitude floor under the log (so that a zero bin gives a finite dB value)."""
+    flatten: bool = False
+    """Write ``[*batch, channels * bins]`` instead of ``[*batch, channels, bins]``."""
+    initial_state: InitialState = "steady"
+    """Filter state at a stream's start: ``steady`` (as if the signal had been constant at the
+    window's first sample forever, so a sensor offset leaves no start-up transient) or
+    ``zero`` (scipy's default, which rings on an offset for a few windows)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sample_rate_hz) and self.sample_rate_hz > 0.0):
+            raise ValueError(
+                f"sample_rate_hz must be a positive number, got {self.sample_rate_hz!r}")
+        if int(self.window_length) != self.window_length or self.window_length < MIN_WINDOW_LENGTH:
+            raise ValueError(
+                f"window_length must be an integer >= {MIN_WINDOW_LENGTH} samples (a shorter "
+                f"Hann window leaves almost no usable bins), got {self.window_length!r}")
+        if int(self.num_channels) != self.num_channels or self.num_channels < 1:
+            raise ValueError(f"num_channels must be an integer >= 1, got {self.num_channels!r}")
+        if self.channels is not None:
+            channels = tuple(int(c) for c in self.channels)
+            object.__setattr__(self, "channels", channels)
+            if not channels:
+                raise ValueError("channels must name at least one channel (or be None for all)")
+            bad = [c for c in channels if not 0 <= c < self.num_channels]
+            if bad:
+                raise ValueError(
+                    f"channel index {bad} out of range: windows have {self.num_channels} "
+                    f"channels, 0..{self.num_channels - 1}")
+            if len(set(channels)) != len(channels):
+                raise ValueError(f"channels must not repeat, got {list(channels)}")
+        if self.band_hz is not None:
+            low, high = (float(f) for f in self.band_hz)
+            object.__setattr__(self, "band_hz", (low, high))
+            if not 0.0 <= low <= high:
+                raise ValueError(f"band_hz must be (low, high) with 0 <= low <= high, "
+                                 f"got {self.band_hz!r}")
+            if not self.frequencies_hz().numel():
+                raise ValueError(
+                    f"band_hz {self.band_hz} contains no bin of a {self.window_length}-sample "
+                    f"window at {self.sample_rate_hz:g} Hz (bins are "
+                    f"{self.sample_rate_hz / self.window_length:.3g} Hz apart, up to "
+                    f"{self.sample_rate_hz / 2:g} Hz)")
+        if not self.log_floor > 0.0:
+            raise ValueError(f"log_floor must be > 0, got {self.log_floor!r}")
+        if self.initial_state not in ("steady", "zero"):
+            raise ValueError(
+                f"initial_state must be 'steady' or 'zero', got {self.initial_state!r}")
+
+    @property
+    def selected(self) -> tuple[int, ...]:
+        """The channel indices kept (all of them when ``channels`` is None)."""
+        return self.channels if self.channels is not None else tuple(range(self.num_channels))
+
+    def bin_mask(self) -> Tensor:
+        """``[T // 2 + 1]`` bool, the rfft bins inside the band."""
+        freqs = torch.fft.rfftfreq(self.window_length, d=1.0 / self.sample_rate_hz,
+                                   dtype=torch.float64)
+        if self.band_hz is None:
+            return torch.ones_like(freqs, dtype=torch.bool)
+        low, high = self.band_hz
+        tolerance = 1e-9 * self.sample_rate_hz
+        return (freqs >= low - tolerance) & (freqs <= high + tolerance)
+
+    def frequencies_hz(self) -> Tensor:
+        """``[F]`` the frequencies of the bins kept (Hz)."""
+        freqs = torch.fft.rfftfreq(self.window_length, d=1.0 / self.sample_rate_hz,
+                                   dtype=torch.float64)
+        return freqs[self.bin_mask()]
+
+
+class SpectrumTransform(Transform):
+    """Streaming high-pass + notch, then a Hann-windowed rfft magnitude, as a TorchRL Transform.
+
+    Reads ``in_key`` (``[*batch, C, T]`` float) and writes ``out_key`` (``[*batch, channels,
+    F]`` float32, or ``[*batch, channels * F]`` with ``flatten``). The filter state of each
+    batch element (``filter_state``, ``[*batch, channels, S]`` float64, and ``fresh``,
+    ``[*batch]`` bool) lives in buffers: it carries from one window to the next, is cleared
+    for the elements a (partial) reset names, and follows ``state_dict``. The state takes its
+    batch shape from the first windows it sees (or a full reset).
+
+    The IIR runs in torch as block matrix products (see :mod:`tactile_rl.transforms.iir`),
+    exact to float64 rounding against ``scipy.signal.sosfilt`` over the whole stream.
+
+    Outside an env, calling the transform on a tensordict (``forward``) or :meth:`spectrum`
+    on a tensor advances the stream like an env step; :meth:`reset_state` clears it.
+
+    Args:
+        config: The parameters (default: the paper's finger, all 16 channels kept).
+        in_key: Key of the raw windows.
+        out_key: Key of the spectrum.
+
+    Examples:
+        >>> transform = SpectrumTransform(SpectrumConfig(channels=(0, 5, 9)))
+        >>> transform.spectrum(torch.randn(2, 16, 125)).shape
+        torch.Size([2, 3, 63])
+    """
+
+    filter_state: Tensor  # [*batch, channels, S] float64
+    fresh: Tensor  # [*batch] bool: the next window starts this element's stream
+
+    def __init__(self, config: SpectrumConfig | None = None, *, in_key: str = "mems",
+                 out_key: str = "spectrum") -> None:
+        super().__init__(in_keys=[in_key], out_keys=[out_key])
+        self.config = config if config is not None else SpectrumConfig()
+        cfg = self.config
+        self.iir = BlockSosFilter(design_filter_sos(
+            cfg.sample_rate_hz, highpass_hz=cfg.highpass_hz, highpass_order=cfg.highpass_order,
+            notch_hz=cfg.notch_hz, notch_q=cfg.notch_q))
+        self.register_buffer("channel_index", torch.tensor(cfg.selected, dtype=torch.long),
+                             persistent=False)
+        self.register_buffer("bins", cfg.bin_mask().nonzero().squeeze(-1), persistent=False)
+        window = torch.hann_window(cfg.window_length, periodic=True, dtype=torch.float64)
+        # Amplitude scale: one-sided spectrum (x2 except DC and Nyquist) over the coherent gain.
+        scale = torch.full((cfg.window_length // 2 + 1,), 2.0 / float(window.sum()),
+                           dtype=torch.float64)
+        scale[0] /= 2.0
+        if cfg.window_length % 2 == 0:
+            scale[-1] /= 2.0
+        self.register_buffer("window", window, persistent=False)
+        self.register_buffer("scale", scale[self.bins], persistent=False)
+        n_selected = len(cfg.selected)
+        self.register_buffer("filter_state",
+                             torch.zeros(0, n_selected, self.iir.num_states, dtype=torch.float64))
+        self.register_buffer("fresh", torch.ones(0, dtype=torch.bool))
+
+    @property
+    def num_bins(self) -> int:
+        """F, the bins kept per channel."""
+        return int(self.bins.numel())
+
+    @property
+    def num_features(self) -> int:
+        """Channels x bins: the length of a flattened spectrum (an abstractor's input)."""
+        return len(self.config.selected) * self.num_bins
+
+    def output_shape(self) -> tuple[int, ...]:
+        """The per-window shape of the output (after the batch dims)."""
+        channels = len(self.config.selected)
+        return (self.num_features,) if self.config.flatten else (channels, self.num_bins)
+
+    # --- the stream state -------------------------------------------------------------------
+
+    def _allocate(self, batch_shape: torch.Size) -> None:
+        shape = (*batch_shape, len(self.config.selected), self.iir.num_states)
+        self.filter_state = torch.zeros(shape, dtype=torch.float64, device=self.fresh.device)
+        self.fresh = torch.ones(batch_shape, dtype=torch.bool, device=self.fresh.device)
+
+    def reset_state(self, mask: Tensor | None = None) -> None:
+        """Clear the filter state of every element, or of those where ``mask`` is True.
+
+        Args:
+            mask: ``[*batch]`` or ``[*batch, 1]`` bool, or None for all elements.
+        """
+        if mask is None:
+            self.filter_state.zero_()
+            self.fresh.fill_(True)
+            return
+        mask = mask.to(torch.bool).reshape(self.fresh.shape)
+        self.filter_state[mask] = 0.0
+        self.fresh[mask] = True
+
+    def _check_window(self, window: Tensor) -> None:
+        cfg = self.config
+        if window.dim() < 2 or tuple(window.shape[-2:]) != (cfg.num_channels, cfg.window_length):
+            raise ValueError(
+                f"{self.in_keys[0]!r} windows must have shape [*batch, {cfg.num_channels}, "
+                f"{cfg.window_length}] (channels, samples), got {list(window.shape)}")
+        batch_shape = window.shape[:-2]
+        if self.fresh.shape != batch_shape:
+            if not bool(self.fresh.all()):
+                raise ValueError(
+                    f"windows of batch shape {list(batch_shape)} arrived while streams of "
+                    f"batch shape {list(self.fresh.shape)} are running; reset the env (or call "
+                    f"reset_state()) before changing the batch")
+            self._allocate(batch_shape)
+
+    def filter(self, window: Tensor) -> Tensor:
+        """Filter the selected channels of ``window`` ``[*batch, C, T]`` as the stream's next part.
+
+        Returns:
+            ``[*batch, channels, T]`` float64, the filtered signal; the state advances.
+        """
+        self._check_window(window)
+        x = window.index_select(-2, self.channel_index).to(torch.float64)  # [*B, ch, T]
+        if self.iir.is_identity:
+            self.fresh.fill_(False)
+            return x
+        state = self.filter_state
+        if bool(self.fresh.any()):
+            start = (self.iir.steady_state(x[..., 0]) if self.config.initial_state == "steady"
+                     else torch.zeros_like(state))
+            state = torch.where(self.fresh[..., None, None], start, state)
+        y, next_state = self.iir(x, state)
+        self.filter_state = next_state
+        self.fresh = torch.zeros_like(self.fresh)
+        return y
+
+    def spectrum(self, window: Tensor) -> Tensor:
+        """The spectrum of the stream's next window (the state advances).
+
+        Args:
+            window: ``[*batch, C, T]`` raw samples.
+
+        Returns:
+            ``[*batch, channels, F]`` (or ``[*batch, channels * F]``) float32 amplitudes, or dB.
+        """
+        y = self.filter(window)  # [*B, ch, T]
+        spectrum = torch.fft.rfft(y * self.window, dim=-1).abs()  # [*B, ch, T // 2 + 1]
+        spectrum = spectrum.index_select(-1, self.bins) * self.scale  # [*B, ch, F]
+        if self.config.log:
+            spectrum = 20.0 * torch.log10(spectrum.clamp_min(self.config.log_floor))
+        spectrum = spectrum.to(torch.float32)
+        if self.config.flatten:
+            spectrum = spectrum.flatten(-2)
+        return spectrum
+
+    # --- the TorchRL Transform hooks --------------------------------------------------------
+
+    def _apply_transform(self, obs: Tensor) -> Tensor:
+        return self.spectrum(obs)
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+               ) -> TensorDictBase:
+        """Clear the state of the elements being reset, then transform their first window.
+
+        Elements not named by a partial reset keep their state: their entries in
+        ``tensordict_reset`` are not new windows (the env keeps their current observation),
+        so their filter must not advance.
+        """
+        window = tensordict_reset.get(self.in_keys[0], None)
+        if window is None:
+            return tensordict_reset
+        batch_shape = window.shape[:-2]
+        mask = self._reset_mask(tensordict, batch_shape)
+        if mask is None or bool(mask.all()) or self.fresh.shape != batch_shape:
+            self._allocate(batch_shape)
+            return self._call(tensordict_reset)
+        kept_state, kept_fresh = self.filter_state.clone(), self.fresh.clone()
+        self.reset_state(mask)
+        tensordict_reset = self._call(tensordict_reset)
+        self.filter_state = torch.where(mask[..., None, None], self.filter_state, kept_state)
+        self.fresh = torch.where(mask, self.fresh, kept_fresh)
+        return tensordict_reset
+
+    def _reset_mask(self, tensordict: TensorDictBase | None, batch_shape: torch.Size
+                    ) -> Tensor | None:
+        """``[*batch]`` bool of the elements being reset, or None for a full reset."""
+        if tensordict is None:
+            return None
+        parent = self.parent
+        reset_keys = list(parent.reset_keys) if parent is not None else ["_reset"]
+        for key in reset_keys:
+            reset = tensordict.get(key, None)
+            if reset is not None:
+                reset = reset.to(torch.bool)
+                if reset.dim() > len(batch_shape):
+                    reset = reset.flatten(len(batch_shape)).any(-1)
+                return reset.reshape(batch_shape)
+        return None
+
+    def transform_observation_spec(self, observation_spec: TensorSpec) -> TensorSpec:
+        if not isinstance(observation_spec, Composite):
+            raise TypeError(f"{type(self).__name__} needs a Composite observation spec, "
+                            f"got {type(observation_spec).__name__}")
+        in_key, out_key = self.in_keys[0], self.out_keys[0]
+        if in_key not in observation_spec.keys(True):
+            raise KeyError(f"{type(self).__name__} reads {in_key!r}, which the env's "
+                           f"observation spec does not have")
+        in_spec = observation_spec[in_key]
+        cfg = self.config
+        if tuple(in_spec.shape[-2:]) != (cfg.num_channels, cfg.window_length):
+            raise ValueError(
+                f"the env's {in_key!r} has shape {list(in_spec.shape)}, but the transform "
+                f"expects [*batch, {cfg.num_channels}, {cfg.window_length}]: set num_channels "
+                f"and window_length in SpectrumConfig to match")
+        observation_spec[out_key] = Unbounded(
+            shape=(*in_spec.shape[:-2], *self.output_shape()), dtype=torch.float32,
+            device=in_spec.device)
+        return observation_spec
+
+    # --- checkpoints ------------------------------------------------------------------------
+
+    def _load_from_state_dict(self, state_dict, prefix, local_metadata, strict, missing_keys,
+                              unexpected_keys, error_msgs):
+        # The stream buffers take the batch shape of the checkpoint.
+        for name in ("filter_state", "fresh"):
+            saved = state_dict.get(prefix + name)
+            if saved is not None and saved.shape != getattr(self, name).shape:
+                setattr(self, name, torch.empty_like(saved, device=getattr(self, name).device))
+        super()._load_from_state_dict(state_dict, prefix, local_metadata, strict, missing_keys,
+                                      unexpected_keys, error_msgs)
+
+    def __repr__(self) -> str:
+        cfg = self.config
+        return (f"{type(self).__name__}(in_keys={self.in_keys}, out_keys={self.out_keys}, "
+                f"fs={cfg.sample_rate_hz:g} Hz, T={cfg.window_length}, channels={cfg.selected}, "
+                f"bins={self.num_bins})")
