@@ -4,18 +4,38 @@ from __future__ import annotations
 
 from typing import Any
 
+from tactile_rl.abstractors.autoencoder import AutoencoderAbstractor, AutoencoderConfig
 from tactile_rl.abstractors.base import Abstractor
 from tactile_rl.abstractors.equal_division import EqualDivision
+from tactile_rl.abstractors.kmeans import KMeansAbstractor
+from tactile_rl.abstractors.observation_buffer import ObservationBuffer
 
-ABSTRACTORS: dict[str, type[Abstractor]] = {EqualDivision.kind: EqualDivision}
-"""The implementations by their config value."""
+ABSTRACTORS: dict[str, type[Abstractor]] = {
+    cls.kind: cls for cls in (EqualDivision, KMeansAbstractor, AutoencoderAbstractor)
+}
+"""The implementations by their config value (``abstractor = "equal-division" | "kmeans" |
+"autoencoder"``)."""
 
 
 def make_abstractor(kind: str, num_clusters: int, **kwargs: Any) -> Abstractor:
-    """Build the abstractor named by ``kind`` (a config value)."""
+    """Build the abstractor named by ``kind`` (a config value).
+
+    ``kwargs`` go to the implementation: ``batch_shape`` for ``equal-division``;
+    ``num_features`` (required), ``buffer_size`` and ``seed`` for ``kmeans`` and
+    ``autoencoder``.
+    """
     if kind not in ABSTRACTORS:
         raise ValueError(f"abstractor must be one of {', '.join(ABSTRACTORS)}; got {kind!r}")
     return ABSTRACTORS[kind](num_clusters, **kwargs)
 
 
-__all__ = ["ABSTRACTORS", "Abstractor", "EqualDivision", "make_abstractor"]
+__all__ = [
+    "ABSTRACTORS",
+    "Abstractor",
+    "AutoencoderAbstractor",
+    "AutoencoderConfig",
+    "EqualDivision",
+    "KMeansAbstractor",
+    "ObservationBuffer",
+    "make_abstractor",
+]

@@ -19,7 +19,18 @@ class Abstractor(nn.Module, ABC):
     """Maps observations to cluster indices and adapts at every episode end.
 
     Subclasses set ``kind`` and implement :meth:`forward`, :meth:`update` and
-    :meth:`centres`.
+    :meth:`centres`. The contract every implementation keeps:
+
+    - ``forward(x)`` returns long cluster indices in ``[0, num_clusters)``, one per
+      observation (``x`` is ``[...]`` of scalar readings for ``equal-division``, ``[..., D]``
+      of feature vectors for ``kmeans`` and ``autoencoder``); it changes no state.
+    - ``update(observations)`` takes one episode's observations and adapts.
+    - Everything that ``forward`` and later updates depend on, random-generator state
+      included, is in ``state_dict()``: a fresh instance built with the same arguments that
+      loads it gives the same outputs and the same future updates. The extra state records
+      ``kind``, so loading another kind's checkpoint raises a ``ValueError`` that says which
+      kind it holds. A subclass that adds extra state extends ``get_extra_state`` /
+      ``set_extra_state`` and calls ``super()`` first.
     """
 
     kind: ClassVar[str]
