@@ -182,6 +182,8 @@ class SpectrumTransform(Transform):
             scale[-1] /= 2.0
         self.register_buffer("window", window, persistent=False)
         self.register_buffer("scale", scale[self.bins], persistent=False)
+        self._all_channels = cfg.selected == tuple(range(cfg.num_channels))
+        self._all_bins = self.bins.numel() == cfg.window_length // 2 + 1
         n_selected = len(cfg.selected)
         self.register_buffer("filter_state",
                              torch.zeros(0, n_selected, self.iir.num_states, dtype=torch.float64))
@@ -245,7 +247,10 @@ class SpectrumTransform(Transform):
             ``[*batch, channels, T]`` float64, the filtered signal; the state advances.
         """
         self._check_window(window)
-        x = window.index_select(-2, self.channel_index).to(torch.float64)  # [*B, ch, T]
+        if self._all_channels:
+            x = window.to(torch.float64)  # [*B, C, T]
+        else:
+            x = window.index_select(-2, self.channel_index).to(torch.float64)  # [*B, ch, T]
         if self.iir.is_identity:
             self.fresh.fill_(False)
             return x
@@ -269,8 +274,12 @@ class SpectrumTransform(Transform):
             ``[*batch, channels, F]`` (or ``[*batch, channels * F]``) float32 amplitudes, or dB.
         """
         y = self.filter(window)  # [*B, ch, T]
-        spectrum = torch.fft.rfft(y * self.window, dim=-1).abs()  # [*B, ch, T // 2 + 1]
-        spectrum = spectrum.index_select(-1, self.bins) * self.scale  # [*B, ch, F]
+        coefficients = torch.fft.rfft(y * self.window, dim=-1)  # [*B, ch, T // 2 + 1] complex
+        if not self._all_bins:
+            coefficients = coefficients.index_select(-1, self.bins)  # [*B, ch, F]
+        # |c| as sqrt(re^2 + im^2): complex abs() is an overflow-safe hypot, 5x slower here.
+        spectrum = (coefficients.real.square() + coefficients.imag.square()).sqrt_()
+        spectrum = spectrum.mul_(self.scale)
         if self.config.log:
             spectrum = 20.0 * torch.log10(spectrum.clamp_min(self.config.log_floor))
         spectrum = spectrum.to(torch.float32)

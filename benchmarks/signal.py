@@ -1,0 +1,135 @@
+"""Signal-path timings (issue 5): medians of several runs.
+
+(a) ``SpectrumTransform`` throughput on a batch of 500 windows of [16, 125] (the finger at
+    380 Hz, 0.33 s), windows per second: with all 16 channels kept and with the paper's 3;
+    and, for the filter stage alone, the torch block filter against ``scipy.signal.sosfilt``
+    with carried ``zi`` (the alternative that was measured before choosing);
+(b) one k-means retrain on 500 observations of 3 x 63 features, k = 5: an episode's update
+    (20 new observations into the full buffer, then warm-started Lloyd), and the first fit
+    (best of 10 greedy k-means++ seedings);
+(c) one autoencoder update (the same data and update).
+
+Run: ``python benchmarks/signal.py [--threads N]``. On a shared machine the default of two
+intra-op threads can be much slower than one (the threads wait for each other); the line
+``threads`` says which was used.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+# Run as ``python benchmarks/signal.py``, this file's folder comes first on sys.path, and this
+# file would shadow the standard library's ``signal`` module (which scipy and torch import).
+if sys.path and os.path.abspath(sys.path[0] or ".") == os.path.dirname(os.path.abspath(__file__)):
+    sys.path.pop(0)
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+import scipy.signal
+import torch
+
+from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
+from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
+
+BATCH, CHANNELS, T = 500, 16, 125
+FEATURES, K = 3 * 63, 5
+
+
+def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
+def bench_transform(channels: tuple[int, ...] | None, repeats: int) -> float:
+    """Windows per second through ``SpectrumTransform.spectrum`` (the stream advancing)."""
+    generator = torch.Generator().manual_seed(0)
+    windows = torch.randn(BATCH, CHANNELS, T, generator=generator) + 100.0
+    transform = SpectrumTransform(SpectrumConfig(channels=channels))
+    ms = median_ms(lambda: transform.spectrum(windows), repeats)
+    return BATCH / (ms / 1e3)
+
+
+def bench_filter_only(repeats: int) -> tuple[float, float]:
+    """Windows per second of the IIR stage on all 16 channels: torch block vs scipy sosfilt."""
+    generator = torch.Generator().manual_seed(0)
+    windows = torch.randn(BATCH, CHANNELS, T, generator=generator, dtype=torch.float64)
+    transform = SpectrumTransform()
+    iir = transform.iir
+    state = torch.zeros(BATCH, CHANNELS, iir.num_states, dtype=torch.float64)
+    torch_ms = median_ms(lambda: iir(windows, state), repeats)
+    sos = iir.sos
+    zi = np.zeros((sos.shape[0], BATCH, CHANNELS, 2))
+    x = windows.numpy()
+    scipy_ms = median_ms(lambda: scipy.signal.sosfilt(sos, x, axis=-1, zi=zi), repeats)
+    return BATCH / (torch_ms / 1e3), BATCH / (scipy_ms / 1e3)
+
+
+def drifting_clusters(n: int, step: int, generator: torch.Generator,
+                      centres: torch.Tensor) -> torch.Tensor:
+    """``[n, FEATURES]`` observations of 5 clusters whose centres drift with ``step``."""
+    drift = 0.02 * step * torch.ones(FEATURES, dtype=torch.float64)
+    truth = torch.randint(K, (n,), generator=generator)
+    noise = torch.randn(n, FEATURES, generator=generator, dtype=torch.float64)
+    return (centres[truth] + drift + noise).to(torch.float32)
+
+
+def bench_abstractor(make: Callable[[], KMeansAbstractor | AutoencoderAbstractor],
+                     repeats: int) -> tuple[float, float]:
+    """``(first fit ms, median episode update ms)`` on a full buffer of 500."""
+    generator = torch.Generator().manual_seed(1)
+    centres = 0.5 * torch.randn(K, FEATURES, generator=generator, dtype=torch.float64)
+    first = drifting_clusters(500, 0, generator, centres)
+    firsts = []
+    for _ in range(3):
+        abstractor = make()
+        start = time.perf_counter()
+        abstractor.update(first)
+        firsts.append((time.perf_counter() - start) * 1e3)
+    episodes = [drifting_clusters(20, step, generator, centres) for step in range(repeats + 2)]
+    step = iter(episodes)
+    ms = median_ms(lambda: abstractor.update(next(step)), repeats)
+    return statistics.median(firsts), ms
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch intra-op threads (default: torch's choice)")
+    parser.add_argument("--repeats", type=int, default=21)
+    args = parser.parse_args()
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"threads {torch.get_num_threads()}  (cpus {os.cpu_count()}, load average {load:.2f})")
+
+    all_16 = bench_transform(None, args.repeats)
+    paper_3 = bench_transform((0, 5, 10), args.repeats)
+    print(f"spectrum transform, 500 windows [16, 125], all 16 channels: {all_16:,.0f} windows/s")
+    print(f"spectrum transform, 500 windows [16, 125], 3 channels kept: {paper_3:,.0f} windows/s")
+    torch_rate, scipy_rate = bench_filter_only(args.repeats)
+    print(f"IIR stage only, 16 channels: torch block {torch_rate:,.0f} windows/s, "
+          f"scipy sosfilt {scipy_rate:,.0f} windows/s")
+
+    kmeans_first, kmeans_update = bench_abstractor(
+        lambda: KMeansAbstractor(K, FEATURES, seed=0), args.repeats)
+    print(f"k-means retrain (500 x 189, k=5, episode update): {kmeans_update:.2f} ms "
+          f"(first fit, best of 10 seedings: {kmeans_first:.1f} ms)")
+    ae_first, ae_update = bench_abstractor(
+        lambda: AutoencoderAbstractor(K, FEATURES, seed=0), max(5, args.repeats // 2))
+    print(f"autoencoder update (500 x 189, k=5, 5 epochs): {ae_update:.1f} ms "
+          f"(first update, 20 epochs: {ae_first:.1f} ms)")
+
+
+if __name__ == "__main__":
+    main()
