@@ -308,3 +308,17 @@ def test_channel_selection_picks_the_channels_that_carry_contact():
         select_channels(contact, free, num_selected=17)
     with pytest.raises(ValueError, match="at least one window"):
         select_channels(contact[:, :10], free)
+
+
+def test_reset_state_masks():
+    transform = SpectrumTransform(SpectrumConfig(channels=(0,)))
+    transform.reset_state(torch.tensor([True, False]))  # nothing running yet: a no-op
+    windows = torch.randn(3, 16, T, generator=torch.Generator().manual_seed(2)) + 10.0
+    transform.spectrum(windows)
+    running = transform.filter_state.clone()
+    transform.reset_state(torch.tensor([[False], [True], [False]]))
+    assert transform.fresh.tolist() == [False, True, False]
+    assert torch.equal(transform.filter_state[[0, 2]], running[[0, 2]])
+    assert (transform.filter_state[1] == 0).all()
+    with pytest.raises(ValueError, match="does not match"):
+        transform.reset_state(torch.ones(5, dtype=torch.bool))

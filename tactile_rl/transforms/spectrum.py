@@ -221,7 +221,13 @@ class SpectrumTransform(Transform):
             self.filter_state.zero_()
             self.fresh.fill_(True)
             return
-        mask = mask.to(torch.bool).reshape(self.fresh.shape)
+        mask = mask.to(torch.bool)
+        if mask.numel() != self.fresh.numel():
+            if bool(self.fresh.all()):  # no stream is running: nothing to clear
+                return
+            raise ValueError(f"reset mask of shape {list(mask.shape)} does not match the "
+                             f"running streams' batch shape {list(self.fresh.shape)}")
+        mask = mask.reshape(self.fresh.shape)
         self.filter_state[mask] = 0.0
         self.fresh[mask] = True
 
