@@ -9,9 +9,9 @@
     (best of 10 greedy k-means++ seedings);
 (c) one autoencoder update (the same data and update).
 
-Run: ``python benchmarks/signal.py [--threads N]``. On a shared machine the default of two
-intra-op threads can be much slower than one (the threads wait for each other); the line
-``threads`` says which was used.
+Run: ``python benchmarks/signal.py [--threads N]``; without ``--threads`` it measures with
+torch's default intra-op threads and then with one. On a busy machine two threads can be far
+slower than one (they wait for each other); each block says which was used and the load.
 """
 
 from __future__ import annotations
@@ -102,33 +102,36 @@ def bench_abstractor(make: Callable[[], KMeansAbstractor | AutoencoderAbstractor
     return statistics.median(firsts), ms
 
 
+def run(repeats: int) -> None:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"threads {torch.get_num_threads()}  (cpus {os.cpu_count()}, load average {load:.2f})")
+    all_16 = bench_transform(None, repeats)
+    paper_3 = bench_transform((0, 5, 10), repeats)
+    print(f"  spectrum transform, 500 windows [16, 125], all 16 channels: {all_16:,.0f} windows/s")
+    print(f"  spectrum transform, 500 windows [16, 125], 3 channels kept: {paper_3:,.0f} windows/s")
+    torch_rate, scipy_rate = bench_filter_only(repeats)
+    print(f"  IIR stage only, 16 channels: torch block {torch_rate:,.0f} windows/s, "
+          f"scipy sosfilt {scipy_rate:,.0f} windows/s")
+    kmeans_first, kmeans_update = bench_abstractor(
+        lambda: KMeansAbstractor(K, FEATURES, seed=0), repeats)
+    print(f"  k-means retrain (500 x 189, k=5, episode update): {kmeans_update:.2f} ms "
+          f"(first fit, best of 10 seedings: {kmeans_first:.1f} ms)")
+    ae_first, ae_update = bench_abstractor(
+        lambda: AutoencoderAbstractor(K, FEATURES, seed=0), max(5, repeats // 2))
+    print(f"  autoencoder update (500 x 189, k=5, 5 epochs): {ae_update:.1f} ms "
+          f"(first update, 20 epochs: {ae_first:.1f} ms)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--threads", type=int, default=None,
-                        help="torch intra-op threads (default: torch's choice)")
+                        help="torch intra-op threads (default: torch's choice, then 1)")
     parser.add_argument("--repeats", type=int, default=21)
     args = parser.parse_args()
-    if args.threads is not None:
-        torch.set_num_threads(args.threads)
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"threads {torch.get_num_threads()}  (cpus {os.cpu_count()}, load average {load:.2f})")
-
-    all_16 = bench_transform(None, args.repeats)
-    paper_3 = bench_transform((0, 5, 10), args.repeats)
-    print(f"spectrum transform, 500 windows [16, 125], all 16 channels: {all_16:,.0f} windows/s")
-    print(f"spectrum transform, 500 windows [16, 125], 3 channels kept: {paper_3:,.0f} windows/s")
-    torch_rate, scipy_rate = bench_filter_only(args.repeats)
-    print(f"IIR stage only, 16 channels: torch block {torch_rate:,.0f} windows/s, "
-          f"scipy sosfilt {scipy_rate:,.0f} windows/s")
-
-    kmeans_first, kmeans_update = bench_abstractor(
-        lambda: KMeansAbstractor(K, FEATURES, seed=0), args.repeats)
-    print(f"k-means retrain (500 x 189, k=5, episode update): {kmeans_update:.2f} ms "
-          f"(first fit, best of 10 seedings: {kmeans_first:.1f} ms)")
-    ae_first, ae_update = bench_abstractor(
-        lambda: AutoencoderAbstractor(K, FEATURES, seed=0), max(5, args.repeats // 2))
-    print(f"autoencoder update (500 x 189, k=5, 5 epochs): {ae_update:.1f} ms "
-          f"(first update, 20 epochs: {ae_first:.1f} ms)")
+    settings = [args.threads] if args.threads is not None else [torch.get_num_threads(), 1]
+    for threads in dict.fromkeys(settings):  # in order, without repeats
+        torch.set_num_threads(threads)
+        run(args.repeats)
 
 
 if __name__ == "__main__":
