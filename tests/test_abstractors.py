@@ -17,6 +17,7 @@ from tactile_rl.abstractors import (
     EqualDivision,
     KMeansAbstractor,
     ObservationBuffer,
+    checkpoint_kind,
     make_abstractor,
 )
 from tactile_rl.abstractors.lloyd import kmeans_plus_plus, lloyd
@@ -260,6 +261,11 @@ def test_loading_another_kind_is_a_clear_error(kind):
     saved = FACTORIES[kind](0)
     saved.update(small_data(kind, 0))
     state = save_and_load(saved)
+    assert checkpoint_kind(state) == kind
+    assert checkpoint_kind({f"abstractor.{k}": v for k, v in state.items()},
+                           prefix="abstractor.") == kind
+    with pytest.raises(ValueError, match="no abstractor state"):
+        checkpoint_kind({"weight": torch.zeros(1)})
     for other in FACTORIES:
         if other == kind:
             continue

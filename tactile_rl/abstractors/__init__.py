@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from tactile_rl.abstractors.autoencoder import AutoencoderAbstractor, AutoencoderConfig
-from tactile_rl.abstractors.base import Abstractor
+from tactile_rl.abstractors.base import Abstractor, checkpoint_kind
 from tactile_rl.abstractors.equal_division import EqualDivision
 from tactile_rl.abstractors.kmeans import KMeansAbstractor
 from tactile_rl.abstractors.observation_buffer import ObservationBuffer
@@ -37,5 +37,6 @@ __all__ = [
     "EqualDivision",
     "KMeansAbstractor",
     "ObservationBuffer",
+    "checkpoint_kind",
     "make_abstractor",
 ]

@@ -9,6 +9,7 @@ another is an error.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from tensordict.nn import TensorDictModule
@@ -71,3 +72,15 @@ class Abstractor(nn.Module, ABC):
     def as_module(self, in_key: str, out_key: str = "cluster") -> TensorDictModule:
         """This abstractor as a ``TensorDictModule`` reading ``in_key``, writing ``out_key``."""
         return TensorDictModule(self, in_keys=[in_key], out_keys=[out_key])
+
+
+def checkpoint_kind(state_dict: Mapping[str, Any], prefix: str = "") -> str:
+    """The ``kind`` recorded in an abstractor's ``state_dict`` (under ``prefix``).
+
+    Lets a loader build the matching implementation before ``load_state_dict``.
+    """
+    extra = state_dict.get(prefix + "_extra_state")
+    if not isinstance(extra, Mapping) or "kind" not in extra:
+        raise ValueError(f"no abstractor state under {prefix + '_extra_state'!r}: is this an "
+                         f"abstractor's state_dict (and is the prefix right)?")
+    return str(extra["kind"])
