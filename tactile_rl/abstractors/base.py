@@ -9,6 +9,7 @@ another is an error.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from tensordict.nn import TensorDictModule
@@ -19,7 +20,18 @@ class Abstractor(nn.Module, ABC):
     """Maps observations to cluster indices and adapts at every episode end.
 
     Subclasses set ``kind`` and implement :meth:`forward`, :meth:`update` and
-    :meth:`centres`.
+    :meth:`centres`. The contract every implementation keeps:
+
+    - ``forward(x)`` returns long cluster indices in ``[0, num_clusters)``, one per
+      observation (``x`` is ``[...]`` of scalar readings for ``equal-division``, ``[..., D]``
+      of feature vectors for ``kmeans`` and ``autoencoder``); it changes no state.
+    - ``update(observations)`` takes one episode's observations and adapts.
+    - Everything that ``forward`` and later updates depend on, random-generator state
+      included, is in ``state_dict()``: a fresh instance built with the same arguments that
+      loads it gives the same outputs and the same future updates. The extra state records
+      ``kind``, so loading another kind's checkpoint raises a ``ValueError`` that says which
+      kind it holds. A subclass that adds extra state extends ``get_extra_state`` /
+      ``set_extra_state`` and calls ``super()`` first.
     """
 
     kind: ClassVar[str]
@@ -60,3 +72,15 @@ class Abstractor(nn.Module, ABC):
     def as_module(self, in_key: str, out_key: str = "cluster") -> TensorDictModule:
         """This abstractor as a ``TensorDictModule`` reading ``in_key``, writing ``out_key``."""
         return TensorDictModule(self, in_keys=[in_key], out_keys=[out_key])
+
+
+def checkpoint_kind(state_dict: Mapping[str, Any], prefix: str = "") -> str:
+    """The ``kind`` recorded in an abstractor's ``state_dict`` (under ``prefix``).
+
+    Lets a loader build the matching implementation before ``load_state_dict``.
+    """
+    extra = state_dict.get(prefix + "_extra_state")
+    if not isinstance(extra, Mapping) or "kind" not in extra:
+        raise ValueError(f"no abstractor state under {prefix + '_extra_state'!r}: is this an "
+                         f"abstractor's state_dict (and is the prefix right)?")
+    return str(extra["kind"])
