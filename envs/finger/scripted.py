@@ -105,9 +105,11 @@ class Recording:
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, surface=self.surface, mems=self.mems, label=self.label,
-                            repetition=self.repetition,
-                            **{f"summary_{k}": v for k, v in self.summary.items()})
+        arrays: dict[str, NDArray[np.generic]] = {
+            "surface": np.array(self.surface), "mems": self.mems, "label": self.label,
+            "repetition": self.repetition}
+        arrays.update({f"summary_{k}": v for k, v in self.summary.items()})
+        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
         tmp.replace(path)
 
     @classmethod
@@ -135,8 +137,9 @@ class ScriptedRecorder:
     def _hold(self, steps: int) -> tuple[float, float, int]:
         return (self.sim.physics.mcp_target_rad, self.sim.physics.tension_n, steps)
 
-    def _movement(self, kind: str) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
-        """Run one repetition; returns the unlabelled windows and the movement window."""
+    def perform(self, kind: str) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
+        """Run one repetition of ``kind``; returns the unlabelled windows and the movement
+        window (its physics trace is then ``self.sim.last_trace``)."""
         sim, rng = self.sim, self.rng
         lead: list[NDArray[np.float64]] = []
         home = sim.position(0.2, 0.1)
@@ -186,7 +189,7 @@ class ScriptedRecorder:
         fields: dict[str, list[float]] = {k: [] for k in ContactSummary.__dataclass_fields__}
         for r in range(repetitions):
             for kind in movements:
-                lead, movement = self._movement(kind)
+                lead, movement = self.perform(kind)
                 assert self.sim.last_trace is not None
                 summary = summarise_contact(self.sim.last_trace, self.sim.physics.dt_s)
                 for name in fields:

@@ -164,7 +164,7 @@ class MemsSensor:
             both = np.concatenate([prev, value], axis=0)
             frac = np.arange(1, up + 1) / up  # [up]
             lo, hi = both[:-1], both[1:]
-            shape = (-1,) + value.shape[1:]
+            shape = (-1, *value.shape[1:])
             if value.ndim == 1:
                 fine = lo[:, None] + (hi - lo)[:, None] * frac[None]
             else:

@@ -140,8 +140,9 @@ class FingerSimulation:
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue bit-exactly: RNGs, physics, sensor stream, faults."""
         data = self.physics.data
-        full = np.zeros(mujoco.mj_stateSize(self.physics.model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-        mujoco.mj_getState(self.physics.model, data, full, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        full = np.zeros(mujoco.mj_stateSize(self.physics.model, spec))
+        mujoco.mj_getState(self.physics.model, data, full, spec)
         return {"generator": self.generator.get_state(), "physics": full,
                 "warmstart": data.qacc_warmstart.copy(),
                 "commands": (self.physics.mcp_target_rad, self.physics.tension_n),

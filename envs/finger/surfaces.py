@@ -7,7 +7,7 @@ sampled on a fine grid (``GRID_UM``) along x for each y the sensor rows sit at, 
 per-surface seed: a surface is one physical sample, the same in every run.
 
 - gratings 320 and 480 um: plastic ridges across x, rounded square waves;
-- paper: a fine random texture (band-limited noise, no line);
+- paper: a fine random texture (fibre-scale band-limited noise, no line);
 - fine (0.6 mm) and coarse (1.2 mm) denim: twill weaves, quasi-periodic along x with jitter
   in yarn spacing and height, the twill's diagonal shifting the phase with y.
 """
@@ -57,8 +57,8 @@ class Surface:
 
 def grid_x_mm() -> FloatArray:
     """[n] the x positions (mm) the profiles are sampled at."""
-    n = int(round(LENGTH_MM * 1000.0 / GRID_UM))
-    return ORIGIN_MM + np.arange(n) * GRID_UM / 1000.0
+    n = round(LENGTH_MM * 1000.0 / GRID_UM)
+    return ORIGIN_MM + np.arange(n, dtype=np.float64) * (GRID_UM / 1000.0)
 
 
 def _grating(surface: Surface, x_um: FloatArray) -> FloatArray:
@@ -69,14 +69,18 @@ def _grating(surface: Surface, x_um: FloatArray) -> FloatArray:
 
 
 def _random(surface: Surface, x_um: FloatArray, rng: np.random.Generator) -> FloatArray:
-    # White noise smoothed by a Gaussian of the correlation length: a random texture whose
-    # spectrum falls off smoothly, with no line.
+    # Paper: fibre-scale roughness only. White noise band-passed by a difference of Gaussians
+    # (the correlation length minus 4x it), so there is no long-wavelength waviness, no line.
     noise = rng.standard_normal(x_um.size)
-    sigma = surface.period_um / GRID_UM
-    half = int(4 * sigma)
-    kernel = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
-    smooth = np.convolve(noise, kernel, mode="same")
-    return surface.amplitude_um * smooth / smooth.std()
+
+    def smooth(sigma_um: float) -> FloatArray:
+        sigma = sigma_um / GRID_UM
+        half = int(4 * sigma)
+        kernel = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
+        return np.convolve(noise, kernel / kernel.sum(), mode="same")
+
+    rough = smooth(surface.period_um) - smooth(4.0 * surface.period_um)
+    return surface.amplitude_um * rough / rough.std()
 
 
 def _weave(surface: Surface, x_um: FloatArray, y_um: float,
@@ -101,7 +105,7 @@ def _profile(surface: Surface, y_mm: float) -> FloatArray:
     key = (surface.name, round(y_mm, 6))
     if key not in _CACHE:
         x_um = (grid_x_mm() - ORIGIN_MM) * 1000.0
-        rng = np.random.default_rng([surface.seed, int(round(y_mm * 1000.0)) % (2**31)])
+        rng = np.random.default_rng([surface.seed, round(y_mm * 1000.0) % (2**31)])
         if surface.kind == "grating":
             h = _grating(surface, x_um)
         elif surface.kind == "random":
@@ -118,10 +122,10 @@ SURFACES: dict[str, Surface] = {
                 amplitude_um=100.0, seed=1),
         Surface("grating480", friction=0.35, kind="grating", period_um=480.0,
                 amplitude_um=100.0, seed=2),
-        Surface("paper", friction=0.4, kind="random", period_um=60.0, amplitude_um=6.0,
+        Surface("paper", friction=0.4, kind="random", period_um=30.0, amplitude_um=4.0,
                 seed=3),
         Surface("fine_textile", friction=0.45, kind="weave", period_um=600.0,
-                amplitude_um=90.0, jitter=0.06, seed=4),
+                amplitude_um=220.0, jitter=0.06, seed=4),
         Surface("coarse_textile", friction=0.5, kind="weave", period_um=1200.0,
                 amplitude_um=160.0, jitter=0.06, seed=5),
     )

@@ -1,0 +1,136 @@
+"""SimulatedFingerEnv: the simulated finger as a TorchRL environment (DESIGN 2.8, 2.10).
+
+One finger (``batch_size=[]``). Keys:
+
+- ``state``: long, 0..35, the 6 x 6 bins of the two normalised encoders;
+- ``encoders``: float [2], the normalised MCP and PDIP encoder readings (faults included);
+- ``mems``: float [16, 125], the MEMS window (mV) recorded during the step (at reset: the
+  positioning phase's last window);
+- ``reward`` [1]: always 0 (curiosity needs none; tasks add their own);
+- ``done``/``terminated``/``truncated`` [1]: always False (episodes are cut by tau_e).
+
+Actions: 0..7, the primitives of :data:`~envs.finger.simulation.PRIMITIVES`.
+The finger's physical state lives in the env (it cannot travel in the tensordict), so
+``state_dict`` carries everything as extra state: the generator, the MuJoCo state and the
+sensor's stream state. A trainer may call :attr:`simulation` (a
+:class:`~envs.finger.simulation.FingerSimulation`) directly for the same trajectories.
+
+Examples:
+    >>> env = SimulatedFingerEnv(surface="paper", seed=0)
+    >>> env.rollout(2)["next", "mems"].shape
+    torch.Size([2, 16, 125])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from envs.finger.faults import FaultConfig
+from envs.finger.sensor import N_CHANNELS
+from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
+
+
+def _to_torch(value: Any) -> Any:
+    """numpy arrays to tensors, recursively (so ``torch.load(weights_only=True)`` reads it)."""
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(value.copy())
+    if isinstance(value, dict):
+        return {k: _to_torch(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_to_torch(v) for v in value)
+    return value
+
+
+def _to_numpy(value: Any) -> Any:
+    if isinstance(value, torch.Tensor) and value.dtype != torch.uint8:
+        return value.numpy().copy()
+    if isinstance(value, dict):
+        return {k: _to_numpy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_to_numpy(v) for v in value)
+    return value
+
+
+class SimulatedFingerEnv(EnvBase):
+    """The tendon-driven finger with its 2x2 MEMS array over one surface.
+
+    Args:
+        config: the finger's configuration (defaults: DESIGN 2.8).
+        surface: surface name; overrides ``config.surface`` when given.
+        faults: injected faults; overrides ``config.faults`` when given.
+        seed: seed of start positions, faults and sensor noise.
+        device: TorchRL device (the simulation runs on the CPU).
+    """
+
+    batch_locked = True
+
+    def __init__(self, config: FingerConfig | None = None, *, surface: str | None = None,
+                 faults: FaultConfig | None = None, seed: int | None = None,
+                 device: str | torch.device = "cpu") -> None:
+        super().__init__(device=device, batch_size=torch.Size([]))
+        config = config if config is not None else FingerConfig()
+        if surface is not None:
+            config = dataclasses.replace(config, surface=surface)
+        if faults is not None:
+            config = dataclasses.replace(config, faults=faults)
+        self.config = config
+        self.simulation = FingerSimulation(config, seed=0 if seed is None else seed)
+        self._make_spec()
+        if seed is not None:
+            self.set_seed(seed)
+
+    def _make_spec(self) -> None:
+        d = self.device
+        self.observation_spec = Composite(
+            state=Categorical(self.config.n_states, shape=(), dtype=torch.long, device=d),
+            encoders=Bounded(0.0, 1.0, shape=(2,), dtype=torch.float32, device=d),
+            mems=Unbounded(shape=(N_CHANNELS, WINDOW_SAMPLES), dtype=torch.float32, device=d),
+            shape=(),
+        )
+        self.action_spec = Categorical(len(PRIMITIVES), shape=(), dtype=torch.long, device=d)
+        self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32, device=d)
+        flag = Categorical(2, shape=(1,), dtype=torch.bool, device=d)
+        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
+                                   truncated=flag.clone(), shape=())
+
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            seed = int(torch.empty((), dtype=torch.int64).random_().item())
+        self.simulation.seed(int(seed))
+
+    def _observation(self, encoders: np.ndarray, state: int, mems: np.ndarray) -> dict[str, Any]:
+        flag = torch.zeros(1, dtype=torch.bool, device=self.device)
+        return {
+            "state": torch.tensor(state, dtype=torch.long, device=self.device),
+            "encoders": torch.as_tensor(encoders, dtype=torch.float32, device=self.device),
+            "mems": torch.as_tensor(mems, dtype=torch.float32, device=self.device),
+            "done": flag, "terminated": flag.clone(), "truncated": flag.clone(),
+        }
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        encoders, state, mems = self.simulation.reset()
+        return TensorDict(self._observation(encoders, state, mems), batch_size=(),
+                          device=self.device)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = int(tensordict.get("action").item())
+        encoders, state, mems = self.simulation.step(action)
+        out = self._observation(encoders, state, mems)
+        out["reward"] = torch.zeros(1, dtype=torch.float32, device=self.device)
+        return TensorDict(out, batch_size=(), device=self.device)
+
+    # The finger's physics and the generators are in no state_dict by themselves (DESIGN 5).
+    def get_extra_state(self) -> dict[str, Any]:
+        return _to_torch(self.simulation.get_state())
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        restored = _to_numpy(state)
+        restored["generator"] = state["generator"]
+        self.simulation.set_state(restored)

@@ -1,0 +1,148 @@
+"""Shared by the finger figures (6, 7, 11): scripted recordings, spectra, k-means accuracy.
+
+The recordings come from :func:`envs.finger.scripted.record_scripted` (cached under
+``checkpoints/runs/finger-recordings`` unless ``--no-cache``). Channels are chosen
+automatically by :func:`tactile_rl.transforms.channel_selection.select_channels` from the
+recordings themselves (contact = tap and slide windows, no contact = free windows), the
+paper's "three best performing channels". Spectra come from ``SpectrumTransform`` run over each
+recording's whole stream (so its 0.5 Hz high-pass sees the stream as on the platform), in dB:
+k-means on amplitude spectra is dominated by the few low-frequency bins of the pressure
+change and separated surfaces poorly (measured: 45-51% on the 7 classes of Figure 11).
+
+k-means here is Lloyd's algorithm with k-means++ starts, the best of ``n_init`` restarts by
+inertia, with a seeded numpy generator. (The signal branch's ``KMeansAbstractor`` was not
+yet committed when this was written; it clusters online per episode, while the figures need
+one batch clustering of a fixed data set.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from envs.finger.scripted import MOVEMENTS, Recording, record_scripted
+from envs.finger.surfaces import SURFACES
+from tactile_rl.transforms.channel_selection import select_channels
+from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
+
+DEFAULT_CACHE = Path("checkpoints/runs/finger-recordings")
+PAPER_PEAKS_HZ: dict[str, float | None] = {
+    "grating320": 55.0, "grating480": 30.0, "paper": None,
+    "fine_textile": 25.0, "coarse_textile": 12.0}
+"""The slide peaks the paper reports (section 3.2.1); paper: no peak."""
+
+
+def add_common_arguments(parser: argparse.ArgumentParser, repetitions: int = 50) -> None:
+    parser.add_argument("--quick", action="store_true",
+                        help="a tiny budget (4 repetitions) that runs in seconds, for tests")
+    parser.add_argument("--repetitions", type=int, default=repetitions,
+                        help="scripted repetitions of each movement per surface")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("figures"),
+                        help="folder for the PNG and JSON")
+    parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE,
+                        help="folder for cached recordings")
+    parser.add_argument("--no-cache", action="store_true", help="record afresh, keep nothing")
+
+
+def repetitions_of(args: argparse.Namespace) -> int:
+    reps = 4 if args.quick else int(args.repetitions)
+    if reps < 1:
+        raise ValueError(f"--repetitions must be >= 1, got {reps}")
+    return reps
+
+
+def record_all(repetitions: int, seed: int, cache: Path | None) -> dict[str, Recording]:
+    """The scripted recordings of every surface."""
+    return {name: record_scripted(name, repetitions, seed=seed, cache_dir=cache)
+            for name in SURFACES}
+
+
+def _joined(recording: Recording, labels: Sequence[int]) -> torch.Tensor:
+    windows = recording.mems[np.isin(recording.label, labels)]
+    return torch.from_numpy(np.concatenate(list(windows), axis=1)).to(torch.float64)
+
+
+def choose_channels(recordings: dict[str, Recording], n: int = 3) -> tuple[int, ...]:
+    """The ``n`` best channels by contact-band SNR over all recordings."""
+    contact = torch.cat([_joined(r, [1, 2]) for r in recordings.values()], dim=1)
+    free = torch.cat([_joined(r, [0]) for r in recordings.values()], dim=1)
+    return select_channels(contact, free, num_selected=n)
+
+
+def movement_spectra(recording: Recording, channels: tuple[int, ...], log: bool = True
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Spectra of the movement windows: ``([M, channels, 63], labels [M])``."""
+    transform = SpectrumTransform(SpectrumConfig(channels=channels, log=log))
+    spectra = torch.stack([transform.spectrum(torch.from_numpy(w)) for w in recording.mems])
+    keep = recording.label >= 0
+    return spectra[torch.from_numpy(keep)].numpy(), recording.label[keep]
+
+
+def frequencies_hz() -> np.ndarray:
+    return SpectrumConfig().frequencies_hz().numpy()
+
+
+def _squared_distances(x: np.ndarray, means: np.ndarray) -> np.ndarray:
+    """[n, k] squared Euclidean distances of the rows of x to the means."""
+    d2 = (x * x).sum(1)[:, None] - 2.0 * x @ means.T + (means * means).sum(1)[None]
+    return np.maximum(d2, 0.0)
+
+
+def kmeans(x: np.ndarray, k: int, seed: int = 0, n_init: int = 10, max_iter: int = 200
+           ) -> np.ndarray:
+    """Cluster labels of the rows of ``x`` [n, d]: the best of ``n_init`` k-means++ runs."""
+    if not 1 <= k <= len(x):
+        raise ValueError(f"k must be in [1, {len(x)}], got {k}")
+    data = np.asarray(x, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    best_inertia, best_labels = np.inf, np.zeros(len(data), dtype=np.int64)
+    for _ in range(n_init):
+        means = data[[rng.integers(len(data))]]
+        for _ in range(k - 1):  # k-means++: the next mean with probability ~ d^2
+            d2 = _squared_distances(data, means).min(1)
+            total = float(d2.sum())
+            pick = int(rng.choice(len(data), p=d2 / total)) if total > 0 else \
+                int(rng.integers(len(data)))
+            means = np.vstack([means, data[pick:pick + 1]])
+        for _ in range(max_iter):  # Lloyd
+            d2 = _squared_distances(data, means)
+            labels = d2.argmin(1)
+            counts = np.bincount(labels, minlength=k)
+            sums = np.zeros_like(means)
+            np.add.at(sums, labels, data)
+            new = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], means)
+            for j in np.flatnonzero(counts == 0):  # re-seed from the farthest point
+                new[j] = data[d2[np.arange(len(data)), labels].argmax()]
+            if np.array_equal(new, means):
+                break
+            means = new
+        inertia = float(_squared_distances(data, means)[np.arange(len(data)), labels].sum())
+        if inertia < best_inertia:
+            best_inertia, best_labels = inertia, labels
+    return best_labels
+
+
+def majority_prediction(clusters: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Each sample's predicted class: the majority true class of its cluster."""
+    prediction = np.empty_like(truth)
+    for c in np.unique(clusters):
+        members = clusters == c
+        prediction[members] = np.bincount(truth[members]).argmax()
+    return prediction
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2))
+
+
+__all__ = ["MOVEMENTS", "PAPER_PEAKS_HZ", "add_common_arguments", "choose_channels",
+           "frequencies_hz", "kmeans", "majority_prediction", "movement_spectra", "record_all",
+           "repetitions_of", "write_json"]
