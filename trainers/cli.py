@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("trainers.demo", "learn a chain-walk model from a random walk and solve its goal"),
+    "reproduce": ("trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
 }
 """name -> (module with add_arguments/run, one-line help)."""
 

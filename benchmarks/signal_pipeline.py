@@ -9,22 +9,15 @@
     (best of 10 greedy k-means++ seedings);
 (c) one autoencoder update (the same data and update).
 
-Run: ``python benchmarks/signal.py [--threads N]``; without ``--threads`` it measures with
+Run: ``python benchmarks/signal_pipeline.py [--threads N]``; without ``--threads`` it measures with
 torch's default intra-op threads and then with one. On a busy machine two threads can be far
 slower than one (they wait for each other); each block says which was used and the load.
 """
 
 from __future__ import annotations
 
-import os
-import sys
-
-# Run as ``python benchmarks/signal.py``, this file's folder comes first on sys.path, and this
-# file would shadow the standard library's ``signal`` module (which scipy and torch import).
-if sys.path and os.path.abspath(sys.path[0] or ".") == os.path.dirname(os.path.abspath(__file__)):
-    sys.path.pop(0)
-
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable

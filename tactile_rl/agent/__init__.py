@@ -1,0 +1,12 @@
+"""The curious agent: module kinds, call-stack execution and end-of-episode learning."""
+
+from __future__ import annotations
+
+from tactile_rl.agent.agent import CURIOUS, TASK, CuriousAgent, EpisodeResult
+from tactile_rl.agent.config import AgentConfig
+from tactile_rl.agent.engine import EpisodeRecord, EpisodeRunner
+from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.world import Observation, World
+
+__all__ = ["CURIOUS", "TASK", "AgentConfig", "CuriousAgent", "EpisodeRecord", "EpisodeResult",
+           "EpisodeRunner", "ModuleLayout", "Observation", "World"]

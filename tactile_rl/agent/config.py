@@ -1,0 +1,82 @@
+"""The agent's configuration: Table 1's learning parameters and the execution choices.
+
+The defaults pin down what the paper leaves open as DESIGN 2.0-2.4 describes; each choice has
+its literal reading as an alternative (``literal()``), so the comparison can be rerun.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Literal
+
+from tactile_rl.config import ModelConfig, check_choice, check_unit_interval
+
+ExSkillActions = Literal["primitives", "primitives+explorer", "primitives+explorer+inskills"]
+EX_SKILL_ACTIONS: tuple[str, ...] = ("primitives", "primitives+explorer",
+                                     "primitives+explorer+inskills")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Parameters of the curious agent (paper section 2.1, Table 1; DESIGN 2.1-2.4)."""
+
+    k: int = 4
+    """Number of inSkills (= abstractor clusters)."""
+    epsilon: float = 0.1
+    """epsilon-greedy exploration rate (section 2.1.3)."""
+    gamma: float = 0.95
+    """Discount factor."""
+    r_x: float = 0.1
+    """The progressor's fixed reward for calling the explorer (0.1 chain walk, 0.2 finger)."""
+    tau_e: int = 25
+    """Episode length in primitive steps."""
+    tau_z: int = 25
+    """Maximum primitive steps of a module call (its callees' steps included)."""
+    model: ModelConfig = field(default_factory=ModelConfig)
+    """The Markov model's update weights."""
+    caller_cuts_callee: bool = False
+    """Literal reading: a caller whose condition occurs during a call cuts the callee at once.
+    Default (DESIGN 2.1): calls are atomic and the caller checks its condition on return."""
+    progressor_reward_per_step: bool = True
+    """The progressor's reward is a rate paid on every primitive step of the call (DESIGN 2.4).
+    False: paid once per call (literal reading)."""
+    explorer_optimism: bool = True
+    """An untried primitive counts as a step to an unvisited state for the explorer (reward
+    1, termination 1; DESIGN 2.4). False: no optimism (literal reading)."""
+    ex_skill_actions: ExSkillActions = "primitives"
+    """The exSkill's static action set (task mode)."""
+    ex_skill_epsilon: float = 0.1
+    """epsilon of every module during the task phase (the paper keeps epsilon-greedy on)."""
+    max_policy_iterations: int = 50
+    """Cap on LSPI's policy-iteration steps per solve."""
+
+    def __post_init__(self) -> None:
+        if int(self.k) != self.k or self.k < 1:
+            raise ValueError(f"k must be an integer >= 1, got {self.k!r}")
+        check_unit_interval("epsilon", self.epsilon)
+        check_unit_interval("ex_skill_epsilon", self.ex_skill_epsilon)
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"gamma must be in [0, 1), got {self.gamma!r}")
+        if self.r_x < 0:
+            raise ValueError(f"r_x must be >= 0, got {self.r_x!r}")
+        for name in ("tau_e", "tau_z", "max_policy_iterations"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        check_choice("ex_skill_actions", self.ex_skill_actions, EX_SKILL_ACTIONS)
+
+    @classmethod
+    def finger(cls, **overrides: object) -> AgentConfig:
+        """Table 1's tactile-platform column: k = 5, r_x = 0.2, tau_e = tau_z = 20, w_f = 0."""
+        values: dict[str, object] = {"k": 5, "r_x": 0.2, "tau_e": 20, "tau_z": 20,
+                                     "model": ModelConfig.finger()}
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
+    def literal(self) -> AgentConfig:
+        """The literal reading of the paper that DESIGN 2.0 compares against: callers cut
+        callees, Eq. 10 as a plain sum, rewards paid once per call, no explorer optimism."""
+        return dataclasses.replace(
+            self, caller_cuts_callee=True, progressor_reward_per_step=False,
+            explorer_optimism=False, model=dataclasses.replace(self.model, progress="sum"))

@@ -1,0 +1,231 @@
+"""The execution engine: modules calling modules through a call stack (DESIGN 2.1-2.2).
+
+* A module on the call stack is never available (no direct or indirect recursion).
+* Calls are atomic: after each primitive step only the module on top checks its own
+  termination; when it returns, its caller checks its own condition on the events of the
+  whole call (or its tau_z) and may terminate in turn. No caller cuts a callee (the literal
+  reading, ``caller_cuts_callee``, is selectable).
+* A caller that continues decides again in the same time step (a call costs no step).
+* A tau_z ending is a failure for inSkills and exSkills: their last (s, a) gets ``-w_f``.
+* Every primitive step gives a sample; every call gives one with its duration and events,
+  calls cut by the episode end included (without a failure penalty).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from tactile_rl.agent.config import AgentConfig
+from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.world import World
+from tactile_rl.abstractors import Abstractor
+
+OWN, TAU_Z = "own", "tau_z"
+
+
+@dataclass
+class Frame:
+    """A module running on the call stack."""
+
+    module: int
+    action: int | None  # the action that called it; None for the top-level module
+    start_state: int
+    steps: int = 0
+    clusters: set[int] = field(default_factory=set)
+    external_reward: float = 0.0
+    goal: bool = False
+    last_sample: int = -1  # index of the sample of its last (s, a)
+
+
+@dataclass
+class EpisodeRecord:
+    """What one episode produced, in time order."""
+
+    state: list[int] = field(default_factory=list)
+    action: list[int] = field(default_factory=list)
+    next_state: list[int] = field(default_factory=list)
+    duration: list[int] = field(default_factory=list)
+    reward: list[np.ndarray] = field(default_factory=list)  # [tracked] per sample
+    termination: list[np.ndarray] = field(default_factory=list)
+    failure: list[np.ndarray] = field(default_factory=list)
+    truths: list[torch.Tensor] = field(default_factory=list)  # abstractor update inputs
+    visited: list[int] = field(default_factory=list)  # states after every primitive step
+    clusters: list[int] = field(default_factory=list)
+    calls: list[tuple[int, int, int, str]] = field(default_factory=list)
+    """(caller module, called module, duration, how it ended) for every call."""
+    external_reward: float = 0.0
+    goals: int = 0
+
+    def samples(self) -> dict[str, torch.Tensor]:
+        n_tracked = self.reward[0].shape[0] if self.reward else 0
+        stack = (lambda rows: torch.from_numpy(np.stack(rows)) if rows
+                 else torch.zeros(0, n_tracked, dtype=torch.float64))
+        return {
+            "state": torch.tensor(self.state, dtype=torch.long),
+            "action": torch.tensor(self.action, dtype=torch.long),
+            "next_state": torch.tensor(self.next_state, dtype=torch.long),
+            "duration": torch.tensor(self.duration, dtype=torch.float64),
+            "reward": stack(self.reward), "termination": stack(self.termination),
+            "failure": stack(self.failure).bool(),
+        }
+
+
+class EpisodeRunner:
+    """Runs one episode of a single agent against a :class:`World`.
+
+    Args:
+        layout: module and action indices.
+        config: the agent's parameters.
+        abstractor: classifies each step's sensor reading online.
+        rng: the agent's own generator (decisions and tie-breaking).
+    """
+
+    def __init__(self, layout: ModuleLayout, config: AgentConfig, abstractor: Abstractor,
+                 rng: np.random.Generator) -> None:
+        self.layout = layout
+        self.config = config
+        self.abstractor = abstractor
+        self.rng = rng
+        self.allowed = layout.static_actions().numpy()  # [modules, actions]
+        self._tried = np.zeros((0, layout.n_actions), dtype=bool)
+
+    # -------------------------------------------------------------- decisions
+    def choose(self, module: int, state: int, on_stack: list[int], q: np.ndarray,
+               tried: np.ndarray, epsilon: float) -> int:
+        """epsilon-greedy over the module's available actions (section 2.1.3)."""
+        available = self.allowed[module].copy()
+        for m in on_stack:
+            action = self.layout.action_of_module(m)
+            if action is not None:
+                available[action] = False
+        candidates = np.flatnonzero(available)
+        if self.rng.random() < epsilon:
+            untried = candidates[~tried[state, candidates]]
+            pool = untried if untried.size else candidates
+            return int(pool[self.rng.integers(pool.size)])
+        values = q[module, state, candidates]
+        best = candidates[values >= values.max() - 1e-12]
+        return int(best[self.rng.integers(best.size)] if best.size > 1 else best[0])
+
+    def _termination(self, frame: Frame) -> str | None:
+        layout = self.layout
+        if frame.module == layout.progressor:
+            return None
+        if frame.module < layout.k and frame.module in frame.clusters:
+            return OWN
+        if frame.module >= layout.k + 2 and frame.goal:
+            return OWN
+        return TAU_Z if frame.steps >= self.config.tau_z else None
+
+    def _fails(self, module: int) -> bool:
+        return self.layout.tracked_column(module) is not None
+
+    # --------------------------------------------------------------- samples
+    def _event_vectors(self, clusters: set[int], external_reward: float,
+                       goal: bool) -> tuple[np.ndarray, np.ndarray]:
+        k, n_ex = self.layout.k, self.layout.n_ex_skills
+        hit = np.zeros(k + n_ex)
+        for c in clusters:
+            hit[c] = 1.0
+        reward, termination = hit.copy(), hit
+        reward[k:] = external_reward
+        termination[k:] = float(goal)
+        return reward, termination
+
+    def _add_sample(self, record: EpisodeRecord, s: int, a: int, s2: int, d: int,
+                    clusters: set[int], external_reward: float, goal: bool) -> int:
+        reward, termination = self._event_vectors(clusters, external_reward, goal)
+        record.state.append(s)
+        record.action.append(a)
+        record.next_state.append(s2)
+        record.duration.append(d)
+        record.reward.append(reward)
+        record.termination.append(termination)
+        record.failure.append(np.zeros(self.layout.n_tracked))
+        return len(record.state) - 1
+
+    def _end_call(self, record: EpisodeRecord, stack: list[Frame], state: int,
+                  how: str) -> None:
+        """Pop the top frame and record its call sample (and a tau_z failure)."""
+        frame = stack.pop()
+        if how == TAU_Z and self._fails(frame.module) and frame.last_sample >= 0:
+            column = self.layout.tracked_column(frame.module)
+            record.failure[frame.last_sample][column] = 1.0
+        if frame.action is None:  # the top-level module has no caller
+            return
+        index = self._add_sample(record, frame.start_state, frame.action, state, frame.steps,
+                                 frame.clusters, frame.external_reward, frame.goal)
+        caller = stack[-1]
+        caller.last_sample = index
+        self._tried[frame.start_state, frame.action] = True
+        record.calls.append((caller.module, frame.module, frame.steps, how))
+
+    def _unwind(self, record: EpisodeRecord, stack: list[Frame], state: int) -> None:
+        """After a primitive step: terminate frames from the top down (DESIGN 2.1)."""
+        if self.config.caller_cuts_callee:
+            # Literal reading: the lowest frame whose condition holds ends, cutting those above.
+            for depth, frame in enumerate(stack):
+                how = self._termination(frame)
+                if how is not None:
+                    while len(stack) > depth + 1:
+                        self._end_call(record, stack, state, "cut")
+                    self._end_call(record, stack, state, how)
+                    break
+        while stack:
+            how = self._termination(stack[-1])
+            if how is None:
+                return
+            self._end_call(record, stack, state, how)
+
+    # ---------------------------------------------------------------- episode
+    def run(self, world: World, top_module: int, q: np.ndarray, tried: np.ndarray,
+            epsilon: float) -> EpisodeRecord:
+        """One episode of tau_e primitive steps started by ``top_module``.
+
+        Args:
+            q: ``[modules, S, A]`` the current Q-values.
+            tried: ``[S, A]`` bool, pairs with a recorded transition; updated in place with
+                this episode's tries.
+        """
+        record = EpisodeRecord()
+        self._tried = tried
+        observation = world.reset()
+        state = observation.state
+        stack = [Frame(top_module, None, state)]
+        t = 0
+        while t < self.config.tau_e:
+            frame = stack[-1]
+            action = self.choose(frame.module, state, [f.module for f in stack], q, tried,
+                                 epsilon)
+            if not self.layout.is_primitive(action):
+                stack.append(Frame(self.layout.module_of_action(action), action, state))
+                continue  # the callee decides in the same time step
+            observation = world.step(action)
+            t += 1
+            cluster = int(self.abstractor(observation.sensor))
+            reward = observation.external_reward
+            goal = reward > 0.0
+            tried[state, action] = True
+            frame.last_sample = self._add_sample(record, state, action, observation.state, 1,
+                                                 {cluster}, reward, goal)
+            for f in stack:
+                f.steps += 1
+                f.clusters.add(cluster)
+                f.external_reward += reward
+                f.goal |= goal
+            state = observation.state
+            record.truths.append(observation.truth)
+            record.visited.append(state)
+            record.clusters.append(cluster)
+            record.external_reward += reward
+            record.goals += int(goal)
+            self._unwind(record, stack, state)
+            if not stack and t < self.config.tau_e:  # the top module ended: start again
+                state = world.reset().state
+                stack = [Frame(top_module, None, state)]
+        while len(stack) > 1:  # calls cut by the episode end: no failure penalty
+            self._end_call(record, stack, state, "cut")
+        return record

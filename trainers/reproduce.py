@@ -1,0 +1,35 @@
+"""``tactile-rl reproduce FIGURE``: regenerate one of the paper's figures from a real run.
+
+Each figure is a module of ``trainers.experiments`` with ``add_arguments(parser)`` and
+``run(args) -> int``; it writes a PNG and the JSON of its numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+FIGURES: dict[str, tuple[str, str]] = {
+    "fig6": ("trainers.experiments.fig6",
+             "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
+    "fig7": ("trainers.experiments.fig7",
+             "Fig. 7: k-means (k = 3, 4, 5) free/tap/slide accuracy per surface"),
+    "fig11": ("trainers.experiments.fig11",
+              "Fig. 11: 10-means accuracy over 7 classes, with the confusion matrix"),
+    "finger": ("trainers.experiments.finger_picture",
+               "a drawing of the simulated finger in its three movements (docs/finger.png)"),
+}
+"""figure name -> (module, one-line help)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    figures = parser.add_subparsers(dest="figure", metavar="FIGURE", required=True)
+    for name, (module_name, help_text) in FIGURES.items():
+        module = importlib.import_module(module_name)
+        figure = figures.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(figure)
+        figure.set_defaults(figure_run=module.run)
+
+
+def run(args: argparse.Namespace) -> int:
+    return int(args.figure_run(args))
