@@ -1,0 +1,84 @@
+"""Command-line options generated from frozen config dataclasses.
+
+Every field of a config becomes ``--field-name`` (underscores as dashes), typed from its
+default, with the field's docstring as help when available; the dataclass validates the
+values and names a bad field in its ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+def _field_docs(cls: type) -> dict[str, str]:
+    """The string literal under each field in the class body (its docstring)."""
+    try:
+        tree = ast.parse(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return {}
+    docs: dict[str, str] = {}
+    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    for node, following in zip(body, body[1:], strict=False):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(following, ast.Expr)
+                and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)):
+            docs[node.target.id] = " ".join(following.value.value.split())
+    return docs
+
+
+def add_config_arguments(parser: argparse.ArgumentParser | Any, cls: type, *,
+                         skip: tuple[str, ...] = (), title: str | None = None) -> None:
+    """Add one option per scalar field of ``cls`` (nested dataclasses are skipped)."""
+    group = parser.add_argument_group(title or cls.__name__)
+    docs = _field_docs(cls)
+    defaults = cls()
+    for field in dataclasses.fields(cls):
+        if field.name in skip:
+            continue
+        default = getattr(defaults, field.name)
+        flag = "--" + field.name.replace("_", "-")
+        help_text = docs.get(field.name, "") + f" (default: {default!r})"
+        if dataclasses.is_dataclass(default):
+            continue
+        if isinstance(default, bool):
+            group.add_argument(flag, type=_parse_bool, default=None, metavar="BOOL",
+                               help=help_text, dest=f"{cls.__name__}.{field.name}")
+        elif isinstance(default, tuple):
+            group.add_argument(flag, type=int, nargs="+", default=None, help=help_text,
+                               dest=f"{cls.__name__}.{field.name}", metavar="N")
+        else:
+            group.add_argument(flag, type=type(default), default=None, help=help_text,
+                               dest=f"{cls.__name__}.{field.name}",
+                               metavar=field.name.upper())
+
+
+def overrides_from_args(args: argparse.Namespace, cls: type) -> dict[str, Any]:
+    """The fields of ``cls`` given on the command line."""
+    prefix = cls.__name__ + "."
+    values = {}
+    for key, value in vars(args).items():
+        if key.startswith(prefix) and value is not None:
+            name = key[len(prefix):]
+            values[name] = tuple(value) if isinstance(value, list) else value
+    return values
+
+
+def _parse_bool(text: str) -> bool:
+    lowered = text.lower()
+    if lowered in ("1", "true", "yes", "on"):
+        return True
+    if lowered in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """``asdict`` with tuples kept as lists (JSON-friendly)."""
+    return dataclasses.asdict(config)
