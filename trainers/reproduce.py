@@ -10,6 +10,10 @@ import argparse
 import importlib
 
 FIGURES: dict[str, tuple[str, str]] = {
+    "fig3": ("trainers.experiments.fig3",
+             "Fig. 3: each module's reward, greedy action and max Q on the chain walk"),
+    "fig4": ("trainers.experiments.fig4",
+             "Fig. 4: intrinsic reward per inSkill, cluster boundaries, explorer episodes"),
     "fig6": ("trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
     "fig7": ("trainers.experiments.fig7",

@@ -1,0 +1,38 @@
+"""The exploration run behind Figures 3 and 4: made once, then reused from its run folder."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tactile_rl.agent import AgentConfig, CuriousAgent
+from trainers.checkpoint import load_checkpoint
+from trainers.explore import RUNS_ROOT, RunConfig, build, explore
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--inskills", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="20 episodes, for tests")
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help="the exploration run to plot (made if it does not exist yet)")
+    parser.add_argument("--out", type=Path, default=Path("figures"))
+
+
+def trained_run(args: argparse.Namespace) -> tuple[CuriousAgent, RunConfig, Path]:
+    """Load the run in ``--run-dir`` if it is complete with this config, else make it."""
+    episodes = 20 if args.quick else args.episodes
+    config = RunConfig(episodes=episodes, seed=args.seed, checkpoint_every=episodes,
+                       agent=AgentConfig(k=args.inskills))
+    run_dir = args.run_dir or RUNS_ROOT / f"figures-{config.default_name()}-{episodes}"
+    last = run_dir / "last.pt"
+    if last.is_file():
+        checkpoint = load_checkpoint(last)
+        if (RunConfig.from_dict(checkpoint["config"]) == config
+                and checkpoint["episode"] == episodes):
+            agent, _ = build(config)
+            agent.load_state_dict(checkpoint["agent"])
+            return agent, config, run_dir
+        raise ValueError(f"{run_dir} holds another run; pass another --run-dir")
+    return explore(config, run_dir), config, run_dir

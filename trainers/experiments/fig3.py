@@ -1,0 +1,103 @@
+"""``tactile-rl reproduce fig3``: every module's reward, greedy action and max Q (Fig. 3).
+
+After curious exploration on the chain walk (k = 4, 200 episodes by default), per module
+(the inSkills and the explorer): the reward region (the model's mean reward r_j over the
+transitions that arrive in each state; exp(-c) for the explorer), then the greedy action and
+max Q in every state when only primitives are allowed, and when the static action set (with
+modules) is allowed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import torch
+
+from tactile_rl.agent import CuriousAgent
+from trainers.experiments.chain_walk_run import add_run_arguments, trained_run
+from trainers.explore import module_name
+
+
+def action_name(agent: CuriousAgent, action: int) -> str:
+    if agent.layout.is_primitive(action):
+        return ("left", "right")[action]
+    return module_name(agent, agent.layout.module_of_action(action))
+
+
+def reward_regions(agent: CuriousAgent) -> list[list[float]]:
+    """Per module (inSkills, explorer): the mean reward of transitions arriving in each s'."""
+    model, k = agent.model, agent.config.k
+    support = model.support.double()  # [S, A, S]
+    arrivals = support.sum(dim=(0, 1)).clamp(min=1)
+    regions = [((model.r[j] * support).sum(dim=(0, 1)) / arrivals).tolist() for j in range(k)]
+    regions.append(torch.exp(-model.arrivals(slice(0, agent.layout.n_primitives))).tolist())
+    return regions
+
+
+def figure_data(agent: CuriousAgent) -> dict:
+    modules = list(range(agent.config.k)) + [agent.layout.explorer]
+    data: dict = {"modules": [module_name(agent, m) for m in modules],
+                  "reward": reward_regions(agent)}
+    for label, primitives_only in (("primitives_only", True), ("with_modules", False)):
+        result = agent.solve(primitives_only=primitives_only)
+        allowed = agent.layout.static_actions(primitives_only)
+        rows = []
+        for m in modules:
+            q = result.q[m].masked_fill(~allowed[m], float("-inf"))
+            rows.append({"greedy": [action_name(agent, int(a)) for a in result.policy[m]],
+                         "max_q": q.max(dim=-1).values.tolist()})
+        data[label] = rows
+    return data
+
+
+def plot(data: dict, path) -> None:
+    modules = data["modules"]
+    fig, axes = plt.subplots(3, len(modules), figsize=(3.2 * len(modules), 7), squeeze=False)
+    colours = {"left": "tab:blue", "right": "tab:red"}
+    for c, name in enumerate(modules):
+        states = range(1, len(data["reward"][c]) + 1)
+        axes[0, c].bar(states, data["reward"][c], color="grey")
+        axes[0, c].set_title(f"{name}: reward")
+        for r, label in ((1, "primitives_only"), (2, "with_modules")):
+            row = data[label][c]
+            bar_colours = [colours.get(g, "tab:green") for g in row["greedy"]]
+            axes[r, c].bar(states, row["max_q"], color=bar_colours)
+            for s, g in zip(states, row["greedy"], strict=True):
+                if g not in colours:
+                    axes[r, c].text(s, 0, g, rotation=90, fontsize=6, ha="center", va="bottom")
+            axes[r, c].set_title(f"{name}: max Q ({label.replace('_', ' ')})", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("state (red: right, blue: left, green: a module)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_run_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    agent, config, run_dir = trained_run(args)
+    data = {"run": str(run_dir), "episodes": config.episodes, **figure_data(agent)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "fig3.json").write_text(json.dumps(data, indent=1) + "\n")
+    plot(data, args.out / "fig3.png")
+    print(f"fig3: wrote {args.out / 'fig3.png'} and fig3.json (run {run_dir})")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
