@@ -29,6 +29,9 @@ lint: install
 
 bench: install
 	$(BIN)/python benchmarks/lspi.py
+	$(BIN)/python benchmarks/agent.py
+	$(BIN)/python benchmarks/signal_pipeline.py
+	$(BIN)/python benchmarks/finger_sim.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -107,3 +107,19 @@ def test_invalid_config_names_the_field(field, value):
 def test_noise_probabilities_summing_above_one_are_rejected():
     with pytest.raises(ValueError, match="p_reverse \\+ p_stay"):
         ChainWalkConfig(p_reverse=0.6, p_stay=0.5)
+
+
+def test_the_agent_world_gives_the_env_base_trajectory():
+    from envs.chain_world import ChainWalkWorld
+
+    actions = torch.randint(2, (300,), generator=torch.Generator().manual_seed(2))
+    env = ChainWalkEnv(batch_size=[], seed=8)
+    td = env.reset()
+    world = ChainWalkWorld(seed=8)
+    first = world.reset()
+    assert first.state == int(td["state"]) and int(first.sensor) == int(td["sensor"])
+    for action in actions:
+        td = env.step(td.set("action", action))["next"]
+        obs = world.step(int(action))
+        assert (obs.state, int(obs.sensor), obs.external_reward) == (
+            int(td["state"]), int(td["sensor"]), float(td["reward"]))

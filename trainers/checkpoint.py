@@ -50,10 +50,15 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as error:
+        message = str(error)
+        detail = next((line.strip() for line in message.splitlines()
+                       if "GLOBAL" in line or "Unsupported" in line), message.splitlines()[0])
+        if "GLOBAL" in message:
+            raise CheckpointError(
+                f"{path} was refused: it holds objects that loading would have to execute "
+                f"(only tensors and plain values are allowed): {detail}") from None
         raise CheckpointError(
-            f"{path} was refused: it holds objects that loading would have to execute "
-            f"(only tensors and plain values are allowed): {str(error).splitlines()[0]}"
-        ) from None
+            f"{path} is truncated or corrupted and cannot be read: {detail}") from None
     except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as error:
         raise CheckpointError(f"{path} is truncated or corrupted and cannot be read: "
                               f"{str(error).splitlines()[0]}") from None

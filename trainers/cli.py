@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("trainers.demo", "learn a chain-walk model from a random walk and solve its goal"),
+    "demo": ("trainers.demo", "the main job: curious exploration of the chain walk, Figs. 3-4"),
     "explore": ("trainers.explore", "curious exploration (checkpoints, metrics, --resume)"),
     "reproduce": ("trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
 }
@@ -38,7 +38,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except (ValueError, FileNotFoundError, FileExistsError) as error:  # bad input: say what, not a traceback
+    except (ValueError, FileNotFoundError, FileExistsError) as error:  # say what was wrong
         print(f"tactile-rl {args.command}: error: {error}", file=sys.stderr)
         return 2
 

@@ -1,4 +1,8 @@
-"""``tactile-rl demo``: learn a chain-walk model from a random walk, then solve the goal task.
+"""``tactile-rl demo``: the main job, curious exploration of the chain walk and its figures.
+
+By default it runs curious exploration (k = 4 inSkills, 200 episodes, seed 0) and writes
+Figures 3 and 4 to ``figures/`` (the run itself, with checkpoints and metrics, goes to
+``checkpoints/runs/``). ``--random-walk`` runs the earlier model-only demo instead:
 
 The random walk runs through the TorchRL env (``ChainWalkEnv.rollout`` with a seeded random
 policy); its transitions update an :class:`AugmentedMarkovModel` whose one tracked module
@@ -11,6 +15,7 @@ arrival), so those states print ``G``.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
@@ -21,6 +26,9 @@ from envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
 from tactile_rl.config import ModelConfig
 from tactile_rl.lspi import solve_model
 from tactile_rl.markov_model import AugmentedMarkovModel
+from trainers.experiments import fig3, fig4
+from trainers.experiments.chain_walk_run import trained_run
+from trainers.explore import read_metrics
 
 ARROWS = {"left": "<", "right": ">"}
 
@@ -65,11 +73,39 @@ def solve_goal_task(steps: int = 2000, seed: int = 0, episode_length: int = 25,
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--random-walk", action="store_true",
+                        help="learn a model from a random walk and solve the goal task instead")
     parser.add_argument("--steps", type=int, default=2000, help="random-walk length")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.random_walk:
+        return run_exploration(args)
+    return run_random_walk(args)
+
+
+def run_exploration(args: argparse.Namespace) -> int:
+    figure_args = argparse.Namespace(inskills=4, episodes=200, seed=args.seed, quick=False,
+                                     run_dir=None, out=args.out)
+    print("Curious exploration of the chain walk: k = 4 inSkills, 200 episodes "
+          f"(seed {args.seed})")
+    fig3.run(figure_args)
+    fig4.run(figure_args)
+    _, config, run_dir = trained_run(figure_args)
+    rows = read_metrics(run_dir / "metrics.csv")
+    last = config.chain_walk.n_states - 1
+    covered = next((r["episode"] for r in rows if int(r["furthest_so_far"]) == last), "never")
+    explorer = sum(r["progressor_greedy"] == "X" for r in rows[-50:])
+    print(f"whole chain first reached in episode {covered}; the progressor's greedy choice was "
+          f"the explorer in {explorer} of the last 50 episodes")
+    print(f"figures: {args.out / 'fig3.png'}, {args.out / 'fig4.png'} (numbers beside them "
+          f"as JSON); run: {run_dir}")
+    return 0
+
+
+def run_random_walk(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     policy, q, visits = solve_goal_task(args.steps, args.seed)

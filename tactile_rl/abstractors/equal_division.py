@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -40,6 +41,8 @@ class EqualDivision(Abstractor):
 
     def forward(self, x: Tensor) -> Tensor:
         """``x`` of shape ``[*B]`` or ``[*B, N]`` (then the range broadcasts over N)."""
+        if x.dim() == 0 and self.low.dim() == 0:  # one reading in the agent's inner loop
+            return torch.tensor(self.classify(float(x)))
         low, high, seen = self.low, self.high, self.seen
         if x.dim() > low.dim():
             low, high, seen = low.unsqueeze(-1), high.unsqueeze(-1), seen.unsqueeze(-1)
@@ -48,6 +51,15 @@ class EqualDivision(Abstractor):
         cluster = torch.floor((clipped - low) * self.num_clusters / width).long()
         cluster = cluster.clamp(0, self.num_clusters - 1)
         return torch.where(seen, cluster, torch.zeros_like(cluster))
+
+    def classify(self, x: float) -> int:
+        """The same binning for one reading of an unbatched abstractor, in plain floats."""
+        if not bool(self.seen):
+            return 0
+        low, high = float(self.low), float(self.high)
+        clipped = min(max(x, low), high)
+        cluster = math.floor((clipped - low) * self.num_clusters / (high - low + 1.0))
+        return min(max(cluster, 0), self.num_clusters - 1)
 
     def update(self, observations: Tensor) -> None:
         """Grow the range with true states of shape ``[*B, N]`` (or ``[N]`` unbatched)."""

@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.agent.world import World
-from tactile_rl.abstractors import Abstractor
 
 OWN, TAU_Z = "own", "tau_z"
 
@@ -61,8 +61,12 @@ class EpisodeRecord:
 
     def samples(self) -> dict[str, torch.Tensor]:
         n_tracked = self.reward[0].shape[0] if self.reward else 0
-        stack = (lambda rows: torch.from_numpy(np.stack(rows)) if rows
-                 else torch.zeros(0, n_tracked, dtype=torch.float64))
+
+        def stack(rows: list[np.ndarray]) -> torch.Tensor:
+            if not rows:
+                return torch.zeros(0, n_tracked, dtype=torch.float64)
+            return torch.from_numpy(np.stack(rows))
+
         return {
             "state": torch.tensor(self.state, dtype=torch.long),
             "action": torch.tensor(self.action, dtype=torch.long),

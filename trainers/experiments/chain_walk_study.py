@@ -85,7 +85,7 @@ def summarise(runs: list[dict[str, Any]], by_episode: int = 120) -> dict[str, An
     directions = [d for r in runs for d in r["direction"]]
     return {
         "runs": len(runs),
-        "covered_by_episode_%d" % by_episode: sum(c is not None and c <= by_episode
+        f"covered_by_episode_{by_episode}": sum(c is not None and c <= by_episode
                                                  for c in covered),
         "covered_in_200": len(reached),
         "median_covered_episode": statistics.median(reached) if reached else None,
@@ -114,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
             runs = [one_run(k, seed, args.episodes, literal) for seed in range(seeds)]
             summary = summarise(runs)
             results[f"{label}-k{k}"] = {"summary": summary, "runs": runs}
-            print(f"{label:8s} k={k:2d}: " + ", ".join(f"{key} {value if not isinstance(value, float) else round(value, 3)}" for key, value in summary.items()))
+            shown = {key: round(v, 3) if isinstance(v, float) else v
+                     for key, v in summary.items()}
+            print(f"{label:8s} k={k:2d}: " + ", ".join(f"{key} {v}" for key, v in shown.items()))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "chain_walk_study.json"
     path.write_text(json.dumps(results, indent=1) + "\n")

@@ -41,7 +41,7 @@ def reward_regions(agent: CuriousAgent) -> list[list[float]]:
 
 
 def figure_data(agent: CuriousAgent) -> dict:
-    modules = list(range(agent.config.k)) + [agent.layout.explorer]
+    modules = [*range(agent.config.k), agent.layout.explorer]
     data: dict = {"modules": [module_name(agent, m) for m in modules],
                   "reward": reward_regions(agent)}
     for label, primitives_only in (("primitives_only", True), ("with_modules", False)):

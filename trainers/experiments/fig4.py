@@ -58,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    agent, config, run_dir = trained_run(args)
+    _, config, run_dir = trained_run(args)
     rows = read_metrics(run_dir / "metrics.csv")
     data = {"run": str(run_dir), **figure_data(rows, config.agent.k, config.agent.r_x)}
     args.out.mkdir(parents=True, exist_ok=True)

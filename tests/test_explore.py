@@ -1,0 +1,139 @@
+"""Exploration runs: exact resume, safe checkpoints, and the CLI smoke runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from tactile_rl.agent import AgentConfig
+from trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from trainers.explore import RunConfig, explore
+
+
+def flat_tensors(tree, prefix=""):
+    if isinstance(tree, torch.Tensor):
+        yield prefix, tree
+    elif isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from flat_tensors(value, f"{prefix}/{key}")
+
+
+def test_resume_is_bit_exact(tmp_path):
+    config = RunConfig(episodes=30, seed=7, checkpoint_every=5, agent=AgentConfig(k=4))
+    explore(config, tmp_path / "straight")
+    explore(RunConfig(episodes=15, seed=7, checkpoint_every=5, agent=AgentConfig(k=4)),
+            tmp_path / "split")
+    explore(config, tmp_path / "split", resume=True)
+    straight = load_checkpoint(tmp_path / "straight" / "last.pt")
+    split = load_checkpoint(tmp_path / "split" / "last.pt")
+    tensors_a, tensors_b = dict(flat_tensors(straight)), dict(flat_tensors(split))
+    assert tensors_a.keys() == tensors_b.keys() and len(tensors_a) > 10
+    for key, value in tensors_a.items():
+        assert torch.equal(value, tensors_b[key]), key
+    assert straight["agent"]["_extra_state"] == split["agent"]["_extra_state"]
+    assert ((tmp_path / "straight" / "metrics.csv").read_text()
+            == (tmp_path / "split" / "metrics.csv").read_text())
+
+
+def test_resume_drops_metrics_rows_written_after_the_checkpoint(tmp_path):
+    config = RunConfig(episodes=12, seed=1, checkpoint_every=5)
+    explore(config, tmp_path / "a")
+    run = tmp_path / "b"
+    explore(RunConfig(episodes=7, seed=1, checkpoint_every=5), run)  # last.pt at episode 7
+    save_checkpoint(run / "last.pt", load_checkpoint(run / "checkpoint-5.pt"))  # killed at 7
+    explore(config, run, resume=True)
+    assert (tmp_path / "a" / "metrics.csv").read_text() == (run / "metrics.csv").read_text()
+
+
+def test_an_existing_run_is_not_overwritten_and_a_foreign_config_not_resumed(tmp_path):
+    explore(RunConfig(episodes=2), tmp_path)
+    with pytest.raises(FileExistsError, match="--resume"):
+        explore(RunConfig(episodes=2), tmp_path)
+    with pytest.raises(CheckpointError, match="another configuration"):
+        explore(RunConfig(episodes=4, seed=9), tmp_path, resume=True)
+
+
+def test_truncated_and_corrupted_checkpoints_give_clear_errors(tmp_path):
+    path = save_checkpoint(tmp_path / "c.pt", {"x": torch.arange(1000)})
+    data = path.read_bytes()
+    (tmp_path / "truncated.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        load_checkpoint(tmp_path / "truncated.pt")
+    (tmp_path / "garbage.pt").write_bytes(os.urandom(2048))
+    with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        load_checkpoint(tmp_path / "garbage.pt")
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+class RunsCode:
+    """Unpickling this would call os.system: a checkpoint must never do that."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
+    marker = tmp_path / "ran"
+    path = tmp_path / "evil.pt"
+    torch.save({"format_version": 1, "payload": RunsCode(marker)}, path)
+    with pytest.raises(CheckpointError, match="refused"):
+        load_checkpoint(path)
+    assert not marker.exists()
+
+
+def test_the_write_is_atomic(tmp_path, monkeypatch):
+    path = save_checkpoint(tmp_path / "last.pt", {"v": torch.tensor(1)})
+
+    def broken_save(*args, **kwargs):
+        raise KeyboardInterrupt  # the run is killed mid-write
+
+    monkeypatch.setattr(torch, "save", broken_save)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(path, {"v": torch.tensor(2)})
+    assert int(load_checkpoint(path)["v"]) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["last.pt"]
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "trainers.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+
+
+def test_cli_explore_and_resume_smoke(tmp_path):
+    run = tmp_path / "run"
+    done = cli("explore", "--episodes", "3", "--run-dir", str(run), "--quiet", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert json.loads((run / "config.json").read_text())["agent"]["k"] == 4
+    again = cli("explore", "--episodes", "5", "--run-dir", str(run), "--quiet", "--resume",
+                cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert len((run / "metrics.csv").read_text().splitlines()) == 6
+
+
+def test_cli_rejects_a_bad_field_by_name(tmp_path):
+    done = cli("explore", "--episodes", "3", "--w-p", "1.5", "--run-dir", str(tmp_path / "r"),
+               cwd=tmp_path)
+    assert done.returncode == 2 and "w_p must be in (0, 1]" in done.stderr
+    done = cli("explore", "--p-stay", "1.5", "--run-dir", str(tmp_path / "r"), cwd=tmp_path)
+    assert done.returncode == 2 and "p_stay" in done.stderr
+
+
+@pytest.mark.parametrize("figure", ["fig3", "fig4"])
+def test_cli_figures_quick(tmp_path, figure):
+    done = cli("reproduce", figure, "--quick", "--out", str(tmp_path / "out"),
+               "--run-dir", str(tmp_path / "run"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "out" / f"{figure}.png").stat().st_size > 1000
+    data = json.loads((tmp_path / "out" / f"{figure}.json").read_text())
+    assert data["run"] == str(tmp_path / "run")
