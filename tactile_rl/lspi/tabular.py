@@ -135,6 +135,7 @@ def _dense_evaluator(terms: TabularTerms) -> Callable[[Tensor], Tensor]:
     S, A = terms.R_sa.shape[-2:]
     R = terms.R_sa.reshape(-1, S, A)
     T = terms.dense_T().reshape(-1, S, A, S)
+    T_rows = T.reshape(-1, S * A, S)  # for Q = R + T V as one batched product
     eye = torch.eye(S, dtype=R.dtype)
 
     def evaluate(policy: Tensor) -> Tensor:
@@ -142,7 +143,7 @@ def _dense_evaluator(terms: TabularTerms) -> Callable[[Tensor], Tensor]:
         M_pi = T.gather(2, index).squeeze(2)  # [n, S, S]
         R_pi = R.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
         V = solve_linear(eye - M_pi, R_pi)  # [n, S]
-        return R + torch.matmul(T, V[:, None, :, None]).squeeze(-1)
+        return R + torch.bmm(T_rows, V.unsqueeze(-1)).reshape(R.shape)
 
     return evaluate
 
@@ -228,38 +229,28 @@ def model_terms(
 def _sparse_model_terms(p: Tensor, d: Tensor, reward: Tensor, termination: Tensor,
                         support: Tensor, *, gamma: float, rate: Tensor) -> TabularTerms:
     """:func:`model_terms` from the supported entries only (``reward``, ``termination``:
-    expanded views of shape ``[*B, M, S, A, S]``, never materialised)."""
+    broadcastable views of shape ``[*B, M, S, A, S]``; only their entries are read)."""
     model_batch = p.shape[:-3]
     n_modules, S, A = reward.shape[-4], p.shape[-3], p.shape[-2]
-    entries = torch.nonzero(support, as_tuple=True)  # (*b, s, a, s')
-    *b_idx, s, a, s_next = entries
-    p_e = p[entries]  # [E0]
-    d_e = d[entries]
-    r_e = reward.movedim(-4, -1)[entries]  # [E0, M]
-    z_e = termination.movedim(-4, -1)[entries]
+    n_model, n_pairs = math.prod(model_batch), S * A
+    flat_shape = (n_model, n_pairs * S)
+    b, flat = torch.nonzero(support.reshape(flat_shape), as_tuple=True)  # [E0] each
+    p_e = p.reshape(flat_shape)[b, flat]
+    d_e = d.reshape(flat_shape)[b, flat]
+    r_e = reward.reshape(n_model, n_modules, -1)[b, :, flat]  # [E0, M]
+    z_e = termination.reshape(n_model, n_modules, -1)[b, :, flat]
     scale = reward_scale(d_e.unsqueeze(-1), gamma, rate)  # [E0, M]
-    flat_model = (torch.zeros_like(s) if not b_idx
-                  else torch.stack(b_idx).T @ _strides(model_batch))  # [E0]
-    modules = torch.arange(n_modules)
-    problem = (flat_model.unsqueeze(-1) * n_modules + modules).reshape(-1)  # [E0 * M]
-    s_rep = s.repeat_interleave(n_modules)
-    a_rep = a.repeat_interleave(n_modules)
-    n_problems = math.prod(model_batch) * n_modules
-    R_sa = torch.zeros(n_problems, S, A, dtype=p.dtype)
-    R_sa.index_put_((problem, s_rep, a_rep), (p_e.unsqueeze(-1) * scale * r_e).reshape(-1),
-                    accumulate=True)  # Eq. 9
+    pair, s_next = flat // S, flat % S  # pair = s * A + a
+    problem = b.unsqueeze(-1) * n_modules + torch.arange(n_modules)  # [E0, M]
+    R_sa = torch.zeros(n_model * n_modules * n_pairs, dtype=p.dtype)
+    R_sa.index_add_(0, (problem * n_pairs + pair.unsqueeze(-1)).reshape(-1),
+                    (p_e.unsqueeze(-1) * scale * r_e).reshape(-1))  # Eq. 9
     continuation = (p_e.unsqueeze(-1) * gamma ** d_e.unsqueeze(-1) * (1.0 - z_e)).reshape(-1)
-    index = torch.stack([problem, s_rep, a_rep, s_next.repeat_interleave(n_modules)])
+    pair_rep = pair.unsqueeze(-1).expand(-1, n_modules).reshape(-1)
+    index = torch.stack([problem.reshape(-1), pair_rep // A, pair_rep % A,
+                         s_next.unsqueeze(-1).expand(-1, n_modules).reshape(-1)])
     return TabularTerms(R_sa=R_sa.reshape(*model_batch, n_modules, S, A), index=index,
                         continuation=continuation)
-
-
-def _strides(shape: Sequence[int]) -> Tensor:
-    """Row-major strides of ``shape``, to flatten multi-indices."""
-    strides = [1] * len(shape)
-    for i in range(len(shape) - 2, -1, -1):
-        strides[i] = strides[i + 1] * shape[i + 1]
-    return torch.tensor(strides, dtype=torch.long)
 
 
 def solve_model(
