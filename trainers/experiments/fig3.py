@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Sequence
 
 import matplotlib
 
@@ -20,6 +19,7 @@ import matplotlib.pyplot as plt
 import torch
 
 from tactile_rl.agent import CuriousAgent
+from trainers.experiments import run_as_script
 from trainers.experiments.chain_walk_run import add_run_arguments, trained_run
 from trainers.explore import module_name
 
@@ -93,11 +93,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))

@@ -12,8 +12,6 @@ the paper's and beside speed / period at the sliding speed measured at the MEMS 
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -22,6 +20,7 @@ from scipy.ndimage import median_filter
 
 from envs.finger.scripted import MOVEMENTS
 from envs.finger.surfaces import SURFACES
+from trainers.experiments import run_as_script
 from trainers.experiments.finger_data import (
     PAPER_PEAKS_HZ,
     add_common_arguments,
@@ -128,11 +127,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))

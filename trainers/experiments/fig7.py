@@ -10,12 +10,11 @@ reported for the best-inertia clustering of seed ``--seed`` and, as a spread, ov
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Sequence
 
 import numpy as np
 import torch
 
+from trainers.experiments import run_as_script
 from trainers.experiments.finger_data import (
     add_common_arguments,
     choose_channels,
@@ -77,11 +76,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))

@@ -8,8 +8,6 @@ over the surface; writes ``finger.png`` and the drawn joint angles as ``finger.j
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +15,7 @@ import numpy as np
 from envs.finger.model import MM, FingerGeometry
 from envs.finger.scripted import MOVEMENTS, ScriptedRecorder
 from envs.finger.simulation import FingerConfig
+from trainers.experiments import run_as_script
 from trainers.experiments.finger_data import write_json
 
 
@@ -87,11 +86,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))
