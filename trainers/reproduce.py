@@ -14,6 +14,8 @@ FIGURES: dict[str, tuple[str, str]] = {
              "Fig. 3: each module's reward, greedy action and max Q on the chain walk"),
     "fig4": ("trainers.experiments.fig4",
              "Fig. 4: intrinsic reward per inSkill, cluster boundaries, explorer episodes"),
+    "chain-walk-study": ("trainers.experiments.chain_walk_study",
+                         "issue 3's acceptance study: 20 seeds, pinned vs literal readings"),
     "fig6": ("trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
     "fig7": ("trainers.experiments.fig7",
