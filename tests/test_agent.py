@@ -219,3 +219,24 @@ def test_agent_state_dict_round_trip_continues_identically():
     for key, value in a.state_dict().items():
         if isinstance(value, torch.Tensor):
             assert torch.equal(value, b.state_dict()[key]), key
+
+
+def test_a_torchrl_rollout_with_the_agent_policy_equals_the_plain_loop():
+    from envs.chain_walk import ChainWalkEnv
+    from tactile_rl.agent.policy import agent_policy
+
+    config = AgentConfig(k=4)
+    plain = CuriousAgent(20, 2, config, EqualDivision(4), seed=11)
+    world = ChainWalkWorld(seed=21)
+    through_torchrl = CuriousAgent(20, 2, config, EqualDivision(4), seed=11)
+    env = ChainWalkEnv(seed=21)
+    policy = agent_policy(through_torchrl)
+    for _ in range(12):
+        expected = plain.run_episode(world).record
+        rollout = env.rollout(config.tau_e, policy=policy, break_when_any_done=False)
+        got = policy.module.end_episode(rollout[-1]["next"]).record
+        assert got.action == expected.action and got.visited == expected.visited
+        assert got.calls == expected.calls
+    for key, value in plain.state_dict().items():
+        if isinstance(value, torch.Tensor):
+            assert torch.equal(value, through_torchrl.state_dict()[key]), key

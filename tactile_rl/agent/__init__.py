@@ -6,7 +6,9 @@ from tactile_rl.agent.agent import CURIOUS, TASK, CuriousAgent, EpisodeResult
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.engine import EpisodeRecord, EpisodeRunner
 from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.policy import CuriousPolicy, agent_policy
 from tactile_rl.agent.world import Observation, World
 
-__all__ = ["CURIOUS", "TASK", "AgentConfig", "CuriousAgent", "EpisodeRecord", "EpisodeResult",
-           "EpisodeRunner", "ModuleLayout", "Observation", "World"]
+__all__ = ["CURIOUS", "TASK", "AgentConfig", "CuriousAgent", "CuriousPolicy", "EpisodeRecord",
+           "EpisodeResult", "EpisodeRunner", "ModuleLayout", "Observation", "World",
+           "agent_policy"]

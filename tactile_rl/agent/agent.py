@@ -79,17 +79,27 @@ class CuriousAgent(nn.Module):
     def run_episode(self, world: World, mode: str = CURIOUS) -> EpisodeResult:
         """One episode (started by the progressor, or by exSkill 0 in task mode), then the
         end-of-episode updates."""
+        top, epsilon = self._top_module(mode)
+        record = self.runner.run(world, top, self.q.numpy(), self._tried(), epsilon)
+        return self.end_episode(record)
+
+    def begin_episode(self, state: int, mode: str = CURIOUS) -> None:
+        """Start an episode step by step (``self.runner.next_action`` / ``observe``), for
+        loops the agent does not own; :class:`CuriousPolicy` uses it."""
+        top, epsilon = self._top_module(mode)
+        self.runner.begin(top, self.q.numpy(), self._tried(), epsilon, state)
+
+    def _top_module(self, mode: str) -> tuple[int, float]:
         if mode == CURIOUS:
-            top, epsilon = self.layout.progressor, self.config.epsilon
-        elif mode == TASK:
+            return self.layout.progressor, self.config.epsilon
+        if mode == TASK:
             if self.layout.n_ex_skills == 0:
                 raise ValueError("task mode needs an exSkill (n_ex_skills >= 1)")
-            top, epsilon = self.layout.ex_skill(0), self.config.ex_skill_epsilon
-        else:
-            raise ValueError(f"mode must be {CURIOUS!r} or {TASK!r}, got {mode!r}")
-        tried = (self.model.counts.sum(dim=-1) > 0).numpy().copy()
-        record = self.runner.run(world, top, self.q.numpy(), tried, epsilon)
-        return self.end_episode(record)
+            return self.layout.ex_skill(0), self.config.ex_skill_epsilon
+        raise ValueError(f"mode must be {CURIOUS!r} or {TASK!r}, got {mode!r}")
+
+    def _tried(self) -> np.ndarray:
+        return (self.model.counts.sum(dim=-1) > 0).numpy().copy()  # [S, A]
 
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
         """Model, then abstractor, then LSPI for every module (section 3.1.1)."""

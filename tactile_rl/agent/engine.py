@@ -21,7 +21,7 @@ import torch
 from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
-from tactile_rl.agent.world import World
+from tactile_rl.agent.world import Observation, World
 
 OWN, TAU_Z = "own", "tau_z"
 
@@ -194,42 +194,75 @@ class EpisodeRunner:
             tried: ``[S, A]`` bool, pairs with a recorded transition; updated in place with
                 this episode's tries.
         """
-        record = EpisodeRecord()
-        self._tried = tried
-        observation = world.reset()
-        state = observation.state
-        stack = [Frame(top_module, None, state)]
-        t = 0
-        while t < self.config.tau_e:
-            frame = stack[-1]
-            action = self.choose(frame.module, state, [f.module for f in stack], q, tried,
-                                 epsilon)
-            if not self.layout.is_primitive(action):
-                stack.append(Frame(self.layout.module_of_action(action), action, state))
-                continue  # the callee decides in the same time step
-            observation = world.step(action)
-            t += 1
-            cluster = int(self.abstractor(observation.sensor))
-            reward = observation.external_reward
-            goal = reward > 0.0
-            tried[state, action] = True
-            frame.last_sample = self._add_sample(record, state, action, observation.state, 1,
+        self.begin(top_module, q, tried, epsilon, world.reset().state)
+        while not self.done:
+            top_ended = self.observe(world.step(self.next_action()))
+            if top_ended and not self.done:  # the top module ended: start it again
+                self.restart(world.reset().state)
+        return self.finish()
+
+    # The same episode step by step, for loops the runner does not own (a TorchRL rollout).
+    def begin(self, top_module: int, q: np.ndarray, tried: np.ndarray, epsilon: float,
+              state: int) -> None:
+        """Start an episode in ``state``."""
+        self._record = EpisodeRecord()
+        self._tried, self._q, self._epsilon = tried, q, epsilon
+        self._top = top_module
+        self._stack = [Frame(top_module, None, state)]
+        self._state, self._t = state, 0
+        self._action: int | None = None
+
+    @property
+    def done(self) -> bool:
+        """Whether tau_e primitive steps have been taken."""
+        return self._t >= self.config.tau_e
+
+    def next_action(self) -> int:
+        """Decide (calling modules as needed, in the same time step) until a primitive."""
+        while True:
+            stack = self._stack
+            action = self.choose(stack[-1].module, self._state, [f.module for f in stack],
+                                 self._q, self._tried, self._epsilon)
+            if self.layout.is_primitive(action):
+                self._action = action
+                return action
+            stack.append(Frame(self.layout.module_of_action(action), action, self._state))
+
+    def observe(self, observation: Observation) -> bool:
+        """Record the outcome of :meth:`next_action`'s primitive; True if the top module
+        ended (the caller then resets the world and calls :meth:`restart`)."""
+        if self._action is None:
+            raise RuntimeError("observe() needs a primitive from next_action() first")
+        record, stack, state, action = self._record, self._stack, self._state, self._action
+        self._action = None
+        self._t += 1
+        cluster = int(self.abstractor(observation.sensor))
+        reward = observation.external_reward
+        goal = reward > 0.0
+        self._tried[state, action] = True
+        stack[-1].last_sample = self._add_sample(record, state, action, observation.state, 1,
                                                  {cluster}, reward, goal)
-            for f in stack:
-                f.steps += 1
-                f.clusters.add(cluster)
-                f.external_reward += reward
-                f.goal |= goal
-            state = observation.state
-            record.truths.append(observation.truth)
-            record.visited.append(state)
-            record.clusters.append(cluster)
-            record.external_reward += reward
-            record.goals += int(goal)
-            self._unwind(record, stack, state)
-            if not stack and t < self.config.tau_e:  # the top module ended: start again
-                state = world.reset().state
-                stack = [Frame(top_module, None, state)]
-        while len(stack) > 1:  # calls cut by the episode end: no failure penalty
-            self._end_call(record, stack, state, "cut")
-        return record
+        for f in stack:
+            f.steps += 1
+            f.clusters.add(cluster)
+            f.external_reward += reward
+            f.goal |= goal
+        self._state = observation.state
+        record.truths.append(observation.truth)
+        record.visited.append(self._state)
+        record.clusters.append(cluster)
+        record.external_reward += reward
+        record.goals += int(goal)
+        self._unwind(record, stack, self._state)
+        return not stack
+
+    def restart(self, state: int) -> None:
+        """Start the top module again after it ended (the world was reset to ``state``)."""
+        self._stack = [Frame(self._top, None, state)]
+        self._state = state
+
+    def finish(self) -> EpisodeRecord:
+        """Cut the calls still running (no failure penalty) and return the record."""
+        while len(self._stack) > 1:
+            self._end_call(self._record, self._stack, self._state, "cut")
+        return self._record
