@@ -42,7 +42,8 @@ class CuriousAgent(nn.Module):
         n_states: |S| of the world.
         n_primitives: P.
         config: learning parameters and execution choices.
-        abstractor: one cluster per inSkill (``abstractor.num_clusters == config.k``).
+        abstractor: one cluster per inSkill (``abstractor.num_clusters == config.k``); None
+            for an agent without inSkills (k = 0).
         n_ex_skills: externally rewarded modules (task mode).
         seed: seeds the agent's decision generator.
     """
@@ -53,11 +54,12 @@ class CuriousAgent(nn.Module):
     episode: Tensor  # () episodes completed
 
     def __init__(self, n_states: int, n_primitives: int, config: AgentConfig,
-                 abstractor: Abstractor, n_ex_skills: int = 0, seed: int = 0) -> None:
+                 abstractor: Abstractor | None, n_ex_skills: int = 0, seed: int = 0) -> None:
         super().__init__()
-        if abstractor.num_clusters != config.k:
-            raise ValueError(f"the abstractor has {abstractor.num_clusters} clusters but "
-                             f"k = {config.k}: one inSkill per cluster")
+        clusters = 0 if abstractor is None else abstractor.num_clusters
+        if clusters != config.k:
+            raise ValueError(f"the abstractor has {clusters} clusters but k = {config.k}: "
+                             f"one inSkill per cluster")
         self.config = config
         self.n_states = n_states
         self.layout = ModuleLayout(n_primitives, config.k, n_ex_skills, config.ex_skill_actions)
@@ -104,7 +106,7 @@ class CuriousAgent(nn.Module):
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
         """Model, then abstractor, then LSPI for every module (section 3.1.1)."""
         progress = self.model.update_episode(record.samples())[: self.config.k]
-        if record.truths:
+        if record.truths and self.abstractor is not None:
             self.abstractor.update(torch.stack([torch.as_tensor(x) for x in record.truths]))
         result = self.solve()
         self.q.copy_(result.q)

@@ -22,7 +22,8 @@ class AgentConfig:
     """Parameters of the curious agent (paper section 2.1, Table 1; DESIGN 2.1-2.4)."""
 
     k: int = 4
-    """Number of inSkills (= abstractor clusters)."""
+    """Number of inSkills (= abstractor clusters); 0 for an agent without inSkills (the
+    paper's "no modules" and "explorer only" agents of section 3.1.3)."""
     epsilon: float = 0.1
     """epsilon-greedy exploration rate (section 2.1.3)."""
     gamma: float = 0.95
@@ -52,8 +53,8 @@ class AgentConfig:
     """Cap on LSPI's policy-iteration steps per solve."""
 
     def __post_init__(self) -> None:
-        if int(self.k) != self.k or self.k < 1:
-            raise ValueError(f"k must be an integer >= 1, got {self.k!r}")
+        if int(self.k) != self.k or self.k < 0:
+            raise ValueError(f"k must be an integer >= 0, got {self.k!r}")
         check_unit_interval("epsilon", self.epsilon)
         check_unit_interval("ex_skill_epsilon", self.ex_skill_epsilon)
         if not 0.0 <= self.gamma < 1.0:

@@ -87,7 +87,7 @@ class EpisodeRunner:
         rng: the agent's own generator (decisions and tie-breaking).
     """
 
-    def __init__(self, layout: ModuleLayout, config: AgentConfig, abstractor: Abstractor,
+    def __init__(self, layout: ModuleLayout, config: AgentConfig, abstractor: Abstractor | None,
                  rng: np.random.Generator) -> None:
         self.layout = layout
         self.config = config
@@ -133,7 +133,8 @@ class EpisodeRunner:
         k, n_ex = self.layout.k, self.layout.n_ex_skills
         hit = np.zeros(k + n_ex)
         for c in clusters:
-            hit[c] = 1.0
+            if c >= 0:  # -1: no abstractor (k = 0)
+                hit[c] = 1.0
         reward, termination = hit.copy(), hit
         reward[k:] = external_reward
         termination[k:] = float(goal)
@@ -236,7 +237,7 @@ class EpisodeRunner:
         record, stack, state, action = self._record, self._stack, self._state, self._action
         self._action = None
         self._t += 1
-        cluster = int(self.abstractor(observation.sensor))
+        cluster = -1 if self.abstractor is None else int(self.abstractor(observation.sensor))
         reward = observation.external_reward
         goal = reward > 0.0
         self._tried[state, action] = True

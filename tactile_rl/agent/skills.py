@@ -1,0 +1,53 @@
+"""Saved skills: carry a curious agent's learned state into an agent that adds exSkills.
+
+A skill set is an exploration checkpoint's agent ``state_dict``. The task agent has the same
+states, primitives and inSkills, plus exSkills: its model tracks more modules and it solves
+more of them, so the saved tensors fill the leading part of its own (section 3.1.3: the
+inSkills, the model and the abstractor then keep learning in the task).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import torch
+
+from tactile_rl.agent.agent import CuriousAgent
+
+SHARED = ("model.counts", "model.p", "model.d")
+PER_TRACKED = ("model.r", "model.z", "model.q", "model.dq")
+PER_MODULE = ("q", "policy")
+
+
+def load_skills(agent: CuriousAgent, skills: Mapping[str, Any]) -> None:
+    """Copy a saved agent's learned state into ``agent`` (which may add exSkills).
+
+    Raises:
+        ValueError: the skill set was learned with another number of states, primitives or
+            inSkills, or with another kind of abstractor, than ``agent`` has.
+    """
+    S, A = agent.n_states, agent.layout.n_actions
+    saved_p = skills.get("model.p")
+    if not isinstance(saved_p, torch.Tensor) or saved_p.dim() != 3:
+        raise ValueError("this is not a skill set: it has no Markov model (model.p)")
+    saved_states, saved_actions = saved_p.shape[0], saved_p.shape[1]
+    k = agent.config.k
+    if saved_states != S:
+        raise ValueError(f"the skill set was learned on {saved_states} states; the task has {S}")
+    if saved_actions != A:
+        raise ValueError(
+            f"the skill set has {saved_actions - agent.layout.n_primitives - 1} inSkills over "
+            f"{saved_actions} actions; the task agent has k = {k} ({A} actions)")
+    state = agent.state_dict()
+    for key in SHARED:
+        state[key] = skills[key].clone()
+    tracked_k = agent.layout.k  # the saved agent tracks its k inSkills first
+    for key in PER_TRACKED:
+        state[key][:tracked_k] = skills[key][:tracked_k]
+    for key in PER_MODULE:
+        state[key][: k + 2] = skills[key][: k + 2]  # inSkills, explorer, progressor
+    for key, value in skills.items():
+        if key.startswith("abstractor."):
+            state[key] = value
+    agent.load_state_dict(state)
