@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import pickle
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -59,9 +58,10 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
                 f"(only tensors and plain values are allowed): {detail}") from None
         raise CheckpointError(
             f"{path} is truncated or corrupted and cannot be read: {detail}") from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as error:
+    except Exception as error:
+        first_line = (str(error).splitlines() or [type(error).__name__])[0]
         raise CheckpointError(f"{path} is truncated or corrupted and cannot be read: "
-                              f"{str(error).splitlines()[0]}") from None
+                              f"{type(error).__name__}: {first_line}") from None
     if not isinstance(data, dict) or "format_version" not in data:
         raise CheckpointError(f"{path} is not a tactile-rl checkpoint")
     if data["format_version"] != FORMAT_VERSION:

@@ -166,7 +166,7 @@ def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
             if episode % config.checkpoint_every == 0 or episode == config.episodes:
                 payload = {"config": config.to_dict(), "agent": agent.state_dict(),
                            "world": world.state_dict(), "episode": episode,
-                           "abstractor": agent.abstractor.kind}
+                           "abstractor": getattr(agent.abstractor, "kind", None)}
                 save_checkpoint(run_dir / f"checkpoint-{episode}.pt", payload)
                 save_checkpoint(last, payload)
     return agent
