@@ -14,6 +14,8 @@ FIGURES: dict[str, tuple[str, str]] = {
              "Fig. 3: each module's reward, greedy action and max Q on the chain walk"),
     "fig4": ("trainers.experiments.fig4",
              "Fig. 4: intrinsic reward per inSkill, cluster boundaries, explorer episodes"),
+    "fig5": ("trainers.experiments.fig5",
+             "Fig. 5: the goal task with and without skills learned by curiosity"),
     "chain-walk-study": ("trainers.experiments.chain_walk_study",
                          "issue 3's acceptance study: 20 seeds, pinned vs literal readings"),
     "fig6": ("trainers.experiments.fig6",
