@@ -59,7 +59,9 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
                 f"(only tensors and plain values are allowed): {detail}") from None
         raise CheckpointError(
             f"{path} is truncated or corrupted and cannot be read: {detail}") from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as error:
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, UnicodeDecodeError,
+            IndexError, KeyError, ValueError, TypeError) as error:
+        # Random bytes can fail anywhere inside the (restricted) unpickler.
         raise CheckpointError(f"{path} is truncated or corrupted and cannot be read: "
                               f"{str(error).splitlines()[0]}") from None
     if not isinstance(data, dict) or "format_version" not in data:

@@ -1,10 +1,15 @@
 """``tactile-rl explore``: curious exploration runs with checkpoints and exact resume.
 
+Two worlds: the chain walk (``--env chain-walk``, section 3.1) and the simulated finger
+(``--env finger-sim --surface coarse-textile``, section 3.2.2: Table 1's finger parameters,
+k-means on 3-channel spectra, or ``--abstractor autoencoder``).
+
 A run directory (default ``checkpoints/runs/<env>-k<k>-seed<seed>``) holds ``config.json``,
 ``metrics.csv`` (one row per episode), ``checkpoint-<episode>.pt`` every
 ``--checkpoint-every`` episodes and ``last.pt``. ``--resume`` continues from ``last.pt``
 bit-exactly: the agent, its generator, the abstractor, the model and the world's generator are
-all in the checkpoint, and metrics rows written after it are dropped before continuing.
+all in the checkpoint (on the finger also the physics, the sensor stream and the filter
+state), and metrics rows written after it are dropped before continuing.
 """
 
 from __future__ import annotations
@@ -22,14 +27,20 @@ from tqdm import tqdm
 
 from envs.chain_walk import ChainWalkConfig
 from envs.chain_world import ChainWalkWorld
-from tactile_rl.abstractors import EqualDivision
-from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult
+from envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
+from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
 from tactile_rl.config import ModelConfig
 from trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from trainers.config_cli import add_config_arguments, overrides_from_args
 
-ENVS = ("chain-walk",)
+ENVS = ("chain-walk", "finger-sim")
 RUNS_ROOT = Path("checkpoints/runs")
+ENV_ABSTRACTORS: dict[str, tuple[str, ...]] = {
+    "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder")}
+"""The abstractors each env can use; the first is its default."""
+QUICK_EPISODES = 5
+QUICK_CALIBRATION_REPETITIONS = 4
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,9 @@ class RunConfig:
     checkpoint_every: int = 50
     agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
     chain_walk: ChainWalkConfig = dataclasses.field(default_factory=ChainWalkConfig)
+    finger: FingerWorldConfig = dataclasses.field(default_factory=FingerWorldConfig)
+    abstractor: str = ""
+    """The abstractor (``ENV_ABSTRACTORS``); empty: the env's default."""
 
     def __post_init__(self) -> None:
         if self.env not in ENVS:
@@ -49,8 +63,20 @@ class RunConfig:
         for name in ("episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.abstractor and self.abstractor not in ENV_ABSTRACTORS[self.env]:
+            raise ValueError(f"abstractor must be one of {', '.join(ENV_ABSTRACTORS[self.env])} "
+                             f"for env {self.env}; got {self.abstractor!r}")
+
+    @property
+    def abstractor_kind(self) -> str:
+        """The abstractor actually used (the env's default when ``abstractor`` is empty)."""
+        return self.abstractor or ENV_ABSTRACTORS[self.env][0]
 
     def default_name(self) -> str:
+        if self.env == "finger-sim":
+            surface = self.finger.surface.replace("_", "-")
+            suffix = "" if self.abstractor_kind == "kmeans" else f"-{self.abstractor_kind}"
+            return f"{self.env}-{surface}-k{self.agent.k}{suffix}-seed{self.seed}"
         return f"{self.env}-k{self.agent.k}-seed{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
@@ -62,14 +88,30 @@ class RunConfig:
         agent["model"] = ModelConfig(**agent["model"])
         chain = dict(values["chain_walk"])
         chain["goal_states"] = tuple(chain["goal_states"])
+        finger = dict(values.get("finger", {}))  # runs made before the finger env have none
+        if "channels" in finger:
+            finger["channels"] = tuple(finger["channels"])
         return cls(**{**values, "agent": AgentConfig(**agent),
-                      "chain_walk": ChainWalkConfig(**chain)})
+                      "chain_walk": ChainWalkConfig(**chain),
+                      "finger": FingerWorldConfig(**finger)})
 
 
-def build(config: RunConfig) -> tuple[CuriousAgent, ChainWalkWorld]:
-    """The agent and its world for a run (seeded from ``config.seed``)."""
-    world = ChainWalkWorld(config.chain_walk, seed=config.seed)
-    abstractor = EqualDivision(config.agent.k)
+def build(config: RunConfig) -> tuple[CuriousAgent, World]:
+    """The agent and its world for a run (seeded from ``config.seed``).
+
+    On the finger the world records its calibration (channel selection, reference spectra)
+    first; the abstractor clusters the world's flattened spectra.
+    """
+    world: ChainWalkWorld | FingerWorld
+    abstractor: Abstractor
+    if config.env == "finger-sim":
+        world = FingerWorld(config.finger, seed=config.seed)
+        abstractor = make_abstractor(config.abstractor_kind, config.agent.k,
+                                     num_features=world.num_features,
+                                     seed=config.seed + 2_000_003)
+    else:
+        world = ChainWalkWorld(config.chain_walk, seed=config.seed)
+        abstractor = EqualDivision(config.agent.k)
     agent = CuriousAgent(world.n_states, world.n_primitives, config.agent, abstractor,
                          seed=config.seed + 1_000_003)
     return agent, world
@@ -79,10 +121,13 @@ METRIC_FIELDS_FIXED = ("episode", "progressor_calls", "explorer_calls", "progres
                        "states_visited", "furthest_state", "furthest_so_far", "boundaries")
 
 
-def metric_fields(agent: CuriousAgent) -> list[str]:
+def metric_fields(agent: CuriousAgent, env: str = "chain-walk") -> list[str]:
+    """The metrics CSV's columns (the finger adds each cluster's step count per episode)."""
     k, n_modules = agent.config.k, agent.layout.n_modules
+    extra = ["cluster_counts"] if env == "finger-sim" else []
     return (["episode"] + [f"intrinsic_reward_{j}" for j in range(k)]
-            + list(METRIC_FIELDS_FIXED[1:]) + [f"lspi_iterations_{m}" for m in range(n_modules)])
+            + list(METRIC_FIELDS_FIXED[1:]) + extra
+            + [f"lspi_iterations_{m}" for m in range(n_modules)])
 
 
 def module_name(agent: CuriousAgent, module: int) -> str:
@@ -96,7 +141,8 @@ def module_name(agent: CuriousAgent, module: int) -> str:
     return f"E{module - layout.k - 1}"
 
 
-def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int) -> dict:
+def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int,
+                env: str = "chain-walk") -> dict:
     record = result.record
     progressor_calls = [module_name(agent, called) for caller, called, _, _ in record.calls
                         if caller == agent.layout.progressor]
@@ -116,9 +162,31 @@ def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int
         row["boundaries"] = ";".join(repr(b) for b in abstractor.boundaries().tolist())
     else:
         row["boundaries"] = ""
+    if env == "finger-sim":
+        counts = [record.clusters.count(j) for j in range(agent.config.k)]
+        row["cluster_counts"] = ";".join(str(c) for c in counts)
     for m, iterations in enumerate(result.lspi.iterations.tolist()):
         row[f"lspi_iterations_{m}"] = iterations
     return row
+
+
+def stabilisation_episode(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
+    """The first episode from which every inSkill's intrinsic reward stays below ``r_x`` to
+    the end of the run (None if the last episode still has one at or above it)."""
+    episode = None
+    for row in rows:
+        below = all(float(row[f"intrinsic_reward_{j}"]) < r_x for j in range(k))
+        if not below:
+            episode = None
+        elif episode is None:
+            episode = int(row["episode"])
+    return episode
+
+
+def first_all_below(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
+    """The first episode in which every inSkill's intrinsic reward is below ``r_x``."""
+    return next((int(r["episode"]) for r in rows
+                 if all(float(r[f"intrinsic_reward_{j}"]) < r_x for j in range(k))), None)
 
 
 def read_metrics(path: Path) -> list[dict[str, str]]:
@@ -135,7 +203,7 @@ def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
     run_dir.mkdir(parents=True, exist_ok=True)
     metrics_path = run_dir / "metrics.csv"
     last = run_dir / "last.pt"
-    fields = metric_fields(agent)
+    fields = metric_fields(agent, config.env)
     rows: list[dict[str, str]] = []
     if resume:
         checkpoint = load_checkpoint(last)
@@ -160,7 +228,7 @@ def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
         for _ in tqdm(remaining, disable=quiet, desc=config.default_name(), unit="episode"):
             result = agent.run_episode(world)
             furthest = max(furthest, max(result.record.visited, default=-1))
-            writer.writerow(metrics_row(agent, result, furthest))
+            writer.writerow(metrics_row(agent, result, furthest, config.env))
             handle.flush()
             episode = int(agent.episode)
             if episode % config.checkpoint_every == 0 or episode == config.episodes:
@@ -174,39 +242,80 @@ def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="chain-walk", choices=ENVS)
-    parser.add_argument("--inskills", type=int, default=4, help="k, the number of inSkills")
-    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--inskills", type=int, default=None,
+                        help="k, the number of inSkills (default: 4 chain walk, 5 finger)")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="episodes to run (default: 200 chain walk, 100 finger)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--checkpoint-every", type=int, default=50)
+    parser.add_argument("--checkpoint-every", type=int, default=None,
+                        help="default: 50 chain walk, 25 finger")
+    parser.add_argument("--abstractor", default=None,
+                        choices=sorted({a for kinds in ENV_ABSTRACTORS.values() for a in kinds}),
+                        help="default: equal-division (chain walk), kmeans (finger)")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"a tiny budget for tests: {QUICK_EPISODES} episodes (and a "
+                             f"{QUICK_CALIBRATION_REPETITIONS}-repetition calibration on the "
+                             f"finger) unless given")
     parser.add_argument("--run-dir", type=Path, default=None,
-                        help="default: checkpoints/runs/<env>-k<k>-seed<seed>")
+                        help="default: checkpoints/runs/<env>[-<surface>]-k<k>-seed<seed>")
     parser.add_argument("--resume", action="store_true", help="continue from last.pt")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--literal", action="store_true",
                         help="the literal reading of the paper (DESIGN 2.0) instead of the "
                              "pinned choices")
-    add_config_arguments(parser, AgentConfig, skip=("k",), title="agent (Table 1)")
+    add_config_arguments(parser, AgentConfig, skip=("k",),
+                         title="agent (Table 1; the finger column with --env finger-sim)")
     add_config_arguments(parser, ModelConfig, title="Markov model (Table 1)")
     add_config_arguments(parser, ChainWalkConfig, title="chain walk")
+    add_config_arguments(parser, FingerWorldConfig, title="simulated finger (--env finger-sim)")
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
-    model = ModelConfig(**overrides_from_args(args, ModelConfig))
-    agent = AgentConfig(**{"k": args.inskills, "model": model,
-                           **overrides_from_args(args, AgentConfig)})
+    finger_env = args.env == "finger-sim"
+    model_overrides = overrides_from_args(args, ModelConfig)
+    model = ModelConfig.finger(**model_overrides) if finger_env else ModelConfig(**model_overrides)
+    k = args.inskills if args.inskills is not None else (5 if finger_env else 4)
+    agent_values = {"k": k, "model": model, **overrides_from_args(args, AgentConfig)}
+    agent = AgentConfig.finger(**agent_values) if finger_env else AgentConfig(**agent_values)
     if args.literal:
         agent = agent.literal()
-    chain = ChainWalkConfig(**overrides_from_args(args, ChainWalkConfig))
-    return RunConfig(env=args.env, episodes=args.episodes, seed=args.seed,
-                     checkpoint_every=args.checkpoint_every, agent=agent, chain_walk=chain)
+    chain_overrides = overrides_from_args(args, ChainWalkConfig)
+    finger_overrides = overrides_from_args(args, FingerWorldConfig)
+    if finger_env and chain_overrides:
+        raise ValueError(f"{', '.join(sorted(chain_overrides))}: chain-walk fields, but "
+                         f"--env is finger-sim")
+    if not finger_env and finger_overrides:
+        raise ValueError(f"{', '.join(sorted(finger_overrides))}: finger fields, but --env is "
+                         f"{args.env} (pass --env finger-sim)")
+    if finger_env and args.quick:
+        finger_overrides.setdefault("calibration_repetitions", QUICK_CALIBRATION_REPETITIONS)
+    episodes = args.episodes
+    if episodes is None:
+        episodes = QUICK_EPISODES if args.quick else (100 if finger_env else 200)
+    every = args.checkpoint_every
+    if every is None:
+        every = 25 if finger_env else 50
+    return RunConfig(env=args.env, episodes=episodes, seed=args.seed, checkpoint_every=every,
+                     agent=agent, chain_walk=ChainWalkConfig(**chain_overrides),
+                     finger=FingerWorldConfig(**finger_overrides),
+                     abstractor=args.abstractor or "")
 
 
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     run_dir = args.run_dir or RUNS_ROOT / config.default_name()
     torch.manual_seed(config.seed)  # nothing should draw from it; seeded in case a library does
+    if config.env == "finger-sim":
+        torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
     agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet)
     rows = read_metrics(run_dir / "metrics.csv")
+    if config.env == "finger-sim":
+        stable = stabilisation_episode(rows, config.agent.k, config.agent.r_x)
+        print(f"{len(rows)} episodes in {run_dir} ({config.finger.surface}, "
+              f"{config.abstractor_kind}); every intrinsic reward below r_x = "
+              f"{config.agent.r_x} from episode {stable if stable is not None else 'never'}; "
+              f"last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})")
+        return 0
     covered = next((int(r["episode"]) for r in rows
                     if int(r["furthest_so_far"]) == config.chain_walk.n_states - 1), None)
     print(f"{len(rows)} episodes in {run_dir}; whole chain first reached in episode "

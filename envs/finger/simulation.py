@@ -126,6 +126,8 @@ class FingerSimulation:
         self._fault_active = False
         self._stuck: FloatArray = np.zeros(2)
         self.last_trace: PhysicsTrace | None = None
+        self.last_positioning: FloatArray | None = None
+        """[16, 250] the whole MEMS record of the last reset's positioning (two windows)."""
         self.seed(seed)
 
     # ---- seeding and state -----------------------------------------------------------------
@@ -236,7 +238,8 @@ class FingerSimulation:
         pdip = c.pdip_start[0] + draws[1] * (c.pdip_start[1] - c.pdip_start[0])
         self._fault_active = (c.faults.encoder != "none"
                               and draws[2] < c.faults.episode_probability)
-        mems = self.position(float(mcp), float(pdip))[:, -WINDOW_SAMPLES:]
+        self.last_positioning = self.position(float(mcp), float(pdip))
+        mems = self.last_positioning[:, -WINDOW_SAMPLES:]
         self._stuck = self.true_encoders()
         encoders = self._read_encoders()
         return encoders, self.state_of(encoders), mems

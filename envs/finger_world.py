@@ -1,0 +1,227 @@
+"""The simulated finger as the agent's inner loop sees it (``tactile_rl.agent.World``).
+
+Each step runs one primitive of :class:`envs.finger.simulation.FingerSimulation` and turns its
+MEMS window into the spectrum the abstractor clusters (paper section 3.2.1, DESIGN 2.6): a
+:class:`~tactile_rl.transforms.SpectrumTransform` on the selected channels, whose 0.5 Hz
+high-pass and 50 Hz notch run as one stream over the whole session. The stream is never cut:
+the positioning at every episode start is fed through the filter too (its first window
+advances the filter, its last one is the reset's observation), as on the platform, where the
+sensor runs on between episodes.
+
+The channels are chosen once per world from a scripted calibration recording on the same
+surface (:mod:`envs.finger.scripted`): the ``n_channels`` best by contact-band SNR, contact =
+the tap and slide windows, no contact = the free windows (unless given by hand). The same
+recording gives the reference spectrum of each scripted movement class (free, tap, slide),
+used to name the inSkills by their nearest class.
+
+The world's ``state_dict`` holds everything needed to continue bit-exactly, as tensors and
+plain values only (``torch.load(weights_only=True)`` reads it): the physics, the sensor
+stream, the fault state, the generators and the filter state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from envs.finger.scripted import MOVEMENTS, Recording, record_scripted
+from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
+from envs.finger.surfaces import SURFACES
+from tactile_rl.agent.world import Observation
+from tactile_rl.transforms.channel_selection import select_channels
+from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
+
+SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
+"""The issue's hyphenated surface names (``coarse-textile``) -> the simulation's names."""
+
+
+def surface_name(name: str) -> str:
+    """The simulation's name of a surface given either way (``coarse-textile`` or
+    ``coarse_textile``); a clear error lists the known names otherwise."""
+    resolved = SURFACE_ALIASES.get(name, name)
+    if resolved not in SURFACES:
+        raise ValueError(f"surface must be one of {', '.join(SURFACE_ALIASES)} (or with "
+                         f"underscores); got {name!r}")
+    return resolved
+
+
+@dataclass(frozen=True)
+class FingerWorldConfig:
+    """The finger exploration's world: surface, primitives, spectrum and calibration."""
+
+    surface: str = "coarse_textile"
+    """Surface on the platform: grating320, grating480, paper, fine-textile, coarse-textile
+    (underscores or hyphens)."""
+    mcp_step_rad: float = 0.3
+    """How far a primitive ramps the MCP servo target."""
+    tension_step_n: float = 5.0
+    """How far a primitive ramps the tendon tension."""
+    anti_windup_rad: float = 0.03
+    """Before each primitive the MCP target is clipped to the actual angle +- this."""
+    channels: tuple[int, ...] = ()
+    """MEMS channels kept by hand; empty: the n_channels best from the calibration recording."""
+    n_channels: int = 3
+    """Channels chosen automatically (the paper: its 3 best)."""
+    calibration_repetitions: int = 20
+    """Scripted repetitions of each movement in the calibration recording."""
+    calibration_seed: int = 0
+    """Seed of the calibration recording."""
+    log_spectrum: bool = True
+    """Cluster dB spectra (20 log10 of the amplitude) rather than amplitudes."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "surface", surface_name(self.surface))
+        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
+        bad = [c for c in self.channels if not 0 <= c < 16]
+        if bad:
+            raise ValueError(f"channels must be MEMS channels 0..15, got {bad}")
+        if len(set(self.channels)) != len(self.channels):
+            raise ValueError(f"channels must not repeat, got {list(self.channels)}")
+        if int(self.n_channels) != self.n_channels or not 1 <= self.n_channels <= 16:
+            raise ValueError(f"n_channels must be an integer in [1, 16], got {self.n_channels!r}")
+        if int(self.calibration_repetitions) != self.calibration_repetitions or \
+                self.calibration_repetitions < 1:
+            raise ValueError(f"calibration_repetitions must be an integer >= 1, got "
+                             f"{self.calibration_repetitions!r}")
+        self.finger_config()  # the simulation validates its own fields
+
+    def finger_config(self) -> FingerConfig:
+        """The simulation's configuration."""
+        return FingerConfig(surface=self.surface, mcp_step_rad=self.mcp_step_rad,
+                            tension_step_n=self.tension_step_n,
+                            anti_windup_rad=self.anti_windup_rad)
+
+    def record_calibration(self) -> Recording:
+        """The scripted calibration recording on this surface."""
+        return record_scripted(self.surface, self.calibration_repetitions,
+                               seed=self.calibration_seed)
+
+
+def _joined(recording: Recording, labels: tuple[int, ...]) -> Tensor:
+    windows = recording.mems[np.isin(recording.label, labels)]
+    return torch.from_numpy(np.concatenate(list(windows), axis=1)).to(torch.float64)
+
+
+def calibrate_channels(recording: Recording, n_channels: int = 3) -> tuple[int, ...]:
+    """The ``n_channels`` best channels of a scripted recording (contact = tap and slide
+    windows, no contact = free windows), in increasing index order."""
+    tap, slide, free = (MOVEMENTS.index(m) for m in ("tap", "slide", "free"))
+    return select_channels(_joined(recording, (tap, slide)), _joined(recording, (free,)),
+                           num_selected=n_channels)
+
+
+def reference_spectra(recording: Recording, config: SpectrumConfig) -> Tensor:
+    """``[movements, D]`` float64, the mean flattened spectrum of each scripted movement class
+    (``MOVEMENTS`` order), the recording's whole stream run through one filter."""
+    transform = SpectrumTransform(config)
+    spectra = torch.stack([transform.spectrum(torch.from_numpy(w.astype(np.float64)))
+                           for w in recording.mems]).flatten(1).to(torch.float64)
+    labels = torch.from_numpy(recording.label)
+    return torch.stack([spectra[labels == j].mean(0) for j in range(len(MOVEMENTS))])
+
+
+def nearest_movements(centres: Tensor, references: Tensor) -> tuple[list[str], Tensor]:
+    """Each centre's nearest scripted movement class by Euclidean distance.
+
+    Args:
+        centres: ``[k, D]`` cluster centres (spectra).
+        references: ``[movements, D]`` from :func:`reference_spectra`.
+
+    Returns:
+        The class names (``MOVEMENTS``) and the ``[k, movements]`` distances.
+    """
+    distances = torch.cdist(centres.to(torch.float64), references.to(torch.float64))
+    return [MOVEMENTS[int(j)] for j in distances.argmin(-1)], distances
+
+
+# ---- plain, weights_only-safe copies of the simulation's state ----------------------------
+def to_plain(value: Any) -> Any:
+    """``value`` with numpy arrays as tagged tensors and numpy scalars as Python numbers."""
+    if isinstance(value, np.ndarray):
+        return {"__ndarray__": torch.from_numpy(value.copy())}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {key: to_plain(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return tuple(to_plain(item) for item in value)
+    if isinstance(value, list):
+        return [to_plain(item) for item in value]
+    return value
+
+
+def from_plain(value: Any) -> Any:
+    """The inverse of :func:`to_plain`."""
+    if isinstance(value, dict):
+        if set(value) == {"__ndarray__"}:
+            return value["__ndarray__"].numpy().copy()
+        return {key: from_plain(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return tuple(from_plain(item) for item in value)
+    if isinstance(value, list):
+        return [from_plain(item) for item in value]
+    return value
+
+
+class FingerWorld:
+    """One simulated finger, unbatched, for :class:`tactile_rl.agent.CuriousAgent`.
+
+    Args:
+        config: the world's configuration.
+        seed: seed of the simulation (start positions, faults, sensor noise).
+        calibration: the scripted recording to calibrate from (default: recorded now from
+            ``config``).
+    """
+
+    n_primitives = len(PRIMITIVES)
+
+    def __init__(self, config: FingerWorldConfig | None = None, seed: int = 0,
+                 calibration: Recording | None = None) -> None:
+        self.config = config if config is not None else FingerWorldConfig()
+        self.sim = FingerSimulation(self.config.finger_config(), seed=seed)
+        self.n_states = self.sim.config.n_states
+        recording = calibration if calibration is not None else self.config.record_calibration()
+        if recording.surface != self.config.surface:
+            raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
+                             f"of {self.config.surface!r}")
+        self.channels = self.config.channels or calibrate_channels(recording,
+                                                                   self.config.n_channels)
+        self.spectrum_config = SpectrumConfig(channels=self.channels,
+                                              log=self.config.log_spectrum, flatten=True)
+        self.transform = SpectrumTransform(self.spectrum_config)
+        self.references = reference_spectra(recording, self.spectrum_config)
+        self.num_features = self.transform.num_features
+
+    def _observe(self, state: int, mems: np.ndarray) -> Observation:
+        spectrum = self.transform.spectrum(torch.from_numpy(mems))  # [D] float32
+        return Observation(int(state), spectrum, spectrum, 0.0)
+
+    def reset(self) -> Observation:
+        """Position the finger at random encoders; the positioning runs through the filter."""
+        _, state, mems = self.sim.reset()
+        positioning = self.sim.last_positioning
+        assert positioning is not None
+        self.transform.filter(torch.from_numpy(positioning[:, :WINDOW_SAMPLES]))
+        return self._observe(state, mems)
+
+    def step(self, action: int) -> Observation:
+        """Run primitive ``action`` (0..7) for one MEMS window."""
+        _, state, mems = self.sim.step(action)
+        return self._observe(state, mems)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"simulation": to_plain(self.sim.get_state()),
+                "transform": dict(self.transform.state_dict()),
+                "channels": list(self.channels)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        channels = tuple(int(c) for c in state["channels"])
+        if channels != tuple(self.channels):
+            raise ValueError(f"this checkpoint's world used MEMS channels {list(channels)}, "
+                             f"this one {list(self.channels)}")
+        self.sim.set_state(from_plain(state["simulation"]))
+        self.transform.load_state_dict(state["transform"])
