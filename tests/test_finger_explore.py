@@ -1,0 +1,141 @@
+"""Curious exploration on the simulated finger: the world, the CLI, exact resume, the swap."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from envs.finger_world import FingerWorld, FingerWorldConfig, nearest_movements, surface_name
+from tactile_rl.agent import AgentConfig
+from trainers.checkpoint import load_checkpoint, save_checkpoint
+from trainers.explore import RunConfig, add_arguments, config_from_args, explore, read_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK_WORLD = FingerWorldConfig(calibration_repetitions=3)
+
+
+def finger_config(episodes: int, **changes) -> RunConfig:
+    values = {"env": "finger-sim", "episodes": episodes, "seed": 3, "checkpoint_every": 2,
+              "agent": AgentConfig.finger(tau_e=8, tau_z=8), "finger": QUICK_WORLD, **changes}
+    return RunConfig(**values)
+
+
+def flat_tensors(tree, prefix=""):
+    if isinstance(tree, torch.Tensor):
+        yield prefix, tree
+    elif isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from flat_tensors(value, f"{prefix}/{key}")
+    elif isinstance(tree, (list, tuple)):
+        for i, value in enumerate(tree):
+            yield from flat_tensors(value, f"{prefix}/{i}")
+
+
+def test_surface_names_accept_hyphens_and_reject_unknown_ones():
+    assert surface_name("coarse-textile") == "coarse_textile"
+    assert FingerWorldConfig(surface="fine-textile").surface == "fine_textile"
+    with pytest.raises(ValueError, match="surface must be one of"):
+        FingerWorldConfig(surface="velvet")
+    with pytest.raises(ValueError, match="channels"):
+        FingerWorldConfig(channels=(1, 1, 2))
+    with pytest.raises(ValueError, match="calibration_repetitions"):
+        FingerWorldConfig(calibration_repetitions=0)
+
+
+def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_path):
+    world = FingerWorld(QUICK_WORLD, seed=5)
+    assert len(world.channels) == 3 and world.num_features == 3 * 63
+    assert world.references.shape == (3, world.num_features)
+    names, _ = nearest_movements(world.references, world.references)
+    assert names == ["free", "tap", "slide"]
+    first = world.reset()
+    assert 0 <= first.state < 36 and first.sensor.shape == (189,)
+    for action in range(5):
+        world.step(action)
+    save_checkpoint(tmp_path / "w.pt", {"world": world.state_dict()})  # weights_only-safe
+    ahead = [world.step(a % 8) for a in range(4)] + [world.reset(), world.step(2)]
+    other = FingerWorld(QUICK_WORLD, seed=99)
+    other.load_state_dict(load_checkpoint(tmp_path / "w.pt")["world"])
+    again = [other.step(a % 8) for a in range(4)] + [other.reset(), other.step(2)]
+    for a, b in zip(ahead, again, strict=True):
+        assert a.state == b.state and torch.equal(a.sensor, b.sensor)
+
+
+def test_resume_equals_an_uninterrupted_finger_run(tmp_path):
+    explore(finger_config(6), tmp_path / "straight")
+    explore(finger_config(3), tmp_path / "split")
+    explore(finger_config(6), tmp_path / "split", resume=True)
+    straight = load_checkpoint(tmp_path / "straight" / "last.pt")
+    split = load_checkpoint(tmp_path / "split" / "last.pt")
+    tensors_a, tensors_b = dict(flat_tensors(straight)), dict(flat_tensors(split))
+    assert tensors_a.keys() == tensors_b.keys() and len(tensors_a) > 10
+    assert any(key.startswith("/world/simulation") for key in tensors_a)
+    assert any(key.startswith("/world/transform") for key in tensors_a)
+    for key, value in tensors_a.items():
+        assert torch.equal(value, tensors_b[key]), key
+    assert straight["agent"]["_extra_state"] == split["agent"]["_extra_state"]
+    assert ((tmp_path / "straight" / "metrics.csv").read_text()
+            == (tmp_path / "split" / "metrics.csv").read_text())
+    rows = read_metrics(tmp_path / "straight" / "metrics.csv")
+    assert [int(r["episode"]) for r in rows] == list(range(1, 7))
+    assert all(sum(map(int, r["cluster_counts"].split(";"))) == 8 for r in rows)
+
+
+def test_the_autoencoder_swap_runs_and_is_recorded(tmp_path):
+    config = finger_config(3, abstractor="autoencoder")
+    agent = explore(config, tmp_path)
+    assert agent.abstractor.kind == "autoencoder" and bool(agent.abstractor.trained)
+    checkpoint = load_checkpoint(tmp_path / "last.pt")
+    assert checkpoint["abstractor"] == "autoencoder"
+    assert RunConfig.from_dict(checkpoint["config"]) == config
+
+
+def test_bad_abstractor_for_the_env_is_named():
+    with pytest.raises(ValueError, match="abstractor must be one of kmeans, autoencoder"):
+        RunConfig(env="finger-sim", abstractor="equal-division")
+    with pytest.raises(ValueError, match="abstractor must be one of equal-division"):
+        RunConfig(abstractor="kmeans")
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    code = ("import sys; from trainers.explore import add_arguments, run; import argparse; "
+            "p = argparse.ArgumentParser(); add_arguments(p); "
+            "sys.exit(run(p.parse_args(sys.argv[1:])))")
+    return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True,
+                          text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+                          timeout=120)
+
+
+def test_cli_quick_finger_exploration_and_resume(tmp_path):
+    run = tmp_path / "run"
+    done = cli("--env", "finger-sim", "--surface", "coarse-textile", "--inskills", "5",
+               "--quick", "--run-dir", str(run), "--quiet", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "5 episodes" in done.stdout and "coarse_textile" in done.stdout
+    saved = RunConfig.from_dict(load_checkpoint(run / "last.pt")["config"])
+    assert saved.agent == AgentConfig.finger()  # Table 1: k 5, r_x 0.2, w_f 0, tau 20
+    assert saved.agent.r_x == 0.2 and saved.agent.model.w_f == 0.0 and saved.agent.tau_e == 20
+    assert saved.finger.calibration_repetitions == 4 and saved.abstractor_kind == "kmeans"
+    more = cli("--env", "finger-sim", "--quick", "--episodes", "7", "--run-dir", str(run),
+               "--quiet", "--resume", cwd=tmp_path)
+    assert more.returncode == 0, more.stderr
+    assert len(read_metrics(run / "metrics.csv")) == 7
+
+
+def test_finger_fields_need_the_finger_env(tmp_path):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    with pytest.raises(ValueError, match="surface: finger fields"):
+        config_from_args(parser.parse_args(["--surface", "paper"]))
+    with pytest.raises(ValueError, match="n_states: chain-walk fields"):
+        config_from_args(parser.parse_args(["--env", "finger-sim", "--n-states", "9"]))
+    config = config_from_args(parser.parse_args(["--env", "finger-sim", "--w-f", "0.3"]))
+    assert config.agent.model.w_f == 0.3 and config.agent.k == 5
+    assert dataclasses.replace(config.agent, model=AgentConfig.finger().model) == \
+        AgentConfig.finger()
