@@ -14,7 +14,16 @@ import torch
 from envs.finger_world import FingerWorld, FingerWorldConfig, nearest_movements, surface_name
 from tactile_rl.agent import AgentConfig
 from trainers.checkpoint import load_checkpoint, save_checkpoint
-from trainers.explore import RunConfig, add_arguments, config_from_args, explore, read_metrics
+from trainers.explore import (
+    RunConfig,
+    add_arguments,
+    config_from_args,
+    explore,
+    explorer_greedy_from,
+    first_all_below,
+    read_metrics,
+    stabilisation_episode,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_WORLD = FingerWorldConfig(calibration_repetitions=3)
@@ -139,3 +148,15 @@ def test_finger_fields_need_the_finger_env(tmp_path):
     assert config.agent.model.w_f == 0.3 and config.agent.k == 5
     assert dataclasses.replace(config.agent, model=AgentConfig.finger().model) == \
         AgentConfig.finger()
+
+
+def test_stabilisation_measures_on_constructed_metrics():
+    rewards = [(0.3, 0.1), (0.1, 0.1), (0.25, 0.0), (0.1, 0.19), (0.0, 0.05)]
+    greedy = ["I1", "X", "I2", "X", "X"]
+    rows = [{"episode": str(e + 1), "intrinsic_reward_0": repr(a),
+             "intrinsic_reward_1": repr(b), "progressor_greedy": g}
+            for e, ((a, b), g) in enumerate(zip(rewards, greedy, strict=True))]
+    assert first_all_below(rows, 2, 0.2) == 2
+    assert stabilisation_episode(rows, 2, 0.2) == 4
+    assert stabilisation_episode(rows[:3], 2, 0.2) is None
+    assert explorer_greedy_from(rows) == 4

@@ -183,6 +183,18 @@ def stabilisation_episode(rows: list[dict[str, str]], k: int, r_x: float) -> int
     return episode
 
 
+def explorer_greedy_from(rows: list[dict[str, str]]) -> int | None:
+    """The first episode from which the progressor's greedy choice at the episode start is
+    the explorer in every remaining episode (None if it is not in the last one)."""
+    episode = None
+    for row in rows:
+        if row["progressor_greedy"] != "X":
+            episode = None
+        elif episode is None:
+            episode = int(row["episode"])
+    return episode
+
+
 def first_all_below(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
     """The first episode in which every inSkill's intrinsic reward is below ``r_x``."""
     return next((int(r["episode"]) for r in rows

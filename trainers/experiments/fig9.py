@@ -2,7 +2,8 @@
 
 From a finger exploration run's metrics: each inSkill's intrinsic reward (its progress, the
 progressor's reward for calling it), the r_x line, the episodes in which the progressor ran
-the explorer, and when the inSkills stabilised (every intrinsic reward below r_x from then on).
+the explorer, and when the inSkills stabilised (every intrinsic reward below r_x from then on;
+also: from when the progressor's greedy choice stays the explorer).
 Each inSkill is named by its nearest scripted movement class (free, tap, slide).
 """
 
@@ -20,7 +21,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from trainers.experiments.finger_run import add_run_arguments, inskill_names, trained_run
-from trainers.explore import first_all_below, read_metrics, stabilisation_episode
+from trainers.explore import (
+    explorer_greedy_from,
+    first_all_below,
+    read_metrics,
+    stabilisation_episode,
+)
 
 
 def figure_data(rows: list[dict[str, str]], k: int, r_x: float) -> dict[str, Any]:
@@ -33,6 +39,7 @@ def figure_data(rows: list[dict[str, str]], k: int, r_x: float) -> dict[str, Any
         "r_x": r_x,
         "first_all_below_r_x": first_all_below(rows, k, r_x),
         "stable_from": stabilisation_episode(rows, k, r_x),
+        "explorer_greedy_from": explorer_greedy_from(rows),
     }
 
 

@@ -27,6 +27,7 @@ from trainers.explore import (
     RUNS_ROOT,
     RunConfig,
     explore,
+    explorer_greedy_from,
     first_all_below,
     read_metrics,
     stabilisation_episode,
@@ -59,6 +60,7 @@ def study_surface(surface: str, episodes: int, seed: int, root: Path,
             "channels": list(run.world.channels),
             "stable_from": stabilisation_episode(rows, k, r_x),
             "first_all_below_r_x": first_all_below(rows, k, r_x),
+            "explorer_greedy_from": explorer_greedy_from(rows),
             "explorer_episodes": sum(int(r["explorer_calls"]) > 0 for r in rows),
             "wall_time_s": wall}
 
