@@ -14,7 +14,8 @@ from collections.abc import Sequence
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("trainers.demo", "the main job: curious exploration of the chain walk, Figs. 3-4"),
-    "explore": ("trainers.explore", "curious exploration (checkpoints, metrics, --resume)"),
+    "explore": ("trainers.explore",
+                "curious exploration of the chain walk or the simulated finger (--resume)"),
     "exploit": ("trainers.exploit", "learn an external task with saved skills, or from scratch"),
     "reproduce": ("trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
 }

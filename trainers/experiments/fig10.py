@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from envs.finger.scripted import MOVEMENTS
 from envs.finger.simulation import PRIMITIVES
+from trainers.experiments import run_as_script
 from trainers.experiments.finger_run import (
     FingerRun,
     add_run_arguments,
@@ -52,6 +52,7 @@ def figure_data(run: FingerRun) -> dict[str, Any]:
     agent, world, config = run.agent, run.world, run.config
     k, n = config.agent.k, world.sim.config.n_bins
     names, distances = inskill_names(run)
+    assert agent.abstractor is not None, "a finger run always has an abstractor (k >= 1)"
     centres = agent.abstractor.centres().double().reshape(k, len(world.channels), -1)
     references = world.references.reshape(len(MOVEMENTS), len(world.channels), -1)
     allowed = agent.layout.static_actions()
@@ -130,11 +131,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))

@@ -107,7 +107,9 @@ def trained_run(args: argparse.Namespace) -> FingerRun:
 
 def inskill_names(run: FingerRun) -> tuple[list[str], Tensor]:
     """Each inSkill's nearest scripted movement class and its ``[k, 3]`` distances."""
-    centres = run.agent.abstractor.centres().to(torch.float64)
+    abstractor = run.agent.abstractor
+    assert abstractor is not None, "a finger run always has an abstractor (k >= 1)"
+    centres = abstractor.centres().to(torch.float64)
     return nearest_movements(centres, run.world.references)
 
 

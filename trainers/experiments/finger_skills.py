@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ from envs.finger.scripted import MOVEMENTS
 from envs.finger.surfaces import SURFACES
 from envs.finger_world import FingerWorldConfig
 from tactile_rl.agent import AgentConfig
+from trainers.experiments import run_as_script
 from trainers.experiments.finger_run import coverage, inskill_names, load_run
 from trainers.explore import (
     RUNS_ROOT,
@@ -96,11 +96,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))
