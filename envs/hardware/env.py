@@ -1,0 +1,287 @@
+"""``FingerHardwareEnv``: the real finger (or its emulator) as a TorchRL environment.
+
+The keys and specs are those of :class:`~envs.finger.env.SimulatedFingerEnv`: ``state``
+(0..35), ``encoders`` [2] in [0, 1], ``mems`` [16, 125] (mV), ``reward`` [1] (0), and
+``done``/``terminated``/``truncated`` [1] (False). Only the layer below differs: a
+:class:`~envs.hardware.motion.SerialMotionController` and a
+:class:`~envs.hardware.mems_udp.MemsUdpReceiver`; this module never handles bytes.
+
+A primitive (DESIGN 2.9): set the current limits (only when they changed), command each
+moving motor to a goal ``far_fraction`` of its calibrated span past the limit in the
+primitive's direction (a holding motor to its last position), record the 125 MEMS samples
+that follow the last one received before the command (the step's time span, 0.329 s on the
+sensor's clock), then read ``POS`` of both and hold them there. Reset: the same with goals at
+uniformly drawn encoder positions (MCP 0.1-0.9, PDIP 0.1-0.5) over 250 samples; its ``mems``
+is the last 125.
+
+Faults: recoverable ones (a timeout, a garbage reply, a lost, duplicated or reordered
+datagram, a repairable window) are handled by the codecs' documented rules and counted in
+:attr:`FingerHardwareEnv.hardware_metrics`. Anything else (an error reply, a repeated
+timeout, a lost port, a window with too much missing data, Ctrl-C) disables both motors
+(``DI``), is counted and logged, and is raised again unchanged. ``close`` disables them too.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
+from envs.hardware.calibration import EncoderCalibration
+from envs.hardware.mems_udp import N_CHANNELS, MemsUdpReceiver, WindowPolicy
+from envs.hardware.motion import MCP_NODE, PDIP_NODE, RetryPolicy, SerialMotionController
+from envs.hardware.transport import (
+    DEFAULT_UDP_HOST,
+    DEFAULT_UDP_PORT,
+    SerialTransport,
+    UdpTransport,
+)
+
+LOG = logging.getLogger(__name__)
+NODES = (MCP_NODE, PDIP_NODE)
+
+
+def _mcp_start() -> tuple[float, float]:
+    return (0.1, 0.9)
+
+
+def _pdip_start() -> tuple[float, float]:
+    return (0.1, 0.5)
+
+
+@dataclass(frozen=True)
+class HardwareConfig:
+    """How the hardware env drives the finger."""
+
+    n_bins: int = 6
+    """Bins per encoder in the RL state (6 x 6 = 36)."""
+    mcp_start: tuple[float, float] = field(default_factory=_mcp_start)
+    """Range of the normalised MCP position drawn at reset."""
+    pdip_start: tuple[float, float] = field(default_factory=_pdip_start)
+    """Range of the normalised PDIP position drawn at reset."""
+    window_samples: int = WINDOW_SAMPLES
+    """MEMS samples per primitive (125 at 380 Hz = 0.329 s)."""
+    positioning_samples: int = 2 * WINDOW_SAMPLES
+    """MEMS samples the reset's positioning lasts."""
+    mcp_current_ma: tuple[int, int] = (300, 400)
+    """MCP (continuous, peak) current limits: the torque limit."""
+    pdip_current_ma: tuple[int, int] = (800, 1200)
+    """PDIP (continuous, peak) current limits: the tendon tension limit."""
+    velocity_rpm: int = 3000
+    """``V`` sent to both motors when the session opens."""
+    far_fraction: float = 0.5
+    """A moving motor's goal lies this fraction of its span past the limit."""
+    window_timeout_s: float = 2.0
+    """Wall time allowed beyond a window's nominal span before it is assembled as is."""
+    retry: RetryPolicy = field(default_factory=RetryPolicy)
+    """The serial timeout and retry rule."""
+    window_policy: WindowPolicy = field(default_factory=WindowPolicy)
+    """The missing-sample rule."""
+
+    def __post_init__(self) -> None:
+        for name in ("mcp_start", "pdip_start"):
+            low, high = getattr(self, name)
+            if not 0.0 <= low <= high <= 1.0:
+                raise ValueError(f"{name} must satisfy 0 <= low <= high <= 1, got {(low, high)}")
+        if self.window_samples < 1 or self.positioning_samples < self.window_samples:
+            raise ValueError("need window_samples >= 1 and positioning_samples >= "
+                             "window_samples")
+        if self.far_fraction <= 0:
+            raise ValueError(f"far_fraction must be > 0, got {self.far_fraction}")
+
+
+class FingerHardwareEnv(EnvBase):
+    """The tendon-driven finger over its serial controllers and its UDP MEMS stream.
+
+    Args:
+        controller: the motion codec (it owns its serial transport).
+        receiver: the MEMS codec (it owns its UDP transport).
+        calibration: the encoders' counts at normalised 0 and 1.
+        config: how primitives and resets are driven.
+        seed: seed of the reset positions.
+        device: TorchRL device.
+    """
+
+    batch_locked = True
+
+    def __init__(self, controller: SerialMotionController, receiver: MemsUdpReceiver,
+                 calibration: EncoderCalibration, config: HardwareConfig | None = None, *,
+                 seed: int | None = None, device: str | torch.device = "cpu") -> None:
+        super().__init__(device=device, batch_size=torch.Size([]))
+        self.config = config if config is not None else HardwareConfig()
+        self.controller = controller
+        self.receiver = receiver
+        self.calibration = calibration
+        self.generator = torch.Generator()
+        self.generator.manual_seed(0 if seed is None else int(seed))
+        self._session_open = False
+        self._limits_sent: dict[int, tuple[int, int]] = {}
+        self._last_counts: dict[int, int] = {}
+        self._hw_closed = False
+        self.faults: dict[str, int] = {}
+        self.last_fault: str | None = None
+        self.last_window_repaired_samples = 0
+        self._make_spec()
+
+    @classmethod
+    def connect(cls, serial_url: str, calibration: EncoderCalibration | str, *,
+                udp_host: str = DEFAULT_UDP_HOST, udp_port: int = DEFAULT_UDP_PORT,
+                config: HardwareConfig | None = None, seed: int | None = None,
+                baudrate: int = 9600) -> FingerHardwareEnv:
+        """Open the serial port and bind the UDP socket, then build the env."""
+        config = config if config is not None else HardwareConfig()
+        if not isinstance(calibration, EncoderCalibration):
+            calibration = EncoderCalibration.load(calibration)
+        serial_port = SerialTransport(serial_url, baudrate=baudrate,
+                                      timeout_s=config.retry.timeout_s)
+        try:
+            udp = UdpTransport(udp_host, udp_port)
+        except BaseException:
+            serial_port.close()
+            raise
+        controller = SerialMotionController(serial_port, retry=config.retry)
+        receiver = MemsUdpReceiver(udp, policy=config.window_policy)
+        return cls(controller, receiver, calibration, config, seed=seed)
+
+    def _make_spec(self) -> None:
+        d = self.device
+        n = self.config.n_bins
+        self.observation_spec = Composite(
+            state=Categorical(n * n, shape=(), dtype=torch.long, device=d),
+            encoders=Bounded(0.0, 1.0, shape=(2,), dtype=torch.float32, device=d),
+            mems=Unbounded(shape=(N_CHANNELS, self.config.window_samples), dtype=torch.float32,
+                           device=d),
+            shape=(),
+        )
+        self.action_spec = Categorical(len(PRIMITIVES), shape=(), dtype=torch.long, device=d)
+        self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32, device=d)
+        flag = Categorical(2, shape=(1,), dtype=torch.bool, device=d)
+        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
+                                   truncated=flag.clone(), shape=())
+
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            seed = int(torch.empty((), dtype=torch.int64).random_().item())
+        self.generator.manual_seed(int(seed))
+
+    # ---- metrics ---------------------------------------------------------------------------
+    @property
+    def hardware_metrics(self) -> dict[str, int]:
+        """Every counter of the serial link, the MEMS stream and the unrecoverable faults."""
+        metrics = dict(self.controller.counters.as_dict())
+        metrics.update(self.receiver.counters.as_dict())
+        for name, count in self.faults.items():
+            metrics[f"fault_{name}"] = count
+        return metrics
+
+    def _fail(self, error: BaseException) -> None:
+        name = type(error).__name__
+        self.faults[name] = self.faults.get(name, 0) + 1
+        self.last_fault = f"{name}: {error}"
+        LOG.error("hardware fault, disabling the motors: %s", self.last_fault)
+        failures = self.controller.disable_all()
+        if failures:
+            LOG.error("DI failed on the way out: %s", "; ".join(failures))
+
+    # ---- driving ---------------------------------------------------------------------------
+    def _open_session(self) -> None:
+        c = self.config
+        self.controller.open_session()
+        for node, limits in ((MCP_NODE, c.mcp_current_ma), (PDIP_NODE, c.pdip_current_ma)):
+            self._set_limits(node, limits)
+            self.controller.set_velocity(node, c.velocity_rpm)
+            self.controller.enable(node)
+            self._last_counts[node] = self.controller.position(node)
+        self._session_open = True
+
+    def _set_limits(self, node: int, limits: tuple[int, int]) -> None:
+        if self._limits_sent.get(node) != limits:
+            self.controller.set_current_limits(node, *limits)
+            self._limits_sent[node] = limits
+
+    def _move(self, goals: dict[int, float | None], samples: int) -> tuple[list[int], Any]:
+        """Drive to normalised goals (None: hold) for ``samples`` sensor samples."""
+        c = self.config
+        start = self.receiver.next_slot(c.window_timeout_s)
+        for node, limits in ((MCP_NODE, c.mcp_current_ma), (PDIP_NODE, c.pdip_current_ma)):
+            self._set_limits(node, limits)
+        for node in NODES:
+            goal = goals[node]
+            goal_counts = (self._last_counts[node] if goal is None
+                           else self.calibration.counts(node, goal))
+            self.controller.move_absolute(node, goal_counts)
+        nominal_s = samples / self.receiver.sample_rate_hz
+        self.receiver.wait_for_slot(start + samples - 1, nominal_s + c.window_timeout_s)
+        self.receiver.poll(0.0)  # late (reordered) datagrams of the window
+        window = self.receiver.window(start, samples)
+        counts = [self.controller.position(node) for node in NODES]
+        for node, value in zip(NODES, counts, strict=True):
+            self.controller.move_absolute(node, value)  # hold: nothing moves unsupervised
+            self._last_counts[node] = value
+        self.last_window_repaired_samples = window.missing_samples
+        return counts, window.values_mv
+
+    def _observation(self, counts: list[int], mems: Any) -> dict[str, torch.Tensor]:
+        encoders = [self.calibration.normalise(node, value)
+                    for node, value in zip(NODES, counts, strict=True)]
+        n = self.config.n_bins
+        bins = [min(int(e * n), n - 1) for e in encoders]
+        flag = torch.zeros(1, dtype=torch.bool, device=self.device)
+        return {
+            "state": torch.tensor(bins[0] * n + bins[1], dtype=torch.long, device=self.device),
+            "encoders": torch.tensor(encoders, dtype=torch.float32, device=self.device),
+            "mems": torch.as_tensor(mems, dtype=torch.float32, device=self.device),
+            "done": flag, "terminated": flag.clone(), "truncated": flag.clone(),
+        }
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        c = self.config
+        try:
+            if not self._session_open:
+                self._open_session()
+            draws = torch.rand(2, generator=self.generator, dtype=torch.float64).tolist()
+            goals: dict[int, float | None] = {
+                MCP_NODE: c.mcp_start[0] + draws[0] * (c.mcp_start[1] - c.mcp_start[0]),
+                PDIP_NODE: c.pdip_start[0] + draws[1] * (c.pdip_start[1] - c.pdip_start[0])}
+            counts, mems = self._move(goals, c.positioning_samples)
+        except BaseException as error:
+            self._fail(error)
+            raise
+        out = self._observation(counts, mems[:, -c.window_samples:])
+        return TensorDict(out, batch_size=(), device=self.device)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = int(tensordict.get("action").item())
+        try:
+            if not 0 <= action < len(PRIMITIVES):
+                raise ValueError(f"action must be in [0, {len(PRIMITIVES)}), got {action}")
+            if not self._session_open:
+                raise RuntimeError("step before reset: call reset() first")
+            far = self.config.far_fraction
+            goals: dict[int, float | None] = {
+                node: None if direction == 0 else (1.0 + far if direction > 0 else -far)
+                for node, direction in zip(NODES, PRIMITIVES[action], strict=True)}
+            counts, mems = self._move(goals, self.config.window_samples)
+        except BaseException as error:
+            self._fail(error)
+            raise
+        out = self._observation(counts, mems)
+        out["reward"] = torch.zeros(1, dtype=torch.float32, device=self.device)
+        return TensorDict(out, batch_size=(), device=self.device)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Disable both motors, then release the port and the socket."""
+        if not self._hw_closed:
+            self._hw_closed = True
+            failures = self.controller.disable_all()
+            if failures:
+                LOG.error("DI failed on close: %s", "; ".join(failures))
+            self.controller.close()
+            self.receiver.close()
+        super().close(raise_if_closed=False)

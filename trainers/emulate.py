@@ -1,0 +1,80 @@
+"""``tactile-rl emulate``: serve the simulated finger over the real finger's wire protocols.
+
+It prints the pseudo-terminal's path (and makes ``--serial-link`` point to it), streams the
+MEMS datagrams to ``--udp HOST:PORT`` and runs until Ctrl-C (or ``--duration-s``); at the end
+it prints the faults it injected.
+
+Examples:
+    tactile-rl emulate --surface grating320 --serial-link /tmp/finger --udp 127.0.0.1:5005 \\
+        --faults drop=0.01,timeout=0.005
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from envs.finger.simulation import FingerConfig
+from envs.finger.surfaces import SURFACES
+from envs.hardware.emulator import EmulatorConfig, FingerEmulator
+from envs.hardware.faults import FaultSpec
+from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT
+
+
+def parse_host_port(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` -> ``(host, port)`` with a clear error."""
+    host, sep, port_text = text.rpartition(":")
+    if not sep or not host:
+        raise ValueError(f"--udp must be HOST:PORT, got {text!r}")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"--udp port must be an integer, got {port_text!r}") from None
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--udp port must be in [1, 65535], got {port}")
+    return host, port
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    names = sorted(SURFACES) if isinstance(SURFACES, dict) else list(SURFACES)
+    parser.add_argument("--surface", required=True,
+                        help=f"surface under the finger: {', '.join(map(str, names))}")
+    parser.add_argument("--serial-link", default=None, metavar="PATH",
+                        help="make PATH a symlink to the emulator's pseudo-terminal")
+    parser.add_argument("--udp", default=f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}",
+                        metavar="HOST:PORT", help="where the MEMS datagrams are sent")
+    parser.add_argument("--faults", default="", metavar="SPEC",
+                        help="fault rates, e.g. drop=0.01,duplicate=0.01,reorder=0.01,"
+                             "corrupt=0.01,truncate=0.01,timeout=0.01,garbage=0.01,"
+                             "overtemp=0.001,lose_port=500")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="simulated seconds per wall second (1: real time)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the finger and faults")
+    parser.add_argument("--duration-s", type=float, default=None,
+                        help="stop after this many wall seconds (default: until Ctrl-C)")
+
+
+def run(args: argparse.Namespace) -> int:
+    target = parse_host_port(args.udp)
+    faults = FaultSpec.parse(args.faults)
+    config = EmulatorConfig(finger=FingerConfig(surface=args.surface), seed=args.seed,
+                            speed=args.speed, udp_target=target, faults=faults)
+    emulator = FingerEmulator(config, serial_link=args.serial_link)
+    link = f" (link {args.serial_link})" if args.serial_link else ""
+    print(f"emulated finger on {emulator.serial_path}{link}, MEMS to {target[0]}:{target[1]},"
+          f" {args.speed}x real time", flush=True)
+    try:
+        emulator.serve(args.duration_s)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.stop()
+    print("injected faults: " + json.dumps(emulator.injected.counts), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(prog="tactile-rl emulate")
+    add_arguments(parser)
+    sys.exit(run(parser.parse_args()))
