@@ -135,6 +135,7 @@ class FingerEmulator:
             os.symlink(self.serial_path, serial_link)
         self.port_lost = False
         self._udp = UdpTransport(DEFAULT_UDP_HOST, 0)
+        self._udp_open = True
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -340,12 +341,24 @@ class FingerEmulator:
                     with contextlib.suppress(OSError):
                         os.write(self._master, reply)
 
-    def stop(self) -> None:
-        """Stop serving and release the pty, the socket and the symlink."""
+    def drain(self) -> None:
+        """End the stream: stop the serving thread, send a held-back datagram and one last
+        clean datagram (so a fault on the last one is detectable by its successor)."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+            self._thread = None
+        if self._udp_open:
+            with self._lock:
+                final = self.next_datagram()
+            for data in [*self._datagram_faults.flush(), final]:
+                self._udp.send_to(data, self.config.udp_target)
+
+    def stop(self) -> None:
+        """Stop serving (see :meth:`drain`), release the pty, the socket and the symlink."""
+        self.drain()
         self.lose_port()
+        self._udp_open = False
         self._udp.close()
         if self.serial_link is not None and os.path.islink(self.serial_link):
             os.unlink(self.serial_link)
