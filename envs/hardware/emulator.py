@@ -314,7 +314,9 @@ class FingerEmulator:
             now = time.monotonic()
             if duration_s is not None and now - started >= duration_s:
                 break
-            if now >= next_tick:
+            pending = self._serve_serial(pending, max(next_tick - now, 0.0))
+            now = time.monotonic()
+            if now >= next_tick:  # the serial side is served between ticks even when behind
                 with self._lock:
                     datagram = self.next_datagram()
                 for data in self._datagram_faults.apply(datagram):
@@ -322,24 +324,26 @@ class FingerEmulator:
                 next_tick += tick_wall_s
                 if next_tick < now - 1.0:  # fell far behind: do not burst to catch up
                     next_tick = now + tick_wall_s
-                continue
-            wait_s = next_tick - now
-            if self.port_lost:
-                time.sleep(min(wait_s, 0.05))
-                continue
-            try:
-                ready, _, _ = select.select([self._master], [], [], wait_s)
-                if not ready:
-                    continue
-                pending += os.read(self._master, 4096)
-            except OSError:
-                continue  # the port was closed by a fault injection
-            while b"\r" in pending:
-                line, pending = pending.split(b"\r", 1)
-                reply = self.handle_line(line)
-                if reply is not None and not self.port_lost:
-                    with contextlib.suppress(OSError):
-                        os.write(self._master, reply)
+
+    def _serve_serial(self, pending: bytes, wait_s: float) -> bytes:
+        """Answer the complete command lines that arrive within ``wait_s``."""
+        if self.port_lost:
+            time.sleep(min(wait_s, 0.05))
+            return b""
+        try:
+            ready, _, _ = select.select([self._master], [], [], wait_s)
+            if not ready:
+                return pending
+            pending += os.read(self._master, 4096)
+        except OSError:
+            return b""  # the port was closed by a fault injection
+        while b"\r" in pending:
+            line, pending = pending.split(b"\r", 1)
+            reply = self.handle_line(line)
+            if reply is not None and not self.port_lost:
+                with contextlib.suppress(OSError):
+                    os.write(self._master, reply)
+        return pending
 
     def drain(self) -> None:
         """End the stream: stop the serving thread, send a held-back datagram and one last

@@ -1,0 +1,213 @@
+"""The controller codec against a scripted port, ``loop://`` and the emulator over a pty."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from envs.hardware.emulator import EmulatorConfig, FingerEmulator
+from envs.hardware.faults import FaultSpec
+from envs.hardware.motion import (
+    GarbageReplyError,
+    InvalidParameterError,
+    MotionTimeoutError,
+    OvertemperatureError,
+    RetryPolicy,
+    SerialMotionController,
+    UnknownCommandError,
+    encode_command,
+)
+from envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
+
+
+class ScriptedPort:
+    """A transport that answers each written command with the next scripted reply
+    (``b""``: a timeout; ``PortLostError``: the port goes away)."""
+
+    def __init__(self, replies: list[bytes | type[Exception]]) -> None:
+        self.replies = list(replies)
+        self.written: list[bytes] = []
+        self.timeout_s = 0.01
+
+    def discard_input(self) -> None:
+        pass
+
+    def write(self, data: bytes) -> None:
+        self.written.append(data)
+
+    def read_line(self, terminator: bytes = b"\r\n") -> bytes:
+        reply = self.replies.pop(0)
+        if isinstance(reply, type):
+            raise reply("scripted loss")
+        return reply
+
+    def close(self) -> None:
+        pass
+
+
+def controller(replies, attempts: int = 3) -> tuple[SerialMotionController, ScriptedPort]:
+    port = ScriptedPort(replies)
+    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.01,  # type: ignore[arg-type]
+                                                         max_attempts=attempts))
+    return ctl, port
+
+
+def test_encode_command():
+    assert encode_command(1, "LA", -1200) == b"1LA-1200\r"
+    assert encode_command(2, "POS") == b"2POS\r"
+    assert encode_command(None, "DI") == b"DI\r"
+    with pytest.raises(ValueError, match="upper-case"):
+        encode_command(1, "la")
+
+
+def test_command_set_on_the_wire():
+    ctl, port = controller([b"OK\r\n"] * 8 + [b"-42\r\n", b"310\r\n", b"38\r\n", b"1\r\n"])
+    ctl.enable(1)
+    ctl.disable(2)
+    ctl.set_current_limits(1, 300, 400)
+    ctl.move_absolute(2, 5000)
+    ctl.set_velocity(1, 3000)
+    ctl.command(1, "ANSW", 1)
+    assert ctl.position(1) == -42 and ctl.current_ma(2) == 310
+    assert ctl.temperature_c(1) == 38 and ctl.status(1) == 1
+    assert port.written == [b"1EN\r", b"2DI\r", b"1LCC300\r", b"1LPC400\r", b"2LA5000\r",
+                            b"2M\r", b"1V3000\r", b"1ANSW1\r", b"1POS\r", b"2GRC\r", b"1TEM\r",
+                            b"1OST\r"]
+
+
+@pytest.mark.parametrize(("line", "error"), [(b"Unknown command", UnknownCommandError),
+                                             (b"Invalid parameter", InvalidParameterError),
+                                             (b"Overtemperature", OvertemperatureError)])
+def test_error_replies_raise_named_errors_without_retry(line: bytes, error: type):
+    ctl, port = controller([line + b"\r\n", b"OK\r\n"])
+    with pytest.raises(error, match="1LA5"):
+        ctl.move_absolute(1, 5)
+    assert len(port.written) == 1 and ctl.counters.retries == 0
+    assert sum(ctl.counters.error_replies.values()) == 1
+
+
+def test_a_timeout_is_retried():
+    ctl, port = controller([b"", b"12\r\n"])
+    assert ctl.position(2) == 12
+    assert ctl.counters.timeouts == 1 and ctl.counters.retries == 1 and len(port.written) == 2
+
+
+def test_timeouts_fail_after_the_limit():
+    ctl, port = controller([b"", b"12", b"", b"OK\r\n"], attempts=3)  # b"12": partial line
+    with pytest.raises(MotionTimeoutError, match="3 attempts"):
+        ctl.position(1)
+    assert ctl.counters.timeouts == 3 and len(port.written) == 3
+
+
+def test_garbage_is_detected_retried_and_fails_after_the_limit():
+    ctl, _ = controller([b"\xff\xfe\r\n", b"OK\r\n"])
+    ctl.enable(1)
+    assert ctl.counters.garbage == 1
+    ctl, _ = controller([b"OK\r\n", b"12x\r\n"])  # OK to a query, a non-integer: garbage
+    with pytest.raises(GarbageReplyError, match="2 attempts"):
+        ctl = SerialMotionController(ScriptedPort([b"OK\r\n", b"12x\r\n"]),  # type: ignore[arg-type]
+                                     retry=RetryPolicy(timeout_s=0.01, max_attempts=2))
+        ctl.position(1)
+
+
+def test_lost_port_is_not_retried_and_disable_all_tries_every_node():
+    ctl, port = controller([PortLostError, PortLostError, PortLostError])
+    with pytest.raises(PortLostError):
+        ctl.enable(1)
+    failures = ctl.disable_all()
+    assert len(failures) == 2 and port.written[-2:] == [b"1DI\r", b"2DI\r"]
+    assert ctl.counters.port_lost == 3
+
+
+def test_loop_url_transport():
+    port = SerialTransport("loop://", timeout_s=0.02)
+    try:
+        port.write(b"1POS\r\n")
+        assert port.read_line() == b"1POS\r\n"
+        assert port.read_line() == b""  # nothing more: a timeout
+        ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.02, max_attempts=2))
+        with pytest.raises(MotionTimeoutError):  # loop:// echoes "2POS\r": never a CR LF line
+            ctl.position(2)
+    finally:
+        port.close()
+
+
+@pytest.fixture
+def emulator_port():
+    sink = UdpTransport("127.0.0.1", 0)
+    emulators: list[FingerEmulator] = []
+    ports: list[SerialTransport] = []
+
+    def make(faults: str = "", speed: float = 50.0) -> tuple[FingerEmulator, SerialTransport]:
+        emu = FingerEmulator(EmulatorConfig(speed=speed, udp_target=sink.address,
+                                            faults=FaultSpec.parse(faults))).start()
+        port = SerialTransport(emu.serial_path, timeout_s=0.05)
+        emulators.append(emu)
+        ports.append(port)
+        return emu, port
+
+    yield make
+    for port in ports:
+        port.close()
+    for emu in emulators:
+        emu.stop()
+    sink.close()
+
+
+def test_pty_is_available():
+    master, slave = os.openpty()  # fails loudly when the machine has no pseudo-terminals
+    os.close(master)
+    os.close(slave)
+
+
+def test_commands_against_the_emulator(emulator_port):
+    emu, port = emulator_port()
+    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.2))
+    ctl.open_session()
+    ctl.set_current_limits(1, 300, 400)
+    ctl.enable(1)
+    assert emu.enabled(1) and not emu.enabled(2)
+    assert ctl.status(1) == 1 and ctl.temperature_c(2) == 38
+    assert isinstance(ctl.position(2), int) and ctl.current_ma(2) == 0
+    with pytest.raises(UnknownCommandError):
+        ctl.command(1, "XYZ")
+    with pytest.raises(InvalidParameterError):
+        ctl.command(1, "LA")  # LA needs a value
+    with pytest.raises(InvalidParameterError):
+        ctl.command(1, "ANSW", 7)
+    assert ctl.disable_all() == [] and not emu.enabled(1)
+
+
+@pytest.mark.parametrize("kind", ["timeout", "garbage"])
+def test_injected_serial_faults_are_counted(emulator_port, kind: str):
+    emu, port = emulator_port(f"{kind}=0.25")
+    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.05, max_attempts=6))
+    for _ in range(30):
+        ctl.position(1)
+    injected = emu.injected.counts[kind]
+    assert injected > 3
+    seen = ctl.counters.timeouts if kind == "timeout" else ctl.counters.garbage
+    assert seen == injected and ctl.counters.retries == injected
+
+
+def test_injected_overtemperature_raises(emulator_port):
+    emu, port = emulator_port("overtemp=1.0")
+    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.2))
+    ctl.command(1, "ANSW", 1)  # the fault fires here; ANSW itself is still answered
+    with pytest.raises(OvertemperatureError, match="Overtemperature"):
+        ctl.enable(1)
+    assert emu.injected.counts["overtemp"] >= 1 and not emu.enabled(1)
+    assert ctl.temperature_c(1) == 85
+    ctl.disable(1)  # DI is still accepted, so the way out works
+
+
+def test_injected_lost_port_raises(emulator_port):
+    emu, port = emulator_port("lose_port=3")
+    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.1))
+    ctl.command(1, "ANSW", 1)
+    ctl.enable(1)
+    with pytest.raises(PortLostError, match="lost"):
+        for _ in range(3):  # the third command closes the port; its reply never comes
+            ctl.position(1)
+    assert emu.injected.counts["lose_port"] == 1 and ctl.counters.port_lost == 1
