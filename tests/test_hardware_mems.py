@@ -54,8 +54,9 @@ def test_hand_made_datagram_decodes_every_field():
     assert (dgram.counts == -2).all() and dgram.new.all() and not dgram.overflow.any()
 
 
-@pytest.mark.parametrize(("raw", "value"), [(b"\x80\x00\x00", -(2**23)), (b"\x7f\xff\xff", 2**23 - 1),
-                                            (b"\xff\xff\xff", -1), (b"\x00\x00\x01", 1)])
+@pytest.mark.parametrize(("raw", "value"), [
+    (b"\x80\x00\x00", -(2**23)), (b"\x7f\xff\xff", 2**23 - 1), (b"\xff\xff\xff", -1),
+    (b"\x00\x00\x01", 1)])
 def test_24_bit_twos_complement(raw: bytes, value: int):
     assert int(decode_datagram(hand_made(sample=raw)).counts[3, 1]) == value
 

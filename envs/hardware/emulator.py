@@ -1,7 +1,7 @@
 """``FingerEmulator``: the simulated finger behind the real finger's two wire protocols.
 
 It runs :class:`~envs.finger.simulation.FingerSimulation` in ticks of
-``scans_per_datagram`` samples (25 scans = 66 ms), paced at ``speed`` x real time, and
+``scans_per_datagram`` samples (10 scans = 26 ms), paced at ``speed`` x real time, and
 
 - answers the controller protocol (:mod:`envs.hardware.motion`) on a pseudo-terminal
   (``os.openpty``; the slave's path is :attr:`FingerEmulator.serial_path`, and
@@ -61,8 +61,8 @@ class EmulatorConfig:
     """Seed of the simulation and of the fault draws."""
     speed: float = 1.0
     """Simulated seconds per wall-clock second (1: real time)."""
-    scans_per_datagram: int = 25
-    """Scans in one datagram (one tick of the physics)."""
+    scans_per_datagram: int = 10
+    """Scans in one datagram (one tick of the physics, 26 ms)."""
     udp_target: tuple[str, int] = (DEFAULT_UDP_HOST, DEFAULT_UDP_PORT)
     """Where the datagrams go."""
     faults: FaultSpec = field(default_factory=FaultSpec)
@@ -112,9 +112,12 @@ class FingerEmulator:
         self.config = config if config is not None else EmulatorConfig()
         c = self.config
         self.simulation = FingerSimulation(c.finger, seed=c.seed)
-        self.rng = np.random.default_rng(c.seed + 7919)
+        # Two generators: the datagram faults then depend only on the datagram's index, not on
+        # how the serial commands interleave with the ticks.
+        self.rng = np.random.default_rng([c.seed, 1])
         self.injected = InjectedFaults()
-        self._datagram_faults = DatagramFaultInjector(c.faults, self.rng, self.injected)
+        self._datagram_faults = DatagramFaultInjector(c.faults, np.random.default_rng([c.seed, 2]),
+                                                      self.injected)
         self._geometry = c.finger.geometry
         self.motors = {MCP_NODE: _Motor(), PDIP_NODE: _Motor()}
         self.answer_mode = 0

@@ -82,7 +82,8 @@ class HardwareConfig:
     retry: RetryPolicy = field(default_factory=RetryPolicy)
     """The serial timeout and retry rule."""
     window_policy: WindowPolicy = field(default_factory=WindowPolicy)
-    """The missing-sample rule."""
+    """The missing-sample rule of the receiver that :meth:`FingerHardwareEnv.connect` builds
+    (a receiver passed in directly keeps its own)."""
 
     def __post_init__(self) -> None:
         for name in ("mcp_start", "pdip_start"):

@@ -199,10 +199,11 @@ def decode_datagram(data: bytes, channels: int = N_CHANNELS,
 class WindowPolicy:
     """The missing-sample rule of a window (module doc)."""
 
-    max_missing_fraction: float = 0.1
-    """Largest share of a channel's samples that may be repaired."""
+    max_missing_fraction: float = 0.2
+    """Largest share of a channel's samples that may be repaired (0.2 of 125: two lost
+    datagrams of 10 scans, or one of 25)."""
     max_gap_samples: int = 25
-    """Longest run of missing samples in one channel that may be repaired (25: ~66 ms)."""
+    """Longest run of missing samples in one channel that may be repaired (25: 66 ms)."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.max_missing_fraction < 1.0:

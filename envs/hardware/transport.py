@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import socket
+import termios
 
 import serial
 
@@ -53,7 +54,7 @@ class SerialTransport:
             self._port = serial.serial_for_url(url, baudrate=baudrate, bytesize=serial.EIGHTBITS,
                                                parity=serial.PARITY_NONE,
                                                stopbits=serial.STOPBITS_ONE, timeout=timeout_s)
-        except (serial.SerialException, OSError) as error:
+        except (serial.SerialException, OSError, termios.error) as error:
             raise PortLostError(f"cannot open serial port {url!r}: {error}") from error
 
     @property
@@ -73,7 +74,7 @@ class SerialTransport:
         try:
             self._port.write(data)
             self._port.flush()
-        except (serial.SerialException, OSError, ValueError) as error:
+        except (serial.SerialException, OSError, ValueError, termios.error) as error:
             raise PortLostError(f"serial port {self.url!r} lost while writing: {error}") from error
 
     def read_line(self, terminator: bytes = b"\r\n") -> bytes:
@@ -81,18 +82,18 @@ class SerialTransport:
         (empty or without the terminator: the caller decides it is a timeout)."""
         try:
             return bytes(self._port.read_until(expected=terminator))
-        except (serial.SerialException, OSError, ValueError, TypeError) as error:
+        except (serial.SerialException, OSError, ValueError, TypeError, termios.error) as error:
             raise PortLostError(f"serial port {self.url!r} lost while reading: {error}") from error
 
     def discard_input(self) -> None:
         """Drop bytes already received (a late reply must not answer the next command)."""
         try:
             self._port.reset_input_buffer()
-        except (serial.SerialException, OSError, ValueError) as error:
+        except (serial.SerialException, OSError, ValueError, termios.error) as error:
             raise PortLostError(f"serial port {self.url!r} lost: {error}") from error
 
     def close(self) -> None:
-        with contextlib.suppress(serial.SerialException, OSError):
+        with contextlib.suppress(serial.SerialException, OSError, termios.error):
             self._port.close()
 
 
