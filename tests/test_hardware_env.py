@@ -39,7 +39,7 @@ class Rig:
                  attempts: int = 3, policy: WindowPolicy | None = None) -> None:
         self.udp = UdpTransport("127.0.0.1", 0)
         self.emulator = FingerEmulator(EmulatorConfig(
-            speed=SPEED, seed=seed, udp_target=self.udp.address,
+            speed=SPEED, seed=seed, udp_target=self.udp.address, scans_per_datagram=10,
             faults=FaultSpec.parse(faults))).start()
         retry = RetryPolicy(timeout_s=timeout_s, max_attempts=attempts)
         port = SerialTransport(self.emulator.serial_path, timeout_s=timeout_s)

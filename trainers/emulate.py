@@ -50,6 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "overtemp=0.001,lose_port=500")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="simulated seconds per wall second (1: real time)")
+    parser.add_argument("--scans-per-datagram", type=int, default=5,
+                        help="scans in one MEMS datagram (5: 76 datagrams/s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the finger and faults")
     parser.add_argument("--duration-s", type=float, default=None,
                         help="stop after this many wall seconds (default: until Ctrl-C)")
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     target = parse_host_port(args.udp)
     faults = FaultSpec.parse(args.faults)
     config = EmulatorConfig(finger=FingerConfig(surface=args.surface), seed=args.seed,
-                            speed=args.speed, udp_target=target, faults=faults)
+                            speed=args.speed, udp_target=target, faults=faults,
+                            scans_per_datagram=args.scans_per_datagram)
     emulator = FingerEmulator(config, serial_link=args.serial_link)
     link = f" (link {args.serial_link})" if args.serial_link else ""
     print(f"emulated finger on {emulator.serial_path}{link}, MEMS to {target[0]}:{target[1]},"

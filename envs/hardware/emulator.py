@@ -1,7 +1,7 @@
 """``FingerEmulator``: the simulated finger behind the real finger's two wire protocols.
 
 It runs :class:`~envs.finger.simulation.FingerSimulation` in ticks of
-``scans_per_datagram`` samples (10 scans = 26 ms), paced at ``speed`` x real time, and
+``scans_per_datagram`` samples (5 scans = 13 ms), paced at ``speed`` x real time, and
 
 - answers the controller protocol (:mod:`envs.hardware.motion`) on a pseudo-terminal
   (``os.openpty``; the slave's path is :attr:`FingerEmulator.serial_path`, and
@@ -61,8 +61,10 @@ class EmulatorConfig:
     """Seed of the simulation and of the fault draws."""
     speed: float = 1.0
     """Simulated seconds per wall-clock second (1: real time)."""
-    scans_per_datagram: int = 10
-    """Scans in one datagram (one tick of the physics, 26 ms)."""
+    scans_per_datagram: int = 5
+    """Scans in one datagram (one tick of the physics, 13 ms; 125 is a multiple, so a
+    window ends on a datagram). A tick costs ~0.5 ms, so 5 scans run up to ~25x real time,
+    10 up to ~40x."""
     udp_target: tuple[str, int] = (DEFAULT_UDP_HOST, DEFAULT_UDP_PORT)
     """Where the datagrams go."""
     faults: FaultSpec = field(default_factory=FaultSpec)
