@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from envs.finger.env import SimulatedFingerEnv
@@ -116,6 +117,12 @@ def test_di_on_an_exception_and_on_ctrl_c(rig, monkeypatch, interrupt: type):
         r.env.step(r.env.reset().set("action", torch.tensor(0)))
     assert not r.motors_enabled()
     assert r.env.hardware_metrics[f"fault_{interrupt.__name__}"] == 1
+    monkeypatch.undo()
+    with pytest.raises(RuntimeError, match="after a fault"):  # no step with disabled motors
+        r.env.step(TensorDict({"action": torch.tensor(0)}, batch_size=()))
+    assert not r.motors_enabled()
+    r.env.reset()  # a reset opens a new session
+    assert r.motors_enabled()
 
 
 def run_steps(r: Rig, n: int) -> None:

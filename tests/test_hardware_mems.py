@@ -211,3 +211,15 @@ def test_no_stream_says_so():
     rx = receiver()
     with pytest.raises(MemsWindowError, match="no MEMS datagram"):
         rx.next_slot(0.01)
+
+
+def test_a_restarted_stream_starts_over():
+    rx = receiver()
+    late = stream(3, first_sequence=100_000)
+    for data in stream(3, first_sequence=200_000)[:2]:
+        rx.handle(data)
+    rx.handle(late[0])  # far behind: the sender restarted
+    assert rx.counters.restarts == 1 and rx.counters.reordered == 0
+    assert rx.latest_slot == 4  # only the new stream's samples are kept
+    rx.handle(late[1])
+    assert rx.counters.dropped == 0 and rx.next_slot(0.0) == 10

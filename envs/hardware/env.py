@@ -186,6 +186,8 @@ class FingerHardwareEnv(EnvBase):
         self.faults[name] = self.faults.get(name, 0) + 1
         self.last_fault = f"{name}: {error}"
         LOG.error("hardware fault, disabling the motors: %s", self.last_fault)
+        self._session_open = False  # a step now refuses to run; reset opens a new session
+        self._limits_sent.clear()
         failures = self.controller.disable_all()
         if failures:
             LOG.error("DI failed on the way out: %s", "; ".join(failures))
@@ -263,7 +265,8 @@ class FingerHardwareEnv(EnvBase):
             if not 0 <= action < len(PRIMITIVES):
                 raise ValueError(f"action must be in [0, {len(PRIMITIVES)}), got {action}")
             if not self._session_open:
-                raise RuntimeError("step before reset: call reset() first")
+                raise RuntimeError("no open hardware session (step before reset, or after a "
+                                   f"fault: {self.last_fault}); call reset() first")
             far = self.config.far_fraction
             goals: dict[int, float | None] = {
                 node: None if direction == 0 else (1.0 + far if direction > 0 else -far)

@@ -24,7 +24,9 @@ are kept (the value is the clipped one) and counted.
 Sequence tracking: ``expected = last + 1 (mod 2**32)``. A sequence number ahead of it by
 ``d < 2**31`` counts ``d - 1`` datagrams as *dropped*; one that later fills such a gap is
 *reordered* and is taken back from *dropped*; one already received is *duplicated* (its
-samples are not stored again); one behind and never seen is *reordered* (late).
+samples are not stored again); one behind and never seen is *reordered* (late), unless it is
+more than :data:`RESTART_BEHIND` behind: then the sender restarted, and the receiver starts
+over (``restarts``; stored samples are cleared, so no window mixes the two streams).
 
 Time alignment: scan ``i`` of a datagram with first-scan timestamp ``t`` (us) occupies sample
 slot ``round(t * rate_hz / 1e6) + i``. A step's window is the ``n`` slots that follow the
@@ -62,6 +64,9 @@ CHID_MASK = 0x1F
 SAMPLE_MIN = -(2**23)
 SAMPLE_MAX = 2**23 - 1
 SEQUENCE_MOD = 2**32
+RESTART_BEHIND = 4096
+"""A sequence number this far behind the last one (and never seen) means the sender
+restarted: the receiver starts over (counted as ``restarts``)."""
 N_CHANNELS = 16
 SAMPLE_RATE_HZ = 380.0
 FULL_SCALE_MV = 2500.0
@@ -244,6 +249,7 @@ class MemsCounters:
     windows_repaired: int = 0
     samples_repaired: int = 0
     windows_invalid: int = 0
+    restarts: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f"mems_{k}": v for k, v in vars(self).items()}
@@ -256,8 +262,12 @@ class _SequenceTracker:
     recent: deque[int] = field(default_factory=lambda: deque(maxlen=4096))
     recent_set: set[int] = field(default_factory=set)
 
-    def see(self, seq: int, counters: MemsCounters) -> bool:
-        """Account for ``seq``; False when it is a duplicate."""
+    def see(self, seq: int, counters: MemsCounters) -> bool | None:
+        """Account for ``seq``: False for a duplicate, None for a restarted stream."""
+        if self.last is not None and seq not in self.missing and seq not in self.recent_set:
+            behind = (self.last - seq) % SEQUENCE_MOD
+            if RESTART_BEHIND < behind < SEQUENCE_MOD // 2:
+                return None
         if seq in self.recent_set:
             counters.duplicated += 1
             return False
@@ -330,7 +340,17 @@ class MemsUdpReceiver:
                 self.counters.corrupted += 1
             LOG.warning("MEMS datagram discarded (%s): %s", error.kind, error)
             return None
-        if not self._tracker.see(dgram.sequence, self.counters):
+        seen = self._tracker.see(dgram.sequence, self.counters)
+        if seen is None:
+            LOG.warning("MEMS stream restarted (sequence %d after %s): buffer cleared",
+                        dgram.sequence, self._tracker.last)
+            self.counters.restarts += 1
+            self._tracker = _SequenceTracker()
+            self._present[:] = False
+            self._slot_of[:] = -1
+            self.latest_slot = None
+            self._tracker.see(dgram.sequence, self.counters)
+        elif not seen:
             LOG.info("duplicated MEMS datagram %d ignored", dgram.sequence)
             return dgram
         stale = ~dgram.new
