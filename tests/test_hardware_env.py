@@ -270,6 +270,10 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
         emulate.send_signal(signal.SIGINT)  # Ctrl-C: it stops cleanly and reports
         rest, _ = emulate.communicate(timeout=30)
     assert emulate.returncode == 0 and "injected faults" in rest
+    missing = subprocess.run([sys.executable, "-m", "trainers.calibrate", "--serial",
+                              str(tmp_path / "nothing"), "--output", str(tmp_path / "c.json")],
+                             cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert missing.returncode == 1 and "cannot open serial port" in missing.stderr
     bad = subprocess.run([sys.executable, "-m", "trainers.emulate", "--surface", "paper",
                           "--faults", "fog=1", "--duration-s", "0.1"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)

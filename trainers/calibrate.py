@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 
 from envs.hardware.calibration import CalibrationSettings, calibrate
-from envs.hardware.motion import RetryPolicy, SerialMotionController
-from envs.hardware.transport import DEFAULT_BAUDRATE, SerialTransport
+from envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
+from envs.hardware.transport import DEFAULT_BAUDRATE, SerialTransport, TransportError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,13 +35,18 @@ def run(args: argparse.Namespace) -> int:
         raise FileExistsError(f"{output} exists; pass --force to overwrite it")
     if args.settle_s <= 0 or args.timeout_s <= 0:
         raise ValueError("--settle-s and --timeout-s must be > 0")
-    port = SerialTransport(args.serial, baudrate=args.baudrate)
-    controller = SerialMotionController(port, retry=RetryPolicy())
     try:
-        calibration = calibrate(controller, CalibrationSettings(settle_s=args.settle_s,
-                                                                timeout_s=args.timeout_s))
-    finally:
-        controller.close()
+        port = SerialTransport(args.serial, baudrate=args.baudrate)
+        controller = SerialMotionController(port, retry=RetryPolicy())
+        try:
+            calibration = calibrate(controller, CalibrationSettings(settle_s=args.settle_s,
+                                                                    timeout_s=args.timeout_s))
+        finally:
+            controller.close()
+    except (TransportError, MotionError, TimeoutError) as error:
+        print(f"tactile-rl calibrate: {type(error).__name__}: {error}. The motors were sent DI;"
+              f" fix the cause and run the command again.", file=sys.stderr)
+        return 1
     calibration.save(output)
     print(f"calibration written to {output}: {calibration}")
     return 0
