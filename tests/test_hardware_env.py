@@ -278,3 +278,18 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
                           "--faults", "fog=1", "--duration-s", "0.1"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0 and "unknown fault 'fog'" in bad.stderr
+
+
+def test_three_episodes_end_with_the_motors_disabled(rig):
+    r = rig(seed=4)
+    policy_generator = torch.Generator().manual_seed(4)
+    for _ in range(3):
+        td = r.env.reset()
+        assert td["mems"].shape == (16, 125) and td["state"].shape == ()
+        for _ in range(4):
+            action = torch.randint(8, (), generator=policy_generator)
+            td = r.env.step(td.set("action", action))["next"]
+            assert td["encoders"].shape == (2,) and 0 <= int(td["state"]) < 36
+    r.env.close()
+    assert not r.motors_enabled()
+    assert r.env.hardware_metrics["mems_windows"] == 15

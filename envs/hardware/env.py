@@ -122,6 +122,7 @@ class FingerHardwareEnv(EnvBase):
         self.generator = torch.Generator()
         self.generator.manual_seed(0 if seed is None else int(seed))
         self._session_open = False
+        self._ever_enabled = False
         self._limits_sent: dict[int, tuple[int, int]] = {}
         self._last_counts: dict[int, int] = {}
         self._hw_closed = False
@@ -199,6 +200,7 @@ class FingerHardwareEnv(EnvBase):
         for node, limits in ((MCP_NODE, c.mcp_current_ma), (PDIP_NODE, c.pdip_current_ma)):
             self._set_limits(node, limits)
             self.controller.set_velocity(node, c.velocity_rpm)
+            self._ever_enabled = True
             self.controller.enable(node)
             self._last_counts[node] = self.controller.position(node)
         self._session_open = True
@@ -283,9 +285,10 @@ class FingerHardwareEnv(EnvBase):
         """Disable both motors, then release the port and the socket."""
         if not self._hw_closed:
             self._hw_closed = True
-            failures = self.controller.disable_all()
-            if failures:
-                LOG.error("DI failed on close: %s", "; ".join(failures))
+            if self._ever_enabled:  # an env that never sent EN has nothing to disable
+                failures = self.controller.disable_all()
+                if failures:
+                    LOG.error("DI failed on close: %s", "; ".join(failures))
             self.controller.close()
             self.receiver.close()
         super().close(raise_if_closed=False)
