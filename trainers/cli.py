@@ -17,6 +17,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "explore": ("trainers.explore",
                 "curious exploration of the chain walk or the simulated finger (--resume)"),
     "exploit": ("trainers.exploit", "learn an external task with saved skills, or from scratch"),
+    "emulate": ("trainers.emulate", "serve the simulated finger over the real finger's serial "
+                "and UDP protocols, with fault injection"),
+    "calibrate": ("trainers.calibrate", "measure the finger's encoder calibration by driving "
+                  "both motors to their limits"),
     "reproduce": ("trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
 }
 """name -> (module with add_arguments/run, one-line help)."""
