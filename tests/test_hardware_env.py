@@ -186,7 +186,8 @@ def test_a_window_with_too_much_missing_stops_cleanly(rig):
 
 @pytest.mark.parametrize("kind", ["timeout", "garbage"])
 def test_recoverable_serial_faults_are_retried_and_counted(rig, kind: str):
-    r = rig(faults=f"{kind}=0.05", seed=2, timeout_s=0.05, attempts=4)
+    # 0.5 s: a busy machine must not turn a slow real reply into an extra "timeout".
+    r = rig(faults=f"{kind}=0.05", seed=2, timeout_s=0.5, attempts=4)
     run_steps(r, 5)
     seen = r.env.hardware_metrics["timeouts" if kind == "timeout" else "garbage"]
     assert seen == r.emulator.injected.counts[kind] > 0

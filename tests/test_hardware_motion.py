@@ -182,7 +182,8 @@ def test_commands_against_the_emulator(emulator_port):
 @pytest.mark.parametrize("kind", ["timeout", "garbage"])
 def test_injected_serial_faults_are_counted(emulator_port, kind: str):
     emu, port = emulator_port(f"{kind}=0.25")
-    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.05, max_attempts=6))
+    # 0.5 s: a busy machine must not turn a slow real reply into an extra "timeout".
+    ctl = SerialMotionController(port, retry=RetryPolicy(timeout_s=0.5, max_attempts=6))
     for _ in range(30):
         ctl.position(1)
     injected = emu.injected.counts[kind]
