@@ -25,6 +25,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import torch
 
 from tactile_rl.agent import AgentConfig
 from trainers.experiments import run_as_script
@@ -106,7 +107,10 @@ def run(args: argparse.Namespace) -> int:
             for r in range(repeats)]
     start = time.perf_counter()
     if workers > 1:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        # One torch thread per worker: two processes of two threads each contend for the two
+        # cores and made every small op about 10x slower (measured).
+        with multiprocessing.get_context("spawn").Pool(
+                workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
             results = pool.map(one_repeat, jobs, chunksize=max(1, len(jobs) // 64))
     else:
         results = [one_repeat(job) for job in jobs]
