@@ -58,6 +58,23 @@ def _to_numpy(value: Any) -> Any:
     return value
 
 
+def set_finger_specs(env: EnvBase, n_states: int, window_samples: int) -> None:
+    """The finger's specs, shared by the simulated and the hardware env: ``state``,
+    ``encoders`` [2] in [0, 1], ``mems`` [16, window_samples]; 8 primitives; never done."""
+    d = env.device
+    env.observation_spec = Composite(
+        state=Categorical(n_states, shape=(), dtype=torch.long, device=d),
+        encoders=Bounded(0.0, 1.0, shape=(2,), dtype=torch.float32, device=d),
+        mems=Unbounded(shape=(N_CHANNELS, window_samples), dtype=torch.float32, device=d),
+        shape=(),
+    )
+    env.action_spec = Categorical(len(PRIMITIVES), shape=(), dtype=torch.long, device=d)
+    env.reward_spec = Unbounded(shape=(1,), dtype=torch.float32, device=d)
+    flag = Categorical(2, shape=(1,), dtype=torch.bool, device=d)
+    env.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
+                              truncated=flag.clone(), shape=())
+
+
 class SimulatedFingerEnv(EnvBase):
     """The tendon-driven finger with its 2x2 MEMS array over one surface.
 
@@ -87,18 +104,7 @@ class SimulatedFingerEnv(EnvBase):
             self.set_seed(seed)
 
     def _make_spec(self) -> None:
-        d = self.device
-        self.observation_spec = Composite(
-            state=Categorical(self.config.n_states, shape=(), dtype=torch.long, device=d),
-            encoders=Bounded(0.0, 1.0, shape=(2,), dtype=torch.float32, device=d),
-            mems=Unbounded(shape=(N_CHANNELS, WINDOW_SAMPLES), dtype=torch.float32, device=d),
-            shape=(),
-        )
-        self.action_spec = Categorical(len(PRIMITIVES), shape=(), dtype=torch.long, device=d)
-        self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32, device=d)
-        flag = Categorical(2, shape=(1,), dtype=torch.bool, device=d)
-        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
-                                   truncated=flag.clone(), shape=())
+        set_finger_specs(self, self.config.n_states, WINDOW_SAMPLES)
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is None:

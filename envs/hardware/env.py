@@ -29,12 +29,12 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from envs.finger.env import set_finger_specs
 from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
 from envs.hardware.calibration import EncoderCalibration
-from envs.hardware.mems_udp import N_CHANNELS, MemsUdpReceiver, WindowPolicy
+from envs.hardware.mems_udp import MemsUdpReceiver, WindowPolicy
 from envs.hardware.motion import MCP_NODE, PDIP_NODE, RetryPolicy, SerialMotionController
 from envs.hardware.transport import (
     DEFAULT_UDP_HOST,
@@ -152,20 +152,7 @@ class FingerHardwareEnv(EnvBase):
         return cls(controller, receiver, calibration, config, seed=seed)
 
     def _make_spec(self) -> None:
-        d = self.device
-        n = self.config.n_bins
-        self.observation_spec = Composite(
-            state=Categorical(n * n, shape=(), dtype=torch.long, device=d),
-            encoders=Bounded(0.0, 1.0, shape=(2,), dtype=torch.float32, device=d),
-            mems=Unbounded(shape=(N_CHANNELS, self.config.window_samples), dtype=torch.float32,
-                           device=d),
-            shape=(),
-        )
-        self.action_spec = Categorical(len(PRIMITIVES), shape=(), dtype=torch.long, device=d)
-        self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32, device=d)
-        flag = Categorical(2, shape=(1,), dtype=torch.bool, device=d)
-        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(),
-                                   truncated=flag.clone(), shape=())
+        set_finger_specs(self, self.config.n_bins**2, self.config.window_samples)
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is None:
