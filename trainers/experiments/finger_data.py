@@ -28,6 +28,7 @@ import torch
 
 from envs.finger.scripted import MOVEMENTS, Recording, record_scripted
 from envs.finger.surfaces import SURFACES
+from tactile_rl.abstractors.lloyd import fit_from_scratch
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
@@ -89,44 +90,15 @@ def frequencies_hz() -> np.ndarray:
     return SpectrumConfig().frequencies_hz().numpy()
 
 
-def _squared_distances(x: np.ndarray, means: np.ndarray) -> np.ndarray:
-    """[n, k] squared Euclidean distances of the rows of x to the means."""
-    d2 = (x * x).sum(1)[:, None] - 2.0 * x @ means.T + (means * means).sum(1)[None]
-    return np.maximum(d2, 0.0)
-
-
 def kmeans(x: np.ndarray, k: int, seed: int = 0, n_init: int = 10, max_iter: int = 200
            ) -> np.ndarray:
-    """Cluster labels of the rows of ``x`` [n, d]: the best of ``n_init`` k-means++ runs."""
+    """Cluster labels of the rows of ``x`` [n, d]: the best of ``n_init`` k-means++ runs of
+    the abstractors' own Lloyd (``tactile_rl.abstractors.lloyd.fit_from_scratch``)."""
     if not 1 <= k <= len(x):
         raise ValueError(f"k must be in [1, {len(x)}], got {k}")
-    data = np.asarray(x, dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    best_inertia, best_labels = np.inf, np.zeros(len(data), dtype=np.int64)
-    for _ in range(n_init):
-        means = data[[rng.integers(len(data))]]
-        for _ in range(k - 1):  # k-means++: the next mean with probability ~ d^2
-            d2 = _squared_distances(data, means).min(1)
-            total = float(d2.sum())
-            pick = int(rng.choice(len(data), p=d2 / total)) if total > 0 else \
-                int(rng.integers(len(data)))
-            means = np.vstack([means, data[pick:pick + 1]])
-        for _ in range(max_iter):  # Lloyd
-            d2 = _squared_distances(data, means)
-            labels = d2.argmin(1)
-            counts = np.bincount(labels, minlength=k)
-            sums = np.zeros_like(means)
-            np.add.at(sums, labels, data)
-            new = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], means)
-            for j in np.flatnonzero(counts == 0):  # re-seed from the farthest point
-                new[j] = data[d2[np.arange(len(data)), labels].argmax()]
-            if np.array_equal(new, means):
-                break
-            means = new
-        inertia = float(_squared_distances(data, means)[np.arange(len(data)), labels].sum())
-        if inertia < best_inertia:
-            best_inertia, best_labels = inertia, labels
-    return best_labels
+    data = torch.as_tensor(np.asarray(x, dtype=np.float64))
+    generator = torch.Generator().manual_seed(seed)
+    return fit_from_scratch(data, k, generator, n_init=n_init, max_iter=max_iter).labels.numpy()
 
 
 def majority_prediction(clusters: np.ndarray, truth: np.ndarray) -> np.ndarray:
