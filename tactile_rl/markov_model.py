@@ -120,8 +120,9 @@ class AugmentedMarkovModel(nn.Module):
         """
         arrays = self._check_samples(samples)
         self._apply_samples(*arrays)
-        self._update_long_term_reward()
-        return self.progress()
+        entries = self._support_entries()
+        self._update_long_term_reward(entries)
+        return self._progress(self.config.progress, entries)
 
     def _check_samples(self, samples: Mapping[str, Tensor]) -> tuple[np.ndarray, ...]:
         missing = [key for key in SAMPLE_KEYS if key not in samples]
@@ -183,6 +184,7 @@ class AugmentedMarkovModel(nn.Module):
         d = self.d.numpy().reshape(n_agents, S, A, S)
         r = self.r.numpy().reshape(n_agents, M, S, A, S)
         z = self.z.numpy().reshape(n_agents, M, S, A, S)
+        dq = self.dq.numpy().reshape(n_agents, M, S, A, S)
         for t in range(state.shape[1]):
             ag = np.flatnonzero(valid[:, t])
             if ag.size == 0:
@@ -207,18 +209,21 @@ class AugmentedMarkovModel(nn.Module):
             z[ag, :, s, a, s2] = z_old + cfg.w_z * (termination[ag, t] - z_old)
             # A tau_z ending: -w_f on r_j(s, a, s'') for every supported s''.
             fail = failure[ag, t]  # [b, M]
-            if fail.any():
-                supported = row > 0.0  # [b, S']
-                penalty = cfg.w_f * fail[:, :, None] * supported[:, None, :]
-                r[ag, :, s, a, :] = r[ag, :, s, a, :] - penalty
+            failing = np.flatnonzero(fail.any(axis=-1))
+            if failing.size:
+                f, supported = ag[failing], row[failing] > 0.0  # [f, S']
+                penalty = cfg.w_f * fail[failing, :, None] * supported[:, None, :]
+                r[f, :, s[failing], a[failing], :] -= penalty
             # Pruning of the row that changed: entries with p < w_o leave the support.
             pruned = (row > 0.0) & (row < cfg.w_o)
-            if pruned.any():
-                self._prune_rows(p, d, r, z, ag, s, a, pruned)
+            changed = np.flatnonzero(pruned.any(axis=-1))
+            if changed.size:
+                self._prune_rows(p, d, r, z, dq, ag[changed], s[changed], a[changed],
+                                 pruned[changed])
 
     @staticmethod
     def _prune_rows(
-        p: np.ndarray, d: np.ndarray, r: np.ndarray, z: np.ndarray,
+        p: np.ndarray, d: np.ndarray, r: np.ndarray, z: np.ndarray, dq: np.ndarray,
         ag: np.ndarray, s: np.ndarray, a: np.ndarray, pruned: np.ndarray,
     ) -> None:
         keep = ~pruned  # [b, S']
@@ -227,14 +232,31 @@ class AugmentedMarkovModel(nn.Module):
         d[ag, s, a] = d[ag, s, a] * keep
         r[ag, :, s, a] = r[ag, :, s, a] * keep[:, None, :]
         z[ag, :, s, a] = z[ag, :, s, a] * keep[:, None, :]
+        dq[ag, :, s, a] = dq[ag, :, s, a] * keep[:, None, :]  # dq lives on the support only
 
-    def _update_long_term_reward(self) -> None:
-        """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old."""
-        support = self.support.unsqueeze(-4)  # [*B, 1, S, A, S]
-        new_q = torch.where(support, (1 - self.config.w_q) * self.q + self.config.w_q * self.r,
-                            self.q)
-        self.dq.copy_(new_q - self.q)
-        self.q.copy_(new_q)
+    def _support_entries(self) -> tuple[Tensor, Tensor]:
+        """The supported transitions as (agent, flat (s, a, s') index) pairs, agent-major."""
+        S, A = self.n_states, self.n_actions
+        flat = self.p.reshape(-1, S * A * S) > 0
+        agent, entry = torch.nonzero(flat, as_tuple=True)
+        return agent, entry
+
+    def _update_long_term_reward(self, entries: tuple[Tensor, Tensor]) -> None:
+        """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
+        elsewhere. Computed on the supported entries only (the model is sparse)."""
+        flat = self._tracked_index(entries)  # [E, M] into the flattened buffers
+        q, r, dq = self.q.view(-1), self.r.view(-1), self.dq.view(-1)
+        q_old = q[flat]
+        q_new = (1 - self.config.w_q) * q_old + self.config.w_q * r[flat]
+        q[flat] = q_new
+        dq[flat] = q_new - q_old  # outside the support dq is 0 (pruning clears it)
+
+    def _tracked_index(self, entries: tuple[Tensor, Tensor]) -> Tensor:
+        """``[E, M]`` flat indices into ``r``, ``z``, ``q``, ``dq`` of the supported entries."""
+        agent, entry = entries
+        M, size = self.n_modules, self.n_states * self.n_actions * self.n_states
+        module = agent.unsqueeze(-1) * M + torch.arange(M)
+        return module * size + entry.unsqueeze(-1)
 
     def progress(self, form: str | None = None) -> Tensor:
         """Each tracked module's progress from the last q update, ``[*B, M]`` (DESIGN 2.3).
@@ -243,14 +265,24 @@ class AugmentedMarkovModel(nn.Module):
         ``sum``: Eq. 10 as printed, the sum over all (s, a, s');
         ``mean``: the sum divided by the number of supported (s, a).
         """
-        form = form or self.config.progress
-        per_sa = (self.p.unsqueeze(-4) * self.dq).abs().sum(dim=-1)  # [*B, M, S, A]
-        flat = per_sa.flatten(-2)
+        return self._progress(form or self.config.progress, self._support_entries())
+
+    def _progress(self, form: str, entries: tuple[Tensor, Tensor]) -> Tensor:
+        if form not in ("max", "sum", "mean"):
+            raise ValueError(f"progress form must be one of max, sum, mean; got {form!r}")
+        S, A, M = self.n_states, self.n_actions, self.n_modules
+        agent, entry = entries
+        p = self.p.reshape(-1, S * A * S)[agent, entry]  # [E]
+        change = (p.unsqueeze(-1) * self.dq.view(-1)[self._tracked_index(entries)]).abs()
+        n_agents = self.p.reshape(-1, S * A * S).shape[0]
+        per_sa = torch.zeros(n_agents * S * A, M, dtype=self.p.dtype)
+        per_sa.index_add_(0, agent * (S * A) + entry // S, change)  # sum over s'
+        per_sa = per_sa.reshape(n_agents, S * A, M)
         if form == "max":
-            return flat.amax(dim=-1)
-        if form == "sum":  # Eq. 10
-            return flat.sum(dim=-1)
-        if form == "mean":
-            n_tried = self.tried.flatten(-2).sum(dim=-1).clamp(min=1)  # [*B]
-            return flat.sum(dim=-1) / n_tried.unsqueeze(-1)
-        raise ValueError(f"progress form must be one of max, sum, mean; got {form!r}")
+            result = per_sa.amax(dim=1)
+        elif form == "sum":  # Eq. 10
+            result = per_sa.sum(dim=1)
+        else:
+            n_tried = self.tried.reshape(n_agents, S * A).sum(dim=-1).clamp(min=1)
+            result = per_sa.sum(dim=1) / n_tried.unsqueeze(-1)
+        return result.reshape(*self.batch_shape, M)

@@ -20,7 +20,8 @@ from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.engine import EpisodeRecord, EpisodeRunner
 from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.agent.world import World
-from tactile_rl.lspi import LspiResult, solve_model
+from tactile_rl.agent.solve import solve_modules
+from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
 
 CURIOUS, TASK = "curious", "task"
@@ -133,19 +134,11 @@ class CuriousAgent(nn.Module):
         return torch.stack(rewards), torch.stack(terminations)
 
     def solve(self, primitives_only: bool = False) -> LspiResult:
-        """LSPI's fast path for every module at once."""
-        layout = self.layout
-        reward, termination = self.module_rewards()
-        rate = torch.zeros(layout.n_modules, dtype=torch.bool)
-        rate[layout.progressor] = self.config.progressor_reward_per_step
-        optimistic = torch.zeros(layout.n_modules, dtype=torch.bool)
-        optimistic[layout.explorer] = self.config.explorer_optimism
-        allowed = layout.static_actions(primitives_only).unsqueeze(1)  # [M, 1, A]
+        """LSPI's fast path for every module at once (:func:`solve_modules`)."""
         start = None if primitives_only else self.policy
-        return solve_model(self.model.p, self.model.d, reward, termination, allowed,
-                           gamma=self.config.gamma, rate=rate, optimistic=optimistic,
-                           primitive=layout.primitive_mask(), start_policy=start,
-                           max_iterations=self.config.max_policy_iterations)
+        return solve_modules(self.model, self.layout, self.config,
+                             self.model.progress()[: self.config.k], start_policy=start,
+                             primitives_only=primitives_only)
 
     # ---------------------------------------------------------- state dict
     def get_extra_state(self) -> dict[str, Any]:

@@ -115,13 +115,17 @@ def policy_iteration(
     iterations = torch.zeros(n, dtype=torch.long)
     converged = torch.zeros(n, dtype=torch.bool)
     q = R.clone()
+    active = torch.arange(n)  # the problems whose policy still changes
     for _ in range(max_iterations):
-        q = evaluate(policy)
-        new_policy = greedy(q, allowed_flat, prefer=policy)
-        iterations += (~converged).long()
-        converged |= (new_policy == policy).all(dim=-1)
-        policy = new_policy
-        if converged.all():
+        q_active = evaluate(policy[active], active)
+        q[active] = q_active
+        new_policy = greedy(q_active, allowed_flat[active], prefer=policy[active])
+        iterations[active] += 1
+        stable = (new_policy == policy[active]).all(dim=-1)
+        converged[active[stable]] = True
+        policy[active] = new_policy
+        active = active[~stable]
+        if active.numel() == 0:
             break
     if not converged.all():
         log.info("policy iteration hit its cap of %d steps in %d of %d problems",
@@ -130,40 +134,59 @@ def policy_iteration(
                       iterations=iterations.reshape(batch), converged=converged.reshape(batch))
 
 
-def _dense_evaluator(terms: TabularTerms) -> Callable[[Tensor], Tensor]:
-    """Policy evaluation with a dense ``T``: returns ``policy [n, S] -> Q [n, S, A]``."""
+def _dense_evaluator(terms: TabularTerms) -> Callable[[Tensor, Tensor], Tensor]:
+    """Policy evaluation with a dense ``T``: ``(policy [m, S], problems [m]) -> Q [m, S, A]``
+    for the listed problems."""
     S, A = terms.R_sa.shape[-2:]
     R = terms.R_sa.reshape(-1, S, A)
     T = terms.dense_T().reshape(-1, S, A, S)
     T_rows = T.reshape(-1, S * A, S)  # for Q = R + T V as one batched product
     eye = torch.eye(S, dtype=R.dtype)
+    states = torch.arange(S)
 
-    def evaluate(policy: Tensor) -> Tensor:
-        index = policy[:, :, None, None].expand(-1, S, 1, S)
-        M_pi = T.gather(2, index).squeeze(2)  # [n, S, S]
-        R_pi = R.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
-        V = solve_linear(eye - M_pi, R_pi)  # [n, S]
-        return R + torch.bmm(T_rows, V.unsqueeze(-1)).reshape(R.shape)
+    def evaluate(policy: Tensor, problems: Tensor) -> Tensor:
+        every = problems.numel() == R.shape[0]
+        M_pi = T[problems[:, None], states[None, :], policy]  # [m, S, S]
+        R_m = R if every else R[problems]
+        R_pi = R_m.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
+        V = solve_linear(eye - M_pi, R_pi)  # [m, S]
+        rows = T_rows if every else T_rows[problems]
+        return R_m + torch.bmm(rows, V.unsqueeze(-1)).reshape(R_m.shape)
 
     return evaluate
 
 
-def _sparse_evaluator(terms: TabularTerms) -> Callable[[Tensor], Tensor]:
-    """Policy evaluation from the entry list of ``T``: O(entries) besides the solve."""
+def _sparse_evaluator(terms: TabularTerms) -> Callable[[Tensor, Tensor], Tensor]:
+    """Policy evaluation from the entry list of ``T``: O(entries) besides the solve.
+
+    Policy iteration lists fewer problems at every step (those still changing), so the entries
+    of the last call's problems are narrowed, not the whole list searched again.
+    """
     S, A = terms.R_sa.shape[-2:]
     R = terms.R_sa.reshape(-1, S, A)
     index, value = terms.entries()
-    problem, s, a, s_next = index
     eye = torch.eye(S, dtype=R.dtype)
+    # The entries of the problems of the last call: (global problem, s, a, s', value).
+    current = [index[0], index[1], index[2], index[3], value]
+    listed = [R.shape[0]]  # how many problems the last call listed
 
-    def evaluate(policy: Tensor) -> Tensor:
+    def evaluate(policy: Tensor, problems: Tensor) -> Tensor:
+        local = torch.full((R.shape[0],), -1, dtype=torch.long)
+        local[problems] = torch.arange(problems.numel())
+        if problems.numel() != listed[0]:  # a subset of the last call's problems
+            keep = local[current[0]] >= 0
+            current[:] = [part[keep] for part in current]
+            listed[0] = problems.numel()
+        global_problem, s, a, s_next, v = current
+        problem = local[global_problem]
         chosen = a == policy[problem, s]  # the entries of M_pi
-        M_pi = torch.zeros(R.shape[0], S, S, dtype=R.dtype)
-        M_pi.index_put_((problem[chosen], s[chosen], s_next[chosen]), value[chosen],
+        M_pi = torch.zeros(problems.numel(), S, S, dtype=R.dtype)
+        M_pi.index_put_((problem[chosen], s[chosen], s_next[chosen]), v[chosen],
                         accumulate=True)
-        R_pi = R.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
-        V = solve_linear(eye - M_pi, R_pi)  # [n, S]
-        return R.index_put((problem, s, a), value * V[problem, s_next], accumulate=True)
+        R_m = R[problems]
+        R_pi = R_m.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
+        V = solve_linear(eye - M_pi, R_pi)  # [m, S]
+        return R_m.index_put((problem, s, a), v * V[problem, s_next], accumulate=True)
 
     return evaluate
 

@@ -25,12 +25,14 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
 import torch
 
-from tactile_rl.agent import AgentConfig
+from envs.chain_walk_batch import ChainWalkBatch
+from tactile_rl.abstractors import EqualDivision
+from tactile_rl.agent import TASK, AgentConfig
+from tactile_rl.agent.batched_agent import CuriousAgentBatch
 from trainers.experiments import run_as_script
-from trainers.exploit import ExploitConfig, exploit
-from trainers.explore import RunConfig, build
 
 AGENTS: dict[str, tuple[int, str]] = {
     "no modules": (0, "primitives"),
@@ -41,23 +43,71 @@ AGENTS: dict[str, tuple[int, str]] = {
 }
 """agent -> (pretrained inSkills, the exSkill's action set)."""
 
+N_STATES = 20
 
-def one_repeat(job: tuple[str, int, int, int, float]) -> list[int]:
-    """One repeat of one agent: 1 per task episode in which the goal was reached."""
-    name, repeat, pretrain_episodes, task_episodes, epsilon = job
+
+def agent_batch(config: AgentConfig, seeds: list[int], n_ex_skills: int) -> CuriousAgentBatch:
+    abstractor = EqualDivision(config.k, batch_shape=(len(seeds),)) if config.k else None
+    return CuriousAgentBatch(N_STATES, 2, config, seeds, abstractor, n_ex_skills=n_ex_skills)
+
+
+def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgentBatch, int]:
+    """Every repeat's curious agent with k inSkills after ``episodes`` episodes, each with
+    its own seeds; returns the batch and the agent-steps taken."""
+    seeds = [10_000 + 97 * r + k for r in range(repeats)]
+    agents = agent_batch(AgentConfig(k=k), seeds, n_ex_skills=0)
+    world = ChainWalkBatch(seeds=[s + 1_000_003 for s in seeds])
+    for _ in range(episodes):
+        agents.run_episode(world)
+    return agents, repeats * episodes * agents.config.tau_e
+
+
+def task(name: str, repeats: int, pretrained: CuriousAgentBatch | None, episodes: int,
+         epsilon: float) -> tuple[list[list[int]], int]:
+    """The goal task for every repeat of one agent: 1 per episode in which the goal was
+    reached; and the agent-steps taken."""
     k, actions = AGENTS[name]
-    skills = None
-    if k:
-        config = RunConfig(episodes=pretrain_episodes, seed=10_000 + 97 * repeat + k,
-                           checkpoint_every=pretrain_episodes, agent=AgentConfig(k=k))
-        agent, world = build(config)
-        for _ in range(pretrain_episodes):
-            agent.run_episode(world)
-        skills = {"config": config.to_dict(), "agent": agent.state_dict()}
-    task = ExploitConfig(episodes=task_episodes, seed=20_000 + repeat, inskills=0,
-                         ex_skill_actions=actions,  # type: ignore[arg-type]
+    config = AgentConfig(k=k, ex_skill_actions=actions,  # type: ignore[arg-type]
                          ex_skill_epsilon=epsilon)
-    return [int(row["goals"] > 0) for row in exploit(task, skills=skills)]
+    seeds = [20_000 + r for r in range(repeats)]
+    agents = agent_batch(config, seeds, n_ex_skills=1)
+    if pretrained is not None:
+        agents.load_skills(pretrained)
+    world = ChainWalkBatch(seeds=[s + 7919 for s in seeds])
+    hits = np.zeros((repeats, episodes), dtype=np.int64)
+    for e in range(episodes):
+        hits[:, e] = agents.run_episode(world, mode=TASK).goals > 0
+    return hits.tolist(), repeats * episodes * config.tau_e
+
+
+def one_agent(job: tuple[str, int, int, int, float]) -> tuple[list[list[int]], int]:
+    """Pretraining (if the agent has inSkills) and the task for every repeat of one agent."""
+    name, repeats, pretrain_episodes, task_episodes, epsilon = job
+    k, _ = AGENTS[name]
+    pretrained, steps = pretrain(k, repeats, pretrain_episodes) if k else (None, 0)
+    hits, task_steps = task(name, repeats, pretrained, task_episodes, epsilon)
+    return hits, steps + task_steps
+
+
+def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon: float,
+               workers: int = 1) -> tuple[dict[str, list[list[int]]], int]:
+    """Figure 5's runs: every agent's hits and the agent-steps taken in all.
+
+    With ``workers`` > 1 the agents run in that many processes of one torch thread each
+    (largest first); every agent's repeats are one batch either way, so the numbers do not
+    depend on ``workers``.
+    """
+    names = sorted(AGENTS, key=lambda name: -AGENTS[name][0])  # the costliest first
+    jobs = [(name, repeats, pretrain_episodes, task_episodes, epsilon) for name in names]
+    if workers > 1:
+        with multiprocessing.get_context("spawn").Pool(
+                workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
+            results = pool.map(one_agent, jobs, chunksize=1)
+    else:
+        results = [one_agent(job) for job in jobs]
+    by_name = dict(zip(names, results, strict=True))
+    hits = {name: by_name[name][0] for name in AGENTS}
+    return hits, sum(steps for _, steps in results)
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -88,38 +138,32 @@ def summarise(hits: list[list[int]], by: int = 10) -> dict:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=500)
     parser.add_argument("--quick", action="store_true",
-                        help="2 repeats, 10 pretraining episodes, 5 task episodes, one "
-                             "process (for tests)")
+                        help="3 repeats, 10 pretraining episodes, 5 task episodes (for tests)")
     parser.add_argument("--task-epsilon", type=float, default=0.1,
                         help="epsilon of every module in the task (the paper: 0.1)")
-    parser.add_argument("--workers", type=int, default=2, help="processes")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="processes (one torch thread each); 1: run in this process")
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:
-    repeats, pretrain, task = (2, 10, 5) if args.quick else (args.repeats, 200, 40)
-    workers = 1 if args.quick else args.workers
+    repeats, pretrain_episodes, task_episodes = ((3, 10, 5) if args.quick
+                                                 else (args.repeats, 200, 40))
     if repeats < 1:
         raise ValueError(f"--repeats must be >= 1, got {repeats}")
     if not 0.0 <= args.task_epsilon <= 1.0:
         raise ValueError(f"--task-epsilon must be in [0, 1], got {args.task_epsilon}")
-    jobs = [(name, r, pretrain, task, args.task_epsilon) for name in AGENTS
-            for r in range(repeats)]
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    workers = 1 if args.quick else args.workers
     start = time.perf_counter()
-    if workers > 1:
-        # One torch thread per worker: two processes of two threads each contend for the two
-        # cores and made every small op about 10x slower (measured).
-        with multiprocessing.get_context("spawn").Pool(
-                workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
-            results = pool.map(one_repeat, jobs, chunksize=max(1, len(jobs) // 64))
-    else:
-        results = [one_repeat(job) for job in jobs]
+    hits, steps = experiment(repeats, pretrain_episodes, task_episodes, args.task_epsilon,
+                             workers)
     seconds = time.perf_counter() - start
-    by_agent = {name: results[i * repeats:(i + 1) * repeats] for i, name in enumerate(AGENTS)}
-    data = {"repeats": repeats, "pretrain_episodes": pretrain, "task_episodes": task,
-            "task_epsilon": args.task_epsilon, "steps_per_episode": 25,
-            "wall_time_s": seconds, "workers": workers,
-            "agents": {name: summarise(hits) for name, hits in by_agent.items()}}
+    data = {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
+            "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
+            "steps_per_episode": 25, "wall_time_s": seconds, "agent_steps": steps, "workers": workers,
+            "agents": {name: summarise(h) for name, h in hits.items()}}
     args.out.mkdir(parents=True, exist_ok=True)
     stem = f"fig5-eps{args.task_epsilon:g}"
     (args.out / f"{stem}.json").write_text(json.dumps(data, indent=1) + "\n")
@@ -127,7 +171,8 @@ def run(args: argparse.Namespace) -> int:
     for name, summary in data["agents"].items():
         print(f"fig5 ({stem}): {name:13s} episodes 1-10: {summary['cumulative_1_10']:.3f} "
               f"all: {summary['cumulative_all']:.3f} first episode: {summary['mean'][0]:.3f}")
-    print(f"fig5: {repeats} repeats in {seconds:.1f} s; wrote {args.out / (stem + '.png')}")
+    print(f"fig5: {repeats} repeats in {seconds:.1f} s ({steps / seconds:,.0f} agent-steps/s); "
+          f"wrote {args.out / (stem + '.png')}")
     return 0
 
 

@@ -1,0 +1,204 @@
+"""LSPI's fast path for every module of an agent (or a batch of agents) on its model.
+
+Each module's problem (DESIGN 2.1, 2.4) is built from the model's tensors directly:
+
+* inSkills and exSkills: the model's r_j and z_j;
+* the explorer: reward exp(-c(s')) from the primitives' arrival counts, no termination, and
+  with optimism an untried primitive worth 1;
+* the progressor: a reward per called module (the inSkill's progress, r_x for the explorer),
+  paid per primitive step of the call (or once, the literal reading), no termination.
+
+All modules share the model's supported transitions, so the terms of Eqs. 8-9 are kept per
+supported entry and module, ``[E, M]`` (``R_sa = sum_s' p scale(d) r``, ``T = p gamma^d
+(1 - z)``), and exact policy iteration runs on them for every module of every agent at once:
+``(I - M_pi) V = R_pi`` per (agent, module), ``Q = R_sa + T V`` as one scatter over entries.
+Nothing of size ``[*B, M, S, A, S]`` is formed: a batch of hundreds of agents solves in the
+time its supported entries take. :func:`tactile_rl.lspi.solve_model` on the stacked module
+rewards gives the same solution (tested).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from tactile_rl.agent.config import AgentConfig
+from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.lspi import LspiResult, TabularTerms, greedy, reward_scale
+from tactile_rl.lspi.common import solve_linear
+from tactile_rl.markov_model import AugmentedMarkovModel
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class EntryTerms:
+    """Every module's terms on the supported entries of ``n`` agents' models.
+
+    Attributes:
+        R: ``[n, S, A, M]`` expected scaled one-step reward (Eq. 9).
+        agent, s, a, s_next: ``[E]`` the supported transitions, agent-major.
+        continuation: ``[E, M]`` ``p gamma^d (1 - z)`` (Eq. 8).
+    """
+
+    R: Tensor
+    agent: Tensor
+    s: Tensor
+    a: Tensor
+    s_next: Tensor
+    continuation: Tensor
+
+    def select(self, keep: Tensor) -> EntryTerms:
+        """The entries where ``keep`` ([E] bool) holds."""
+        return EntryTerms(self.R, self.agent[keep], self.s[keep], self.a[keep],
+                          self.s_next[keep], self.continuation[keep])
+
+
+def entry_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
+                progress: Tensor) -> EntryTerms:
+    """The terms of every module from the model's supported entries.
+
+    Args:
+        progress: ``[*B, k]`` the inSkills' intrinsic rewards (the progressor pays them).
+    """
+    k, P, gamma = layout.k, layout.n_primitives, config.gamma
+    S, A, n_tracked = model.n_states, model.n_actions, model.n_modules
+    n, flat = math.prod(model.batch_shape), S * A * S
+    p, d = model.p.reshape(n, flat), model.d.reshape(n, flat)
+    agent, entry = torch.nonzero(p > 0, as_tuple=True)
+    p_e, d_e = p[agent, entry], d[agent, entry]  # [E]
+    tracked = (agent.unsqueeze(-1) * n_tracked + torch.arange(n_tracked)) * flat + entry[:, None]
+    r_e, z_e = model.r.reshape(-1)[tracked], model.z.reshape(-1)[tracked]  # [E, k + exSkills]
+    pair, s_next = entry // S, entry % S  # pair = s * A + a
+    action = pair % A
+    once = (p_e * reward_scale(d_e, gamma, False)).unsqueeze(-1)  # Eq. 9, paid at the end
+    continuation = (p_e * gamma**d_e).unsqueeze(-1)  # Eq. 8 without termination
+    # The explorer: exp(-c(s')) over the primitives' arrivals.
+    arrivals = model.counts[..., :P, :].sum(dim=(-3, -2)).reshape(n, S)
+    novelty = torch.exp(-arrivals)[agent, s_next]
+    # The progressor: a reward per called module.
+    per_call = torch.zeros(n, A, dtype=p.dtype)
+    per_call[:, P:P + k] = progress.reshape(n, k)
+    per_call[:, layout.explorer_action] = config.r_x
+    paid = p_e * reward_scale(d_e, gamma, config.progressor_reward_per_step) * per_call[
+        agent, action]
+    reward_e = torch.cat([once * r_e[:, :k], once * novelty.unsqueeze(-1), paid.unsqueeze(-1),
+                          once * r_e[:, k:]], dim=-1)  # [E, M] in layout order
+    continuation_e = torch.cat([continuation * (1.0 - z_e[:, :k]), continuation, continuation,
+                                continuation * (1.0 - z_e[:, k:])], dim=-1)
+    M = reward_e.shape[-1]
+    R = torch.zeros(n * S * A, M, dtype=p.dtype)
+    R.index_add_(0, agent * (S * A) + pair, reward_e)
+    R = R.reshape(n, S, A, M)
+    if config.explorer_optimism:  # an untried primitive: a step to an unvisited state
+        untried = ~(p > 0).reshape(n, S, A, S).any(dim=-1) & layout.primitive_mask()
+        R[..., layout.explorer] = torch.where(untried, 1.0, R[..., layout.explorer])
+    return EntryTerms(R, agent, pair // A, action, s_next, continuation_e)
+
+
+def module_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
+                 progress: Tensor) -> TabularTerms:
+    """The same terms as :class:`tactile_rl.lspi.TabularTerms`, batch ``[*B, M]`` (for
+    inspection and for :func:`tactile_rl.lspi.policy_iteration`)."""
+    terms = entry_terms(model, layout, config, progress)
+    n, S, A, M = terms.R.shape
+    problem = terms.agent.unsqueeze(-1) * M + torch.arange(M)  # [E, M]
+    expand = (-1, M)
+    index = torch.stack([problem.reshape(-1),
+                         terms.s.unsqueeze(-1).expand(expand).reshape(-1),
+                         terms.a.unsqueeze(-1).expand(expand).reshape(-1),
+                         terms.s_next.unsqueeze(-1).expand(expand).reshape(-1)])
+    R_sa = terms.R.permute(0, 3, 1, 2).reshape(*model.batch_shape, M, S, A)
+    return TabularTerms(R_sa=R_sa, index=index, continuation=terms.continuation.reshape(-1))
+
+
+def evaluate(terms: EntryTerms, local: Tensor, policy: Tensor, agents: Tensor,
+             problems: Tensor) -> Tensor:
+    """Q of every module of ``agents`` under ``policy``.
+
+    Args:
+        terms: entries of ``agents`` only.
+        local: ``[n]`` each agent's position in ``agents`` (-1 if absent).
+        policy: ``[m, S, M]`` the agents' greedy actions.
+        problems: ``[m, M]`` bool, the (agent, module) systems to solve; the others get V = 0
+            (their Q is not used).
+
+    Returns:
+        ``[m, S, A, M]``.
+    """
+    R = terms.R[agents]  # [m, S, A, M]
+    m, S, A, M = R.shape
+    agent = local[terms.agent]
+    chosen = policy[agent, terms.s] == terms.a.unsqueeze(-1)  # [E, M]: the entries of M_pi
+    e, module = torch.nonzero(chosen, as_tuple=True)
+    M_pi = torch.zeros(m, M, S, S, dtype=R.dtype)
+    M_pi[agent[e], module, terms.s[e], terms.s_next[e]] = terms.continuation[e, module]
+    R_pi = R.gather(2, policy.unsqueeze(2)).squeeze(2).transpose(1, 2)  # [m, M, S]
+    V = torch.zeros(m, M, S, dtype=R.dtype)
+    eye = torch.eye(S, dtype=R.dtype)
+    V[problems] = solve_linear(eye - M_pi[problems], R_pi[problems])
+    V_next = V.transpose(1, 2).contiguous()[agent, terms.s_next]  # [E, M]
+    rows = (agent * S + terms.s) * A + terms.a
+    Q = R.reshape(m * S * A, M).index_add(0, rows, terms.continuation * V_next)
+    return Q.reshape(m, S, A, M)
+
+
+def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
+                  progress: Tensor, start_policy: Tensor | None = None,
+                  primitives_only: bool = False) -> LspiResult:
+    """Exact tabular LSPI (policy iteration) for every module of every agent at once.
+
+    Args:
+        progress: ``[*B, k]`` the inSkills' intrinsic rewards.
+        start_policy: ``[*B, M, S]`` the previous solve's greedy actions (a warm start);
+            default greedy on the one-step reward.
+        primitives_only: every module that may use primitives uses nothing else.
+
+    Returns:
+        ``q`` ``[*B, M, S, A]``, ``policy`` ``[*B, M, S]`` and per (agent, module)
+        ``iterations`` and ``converged``.
+    """
+    batch, S, A = model.batch_shape, model.n_states, model.n_actions
+    terms = entry_terms(model, layout, config, progress)
+    n, M = terms.R.shape[0], terms.R.shape[-1]
+    allowed = layout.static_actions(primitives_only).unsqueeze(1)  # [M, 1, A]
+    q = terms.R.permute(0, 3, 1, 2).contiguous()  # [n, M, S, A]
+    if start_policy is None:
+        policy = greedy(q, allowed)
+    else:
+        policy = start_policy.reshape(n, M, S).clone()
+    iterations = torch.zeros(n, M, dtype=torch.long)
+    converged = torch.zeros(n, M, dtype=torch.bool)
+    changing = torch.ones(n, M, dtype=torch.bool)  # problems whose policy still changes
+    agents = torch.arange(n)  # the agents with such a problem
+    for _ in range(config.max_policy_iterations):
+        local = torch.full((n,), -1, dtype=torch.long)
+        local[agents] = torch.arange(agents.numel())
+        unsettled = changing[agents]  # [m, M]
+        q_agents = evaluate(terms, local, policy[agents].transpose(1, 2).contiguous(), agents,
+                            unsettled).permute(0, 3, 1, 2)  # [m, M, S, A]
+        q[agents] = torch.where(unsettled[..., None, None], q_agents, q[agents])
+        new_policy = greedy(q_agents, allowed, prefer=policy[agents])
+        stable = (new_policy == policy[agents]).all(dim=-1) | ~unsettled
+        iterations[agents] += unsettled.long()
+        converged[agents] |= stable
+        policy[agents] = torch.where(unsettled[..., None], new_policy, policy[agents])
+        changing[agents] = ~stable
+        still = changing[agents].any(dim=-1)
+        if not still.all():  # keep the entries of the agents still changing
+            agents = agents[still]
+            keep = torch.zeros(n, dtype=torch.bool)
+            keep[agents] = True
+            terms = terms.select(keep[terms.agent])
+        if agents.numel() == 0:
+            break
+    if not converged.all():
+        log.info("policy iteration hit its cap of %d steps in %d of %d problems",
+                 config.max_policy_iterations, int((~converged).sum()), converged.numel())
+    return LspiResult(q=q.reshape(*batch, M, S, A), policy=policy.reshape(*batch, M, S),
+                      iterations=iterations.reshape(*batch, M),
+                      converged=converged.reshape(*batch, M))

@@ -1,0 +1,73 @@
+"""The agent's module solver equals the generic tabular LSPI on the stacked module rewards."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from envs.chain_world import ChainWalkWorld
+from tactile_rl.abstractors import EqualDivision
+from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
+from tactile_rl.agent.solve import module_terms, solve_modules
+from tactile_rl.lspi import model_terms, policy_iteration
+from tactile_rl.markov_model import AugmentedMarkovModel
+
+
+def trained_agent(config, seed, episodes=6, task_episodes=3):
+    agent = CuriousAgent(20, 2, config, EqualDivision(config.k), n_ex_skills=1, seed=seed)
+    world = ChainWalkWorld(seed=seed)
+    for _ in range(episodes):
+        agent.run_episode(world)
+    for _ in range(task_episodes):
+        agent.run_episode(world, mode=TASK)
+    return agent
+
+
+def generic_terms(agent):
+    config, layout = agent.config, agent.layout
+    reward, termination = agent.module_rewards()
+    rate = [m == layout.progressor and config.progressor_reward_per_step
+            for m in range(layout.n_modules)]
+    optimistic = [m == layout.explorer and config.explorer_optimism
+                  for m in range(layout.n_modules)]
+    return model_terms(agent.model.p, agent.model.d, reward, termination, gamma=config.gamma,
+                       rate=rate, optimistic=optimistic, primitive=layout.primitive_mask())
+
+
+@pytest.mark.parametrize("literal", [False, True])
+def test_module_terms_and_solution_equal_the_generic_fast_path(literal):
+    config = AgentConfig(k=4, ex_skill_actions="primitives+explorer+inskills")
+    agent = trained_agent(config.literal() if literal else config, seed=3)
+    config, layout = agent.config, agent.layout
+    expected = generic_terms(agent)
+    progress = agent.model.progress()[: config.k]
+    got = module_terms(agent.model, layout, config, progress)
+    assert got.R_sa.abs().sum() > 0 and (got.dense_T() > 0).sum() > 100
+    torch.testing.assert_close(got.R_sa, expected.R_sa, rtol=0, atol=1e-12)
+    torch.testing.assert_close(got.dense_T(), expected.dense_T(), rtol=0, atol=1e-12)
+    allowed = layout.static_actions().unsqueeze(1)
+    reference = policy_iteration(expected, allowed, max_iterations=200)
+    solved = solve_modules(agent.model, layout, config, progress)
+    assert bool(reference.converged.all()) and bool(solved.converged.all())
+    torch.testing.assert_close(solved.q, reference.q, rtol=0, atol=1e-9)
+    warm = solve_modules(agent.model, layout, config, progress, start_policy=solved.policy)
+    assert int(warm.iterations.max()) == 1  # a converged policy is stable at once
+    torch.testing.assert_close(warm.q, reference.q, rtol=0, atol=1e-9)
+
+
+def test_a_batch_of_models_solves_as_each_model_alone():
+    config = AgentConfig(k=3, ex_skill_actions="primitives+explorer")
+    agents = [trained_agent(config, seed=s, episodes=4 + s) for s in range(3)]
+    layout = agents[0].layout
+    batch = AugmentedMarkovModel(20, layout.n_actions, layout.n_tracked, config.model,
+                                 batch_shape=(3,))
+    for name, _ in batch.named_buffers():
+        getattr(batch, name).copy_(torch.stack([getattr(a.model, name) for a in agents]))
+    start = torch.stack([a.policy for a in agents])
+    together = solve_modules(batch, layout, config, batch.progress()[:, :3], start_policy=start)
+    for i, agent in enumerate(agents):
+        alone = solve_modules(agent.model, layout, config, agent.model.progress()[:3],
+                              start_policy=agent.policy)
+        assert torch.equal(together.q[i], alone.q)
+        assert torch.equal(together.policy[i], alone.policy)
+        assert torch.equal(together.iterations[i], alone.iterations)
