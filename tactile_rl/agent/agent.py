@@ -19,8 +19,8 @@ from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.engine import EpisodeRecord, EpisodeRunner
 from tactile_rl.agent.layout import ModuleLayout
-from tactile_rl.agent.world import World
 from tactile_rl.agent.solve import solve_modules
+from tactile_rl.agent.world import World
 from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
 

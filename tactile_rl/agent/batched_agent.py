@@ -26,6 +26,7 @@ from tactile_rl.agent.streams import UniformStreams
 from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
 
+
 class CuriousAgentBatch(nn.Module):
     """``len(seeds)`` curious agents with one layout.
 

@@ -105,7 +105,7 @@ def module_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: Agen
     """The same terms as :class:`tactile_rl.lspi.TabularTerms`, batch ``[*B, M]`` (for
     inspection and for :func:`tactile_rl.lspi.policy_iteration`)."""
     terms = entry_terms(model, layout, config, progress)
-    n, S, A, M = terms.R.shape
+    S, A, M = terms.R.shape[1:]
     problem = terms.agent.unsqueeze(-1) * M + torch.arange(M)  # [E, M]
     expand = (-1, M)
     index = torch.stack([problem.reshape(-1),
@@ -167,10 +167,8 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     n, M = terms.R.shape[0], terms.R.shape[-1]
     allowed = layout.static_actions(primitives_only).unsqueeze(1)  # [M, 1, A]
     q = terms.R.permute(0, 3, 1, 2).contiguous()  # [n, M, S, A]
-    if start_policy is None:
-        policy = greedy(q, allowed)
-    else:
-        policy = start_policy.reshape(n, M, S).clone()
+    policy = (greedy(q, allowed) if start_policy is None
+              else start_policy.reshape(n, M, S).clone())
     iterations = torch.zeros(n, M, dtype=torch.long)
     converged = torch.zeros(n, M, dtype=torch.bool)
     changing = torch.ones(n, M, dtype=torch.bool)  # problems whose policy still changes

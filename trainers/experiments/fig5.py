@@ -162,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - start
     data = {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
             "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
-            "steps_per_episode": 25, "wall_time_s": seconds, "agent_steps": steps, "workers": workers,
+            "steps_per_episode": 25, "wall_time_s": seconds, "agent_steps": steps,
+            "workers": workers,
             "agents": {name: summarise(h) for name, h in hits.items()}}
     args.out.mkdir(parents=True, exist_ok=True)
     stem = f"fig5-eps{args.task_epsilon:g}"
