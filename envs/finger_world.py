@@ -1,18 +1,13 @@
 """The simulated finger as the agent's inner loop sees it (``tactile_rl.agent.World``).
 
 Each step runs one primitive of :class:`envs.finger.simulation.FingerSimulation` and turns its
-MEMS window into the spectrum the abstractor clusters (paper section 3.2.1, DESIGN 2.6): a
-:class:`~tactile_rl.transforms.SpectrumTransform` on the selected channels, whose 0.5 Hz
-high-pass and 50 Hz notch run as one stream over the whole session. The stream is never cut:
-the positioning at every episode start is fed through the filter too (its first window
-advances the filter, its last one is the reset's observation), as on the platform, where the
-sensor runs on between episodes.
-
-The channels are chosen once per world from a scripted calibration recording on the same
-surface (:mod:`envs.finger.scripted`): the ``n_channels`` best by contact-band SNR, contact =
-the tap and slide windows, no contact = the free windows (unless given by hand). The same
-recording gives the reference spectrum of each scripted movement class (free, tap, slide),
-used to name the inSkills by their nearest class.
+MEMS window into the spectrum the abstractor clusters with a
+:class:`~envs.finger_observer.FingerObserver` (paper section 3.2.1, DESIGN 2.6; the real
+finger's world, :mod:`envs.hardware_world`, uses the same one). The stream is never cut: the
+positioning at every episode start is fed through the filter too (its first window advances
+the filter, its last one is the reset's observation), as on the platform, where the sensor
+runs on between episodes. The channels and the reference spectra come from a scripted
+calibration recording on the same surface (:meth:`FingerWorldConfig.observer`).
 
 The world's ``state_dict`` holds everything needed to continue bit-exactly, as tensors and
 plain values only (``torch.load(weights_only=True)`` reads it): the physics, the sensor
@@ -22,18 +17,16 @@ stream, the fault state, the generators and the filter state.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
-from torch import Tensor
 
-from envs.finger.scripted import MOVEMENTS, Recording, record_scripted
+from envs.finger.scripted import Recording, record_scripted
 from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
 from envs.finger.surfaces import SURFACES
+from envs.finger_observer import FingerObserver
 from tactile_rl.agent.world import Observation
-from tactile_rl.transforms.channel_selection import select_channels
-from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
 SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
 """The issue's hyphenated surface names (``coarse-textile``) -> the simulation's names."""
@@ -73,6 +66,11 @@ class FingerWorldConfig:
     log_spectrum: bool = True
     """Cluster dB spectra (20 log10 of the amplitude) rather than amplitudes."""
 
+    SIMULATION_FIELDS: ClassVar[tuple[str, ...]] = ("mcp_step_rad", "tension_step_n",
+                                                    "anti_windup_rad")
+    """The fields only the simulated finger uses (the real one's primitives are set by the
+    motors' current limits, :class:`envs.hardware.env.HardwareConfig`)."""
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "surface", surface_name(self.surface))
         object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
@@ -100,42 +98,14 @@ class FingerWorldConfig:
         return record_scripted(self.surface, self.calibration_repetitions,
                                seed=self.calibration_seed)
 
-
-def _joined(recording: Recording, labels: tuple[int, ...]) -> Tensor:
-    windows = recording.mems[np.isin(recording.label, labels)]
-    return torch.from_numpy(np.concatenate(list(windows), axis=1)).to(torch.float64)
-
-
-def calibrate_channels(recording: Recording, n_channels: int = 3) -> tuple[int, ...]:
-    """The ``n_channels`` best channels of a scripted recording (contact = tap and slide
-    windows, no contact = free windows), in increasing index order."""
-    tap, slide, free = (MOVEMENTS.index(m) for m in ("tap", "slide", "free"))
-    return select_channels(_joined(recording, (tap, slide)), _joined(recording, (free,)),
-                           num_selected=n_channels)
-
-
-def reference_spectra(recording: Recording, config: SpectrumConfig) -> Tensor:
-    """``[movements, D]`` float64, the mean flattened spectrum of each scripted movement class
-    (``MOVEMENTS`` order), the recording's whole stream run through one filter."""
-    transform = SpectrumTransform(config)
-    spectra = torch.stack([transform.spectrum(torch.from_numpy(w.astype(np.float64)))
-                           for w in recording.mems]).flatten(1).to(torch.float64)
-    labels = torch.from_numpy(recording.label)
-    return torch.stack([spectra[labels == j].mean(0) for j in range(len(MOVEMENTS))])
-
-
-def nearest_movements(centres: Tensor, references: Tensor) -> tuple[list[str], Tensor]:
-    """Each centre's nearest scripted movement class by Euclidean distance.
-
-    Args:
-        centres: ``[k, D]`` cluster centres (spectra).
-        references: ``[movements, D]`` from :func:`reference_spectra`.
-
-    Returns:
-        The class names (``MOVEMENTS``) and the ``[k, movements]`` distances.
-    """
-    distances = torch.cdist(centres.to(torch.float64), references.to(torch.float64))
-    return [MOVEMENTS[int(j)] for j in distances.argmin(-1)], distances
+    def observer(self, calibration: Recording | None = None) -> FingerObserver:
+        """The observation processing of a world on this surface, calibrated from
+        ``calibration`` (default: recorded now with :meth:`record_calibration`)."""
+        recording = calibration if calibration is not None else self.record_calibration()
+        if recording.surface != self.surface:
+            raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
+                             f"of {self.surface!r}")
+        return FingerObserver(recording, self.channels, self.n_channels, self.log_spectrum)
 
 
 # ---- plain, weights_only-safe copies of the simulation's state ----------------------------
@@ -184,34 +154,25 @@ class FingerWorld:
         self.config = config if config is not None else FingerWorldConfig()
         self.sim = FingerSimulation(self.config.finger_config(), seed=seed)
         self.n_states = self.sim.config.n_states
-        recording = calibration if calibration is not None else self.config.record_calibration()
-        if recording.surface != self.config.surface:
-            raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
-                             f"of {self.config.surface!r}")
-        self.channels = self.config.channels or calibrate_channels(recording,
-                                                                   self.config.n_channels)
-        self.spectrum_config = SpectrumConfig(channels=self.channels,
-                                              log=self.config.log_spectrum, flatten=True)
-        self.transform = SpectrumTransform(self.spectrum_config)
-        self.references = reference_spectra(recording, self.spectrum_config)
-        self.num_features = self.transform.num_features
-
-    def _observe(self, state: int, mems: np.ndarray) -> Observation:
-        spectrum = self.transform.spectrum(torch.from_numpy(mems))  # [D] float32
-        return Observation(int(state), spectrum, spectrum, 0.0)
+        self.observer = self.config.observer(calibration)
+        self.channels = self.observer.channels
+        self.spectrum_config = self.observer.spectrum_config
+        self.transform = self.observer.transform
+        self.references = self.observer.references  # [movements, D]
+        self.num_features = self.observer.num_features
 
     def reset(self) -> Observation:
         """Position the finger at random encoders; the positioning runs through the filter."""
         _, state, mems = self.sim.reset()
         positioning = self.sim.last_positioning
         assert positioning is not None
-        self.transform.filter(torch.from_numpy(positioning[:, :WINDOW_SAMPLES]))
-        return self._observe(state, mems)
+        self.observer.advance(torch.from_numpy(positioning[:, :WINDOW_SAMPLES]))
+        return self.observer.observe(state, torch.from_numpy(mems))
 
     def step(self, action: int) -> Observation:
         """Run primitive ``action`` (0..7) for one MEMS window."""
         _, state, mems = self.sim.step(action)
-        return self._observe(state, mems)
+        return self.observer.observe(state, torch.from_numpy(mems))
 
     def state_dict(self) -> dict[str, Any]:
         return {"simulation": to_plain(self.sim.get_state()),
@@ -219,9 +180,6 @@ class FingerWorld:
                 "channels": list(self.channels)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        channels = tuple(int(c) for c in state["channels"])
-        if channels != tuple(self.channels):
-            raise ValueError(f"this checkpoint's world used MEMS channels {list(channels)}, "
-                             f"this one {list(self.channels)}")
+        self.observer.check_channels(state["channels"])
         self.sim.set_state(from_plain(state["simulation"]))
         self.transform.load_state_dict(state["transform"])

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from envs.finger_world import FingerWorld, FingerWorldConfig, nearest_movements, surface_name
+from envs.finger_observer import nearest_movements
+from envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
 from tactile_rl.agent import AgentConfig
 from trainers.checkpoint import load_checkpoint, save_checkpoint
 from trainers.explore import (

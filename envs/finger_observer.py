@@ -1,0 +1,102 @@
+"""The finger's MEMS windows as the abstractor sees them, shared by the simulated and the real
+finger (paper section 3.2.1, DESIGN 2.6).
+
+:class:`FingerObserver` turns each step's [16, 125] MEMS window into the flattened spectrum
+the abstractor clusters: a :class:`~tactile_rl.transforms.SpectrumTransform` on the selected
+channels, whose 0.5 Hz high-pass and 50 Hz notch run as one stream over the whole session.
+A world feeds it every window the sensor produces, the positioning at an episode start
+included (:meth:`FingerObserver.advance`), so the stream is never cut.
+
+The channels are chosen from a scripted calibration recording (:mod:`envs.finger.scripted`):
+the ``n_channels`` best by contact-band SNR, contact = the tap and slide windows, no contact =
+the free windows (unless given by hand). The same recording gives the reference spectrum of
+each scripted movement class (free, tap, slide), used to name the inSkills by their nearest
+class.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from envs.finger.scripted import MOVEMENTS, Recording
+from tactile_rl.agent.world import Observation
+from tactile_rl.transforms.channel_selection import select_channels
+from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
+
+
+def _joined(recording: Recording, labels: tuple[int, ...]) -> Tensor:
+    windows = recording.mems[np.isin(recording.label, labels)]
+    return torch.from_numpy(np.concatenate(list(windows), axis=1)).to(torch.float64)
+
+
+def calibrate_channels(recording: Recording, n_channels: int = 3) -> tuple[int, ...]:
+    """The ``n_channels`` best channels of a scripted recording (contact = tap and slide
+    windows, no contact = free windows), in increasing index order."""
+    tap, slide, free = (MOVEMENTS.index(m) for m in ("tap", "slide", "free"))
+    return select_channels(_joined(recording, (tap, slide)), _joined(recording, (free,)),
+                           num_selected=n_channels)
+
+
+def reference_spectra(recording: Recording, config: SpectrumConfig) -> Tensor:
+    """``[movements, D]`` float64, the mean flattened spectrum of each scripted movement class
+    (``MOVEMENTS`` order), the recording's whole stream run through one filter."""
+    transform = SpectrumTransform(config)
+    spectra = torch.stack([transform.spectrum(torch.from_numpy(w.astype(np.float64)))
+                           for w in recording.mems]).flatten(1).to(torch.float64)
+    labels = torch.from_numpy(recording.label)
+    return torch.stack([spectra[labels == j].mean(0) for j in range(len(MOVEMENTS))])
+
+
+def nearest_movements(centres: Tensor, references: Tensor) -> tuple[list[str], Tensor]:
+    """Each centre's nearest scripted movement class by Euclidean distance.
+
+    Args:
+        centres: ``[k, D]`` cluster centres (spectra).
+        references: ``[movements, D]`` from :func:`reference_spectra`.
+
+    Returns:
+        The class names (``MOVEMENTS``) and the ``[k, movements]`` distances.
+    """
+    distances = torch.cdist(centres.to(torch.float64), references.to(torch.float64))
+    return [MOVEMENTS[int(j)] for j in distances.argmin(-1)], distances
+
+
+class FingerObserver:
+    """MEMS windows -> :class:`~tactile_rl.agent.world.Observation` (a streaming spectrum).
+
+    Args:
+        recording: the scripted calibration recording (channels and reference spectra).
+        channels: MEMS channels kept by hand; empty: the ``n_channels`` best of the recording.
+        n_channels: channels chosen automatically.
+        log_spectrum: dB spectra (20 log10 of the amplitude) rather than amplitudes.
+    """
+
+    def __init__(self, recording: Recording, channels: tuple[int, ...] = (), n_channels: int = 3,
+                 log_spectrum: bool = True) -> None:
+        self.channels = tuple(channels) or calibrate_channels(recording, n_channels)
+        self.spectrum_config = SpectrumConfig(channels=self.channels, log=log_spectrum,
+                                              flatten=True)
+        self.transform = SpectrumTransform(self.spectrum_config)
+        self.references = reference_spectra(recording, self.spectrum_config)  # [3, D]
+        self.num_features = self.transform.num_features
+
+    def advance(self, mems: Tensor) -> None:
+        """Run ``mems`` [16, T] (mV) through the filter without observing it (the leading part
+        of a positioning)."""
+        self.transform.filter(mems)
+
+    def observe(self, state: int, mems: Tensor) -> Observation:
+        """The observation of one window ``mems`` [16, 125] (mV) reached in RL ``state``."""
+        spectrum = self.transform.spectrum(mems)  # [D] float32
+        return Observation(int(state), spectrum, spectrum, 0.0)
+
+    def check_channels(self, channels: Any) -> None:
+        """Refuse a checkpoint whose world used other channels."""
+        saved = tuple(int(c) for c in channels)
+        if saved != tuple(self.channels):
+            raise ValueError(f"this checkpoint's world used MEMS channels {list(saved)}, this "
+                             f"one {list(self.channels)}")
