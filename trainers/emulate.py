@@ -17,29 +17,17 @@ import sys
 
 from envs.finger.simulation import FingerConfig
 from envs.finger.surfaces import SURFACES
+from envs.finger_world import surface_name
 from envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from envs.hardware.faults import FaultSpec
-from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT
-
-
-def parse_host_port(text: str) -> tuple[str, int]:
-    """``HOST:PORT`` -> ``(host, port)`` with a clear error."""
-    host, sep, port_text = text.rpartition(":")
-    if not sep or not host:
-        raise ValueError(f"--udp must be HOST:PORT, got {text!r}")
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise ValueError(f"--udp port must be an integer, got {port_text!r}") from None
-    if not 1 <= port <= 65535:
-        raise ValueError(f"--udp port must be in [1, 65535], got {port}")
-    return host, port
+from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, parse_host_port
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     names = sorted(SURFACES) if isinstance(SURFACES, dict) else list(SURFACES)
     parser.add_argument("--surface", required=True,
-                        help=f"surface under the finger: {', '.join(map(str, names))}")
+                        help=f"surface under the finger: {', '.join(map(str, names))} "
+                             f"(hyphens or underscores)")
     parser.add_argument("--serial-link", default=None, metavar="PATH",
                         help="make PATH a symlink to the emulator's pseudo-terminal")
     parser.add_argument("--udp", default=f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}",
@@ -47,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", default="", metavar="SPEC",
                         help="fault rates, e.g. drop=0.01,duplicate=0.01,reorder=0.01,"
                              "corrupt=0.01,truncate=0.01,timeout=0.01,garbage=0.01,"
-                             "overtemp=0.001,lose_port=500")
+                             "overtemp=0.001,lose_port=500; or one fault at the N-th "
+                             "command: overtemp@900, timeout@300, drop@250, sensor_stop@400")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="simulated seconds per wall second (1: real time)")
     parser.add_argument("--scans-per-datagram", type=int, default=5,
@@ -60,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     target = parse_host_port(args.udp)
     faults = FaultSpec.parse(args.faults)
-    config = EmulatorConfig(finger=FingerConfig(surface=args.surface), seed=args.seed,
+    config = EmulatorConfig(finger=FingerConfig(surface=surface_name(args.surface)),
+                            seed=args.seed,
                             speed=args.speed, udp_target=target, faults=faults,
                             scans_per_datagram=args.scans_per_datagram)
     emulator = FingerEmulator(config, serial_link=args.serial_link)

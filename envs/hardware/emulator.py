@@ -8,7 +8,8 @@ It runs :class:`~envs.finger.simulation.FingerSimulation` in ticks of
   ``serial_link`` makes a symlink to it);
 - sends each tick's 16 channels as one ``MEMS`` datagram (:mod:`envs.hardware.mems_udp`) to
   ``udp_target``;
-- injects the faults of a :class:`~envs.hardware.faults.FaultSpec` and counts them.
+- injects the faults of a :class:`~envs.hardware.faults.FaultSpec` (at rates, or scheduled
+  at a command number) and counts them.
 
 The motor model, per tick of ``dt`` (the simulated finger's primitive semantics, DESIGN 2.8):
 
@@ -38,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from envs.finger.simulation import WINDOW_SAMPLES, FingerConfig, FingerSimulation
-from envs.hardware.faults import DatagramFaultInjector, FaultSpec, InjectedFaults
+from envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
 from envs.hardware.mems_udp import SAMPLE_RATE_HZ, encode_datagram, mv_to_counts
 from envs.hardware.motion import MCP_NODE, PDIP_NODE
 from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, UdpTransport
@@ -139,6 +140,7 @@ class FingerEmulator:
                 os.unlink(serial_link)
             os.symlink(self.serial_path, serial_link)
         self.port_lost = False
+        self.sensor_stopped = False
         self._udp = UdpTransport(DEFAULT_UDP_HOST, 0)
         self._udp_open = True
         self._stop = threading.Event()
@@ -207,6 +209,15 @@ class FingerEmulator:
     def _handle(self, line: bytes) -> bytes | None:
         self.commands_seen += 1
         faults = self.config.faults
+        forced = None
+        for kind in faults.scheduled_at(self.commands_seen):
+            if kind in DATAGRAM_FAULTS:
+                self._datagram_faults.force(kind)  # counted when the datagram is sent
+            elif kind == "sensor_stop":
+                self.injected.add(kind)
+                self.sensor_stopped = True
+            else:
+                forced = kind
         if faults.lose_port is not None and self.commands_seen >= faults.lose_port:
             self.injected.add("lose_port")
             self.lose_port()
@@ -220,13 +231,14 @@ class FingerEmulator:
         if any(node not in self.motors for node in nodes):
             return None  # no such node on the bus: nobody answers
         draw = float(self.rng.random())
-        if draw < faults.timeout:
+        if forced == "timeout" or (forced is None and draw < faults.timeout):
             self.injected.add("timeout")
             return None
-        if draw < faults.timeout + faults.garbage:
+        if forced == "garbage" or (forced is None and draw < faults.timeout + faults.garbage):
             self.injected.add("garbage")
             return bytes(self.rng.integers(128, 256, size=6, dtype=np.uint8)) + b"\r\n"
-        if draw < faults.timeout + faults.garbage + faults.overtemp:
+        if forced == "overtemp" or (
+                forced is None and draw < faults.timeout + faults.garbage + faults.overtemp):
             self.injected.add("overtemp")
             self.overtemperature = True
         if self.overtemperature and name not in ("DI", "TEM", "OST", "POS", "GRC", "ANSW"):
@@ -324,8 +336,9 @@ class FingerEmulator:
             if now >= next_tick:  # the serial side is served between ticks even when behind
                 with self._lock:
                     datagram = self.next_datagram()
-                for data in self._datagram_faults.apply(datagram):
-                    self._udp.send_to(data, c.udp_target)
+                if not self.sensor_stopped:
+                    for data in self._datagram_faults.apply(datagram):
+                        self._udp.send_to(data, c.udp_target)
                 next_tick += tick_wall_s
                 if next_tick < now - 1.0:  # fell far behind: do not burst to catch up
                     next_tick = now + tick_wall_s
@@ -357,7 +370,7 @@ class FingerEmulator:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
-        if self._udp_open:
+        if self._udp_open and not self.sensor_stopped:
             with self._lock:
                 final = self.next_datagram()
             for data in [*self._datagram_faults.flush(), final]:

@@ -6,7 +6,14 @@ A spec is ``name=value`` pairs joined by commas, e.g. ``drop=0.05,garbage=0.01,l
   ``truncate`` (at most one fault per datagram, drawn in that order);
 - per serial reply (rates in [0, 1]): ``timeout`` (no reply), ``garbage`` (a line that is not
   the protocol's), ``overtemp`` (``Overtemperature``, and the motors are disabled);
-- ``lose_port=N`` (integer >= 1): the pseudo-terminal is closed after the N-th command.
+- ``lose_port=N`` (integer >= 1): the pseudo-terminal is closed after the N-th command;
+- scheduled, ``kind@N`` (N >= 1, any number of them): one fault at the N-th serial command
+  the emulator receives, retries included. ``timeout``, ``garbage`` and ``overtemp`` answer
+  that command so; ``drop``, ``duplicate``, ``reorder``, ``corrupt`` and ``truncate`` hit the
+  next datagram sent after it; ``sensor_stop`` ends the MEMS stream there (an unplugged
+  sensor). A run's command count is fixed (12 to open a session, 10 per reset or primitive),
+  so a test can place a fault in a chosen episode: ``timeout@300,timeout@301,timeout@302`` is
+  one command that times out three times in a row.
 
 ``corrupt`` changes a structural field (a channel's CHID, or the magic): the datagram format
 has no checksum, so a flipped bit inside a sample value would be undetectable by design.
@@ -22,6 +29,8 @@ from envs.hardware.mems_udp import HEADER_BYTES
 
 DATAGRAM_FAULTS = ("drop", "duplicate", "reorder", "corrupt", "truncate")
 SERIAL_FAULTS = ("timeout", "garbage", "overtemp")
+SCHEDULED_FAULTS = (*DATAGRAM_FAULTS, *SERIAL_FAULTS, "sensor_stop")
+"""The kinds a ``kind@N`` item can schedule."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +55,8 @@ class FaultSpec:
     """Chance a command gets ``Overtemperature`` (the motors then stay disabled)."""
     lose_port: int | None = None
     """Close the serial link after this many commands (None: never)."""
+    scheduled: tuple[tuple[str, int], ...] = ()
+    """``(kind, N)``: one fault of ``kind`` (``SCHEDULED_FAULTS``) at the N-th command."""
 
     def __post_init__(self) -> None:
         for name in (*DATAGRAM_FAULTS, *SERIAL_FAULTS):
@@ -58,6 +69,19 @@ class FaultSpec:
             raise ValueError("the serial fault rates must sum to at most 1")
         if self.lose_port is not None and self.lose_port < 1:
             raise ValueError(f"lose_port must be >= 1 command, got {self.lose_port}")
+        for kind, command in self.scheduled:
+            if kind not in SCHEDULED_FAULTS:
+                raise ValueError(f"unknown scheduled fault {kind!r}; known: "
+                                 f"{', '.join(SCHEDULED_FAULTS)}")
+            if command < 1:
+                raise ValueError(f"a scheduled fault needs a command number >= 1, got "
+                                 f"{kind}@{command}")
+        if len(set(self.scheduled)) != len(self.scheduled):
+            raise ValueError("a scheduled fault (kind@N) is given twice")
+
+    def scheduled_at(self, command: int) -> list[str]:
+        """The scheduled fault kinds of the ``command``-th command (1-based)."""
+        return [kind for kind, n in self.scheduled if n == command]
 
     @classmethod
     def parse(cls, spec: str) -> FaultSpec:
@@ -66,10 +90,21 @@ class FaultSpec:
         Examples:
             >>> FaultSpec.parse("drop=0.1,lose_port=5").lose_port
             5
+            >>> FaultSpec.parse("overtemp@300").scheduled
+            (('overtemp', 300),)
         """
-        known = {f.name for f in fields(cls)}
+        known = {f.name for f in fields(cls)} - {"scheduled"}
         values: dict[str, float | int] = {}
+        scheduled: list[tuple[str, int]] = []
         for item in filter(None, (part.strip() for part in spec.split(","))):
+            if "@" in item:
+                kind, _, number = (part.strip() for part in item.partition("@"))
+                try:
+                    scheduled.append((kind, int(number)))
+                except ValueError:
+                    raise ValueError(f"scheduled fault {item!r} needs a command number: "
+                                     f"kind@N") from None
+                continue
             name, sep, text = item.partition("=")
             name = name.strip()
             if not sep:
@@ -83,7 +118,7 @@ class FaultSpec:
             except ValueError:
                 kind = "an integer" if name == "lose_port" else "a number"
                 raise ValueError(f"fault {name!r} needs {kind}, got {text!r}") from None
-        return cls(**values)  # type: ignore[arg-type]
+        return cls(**values, scheduled=tuple(scheduled))  # type: ignore[arg-type]
 
 
 @dataclass
@@ -91,8 +126,7 @@ class InjectedFaults:
     """How many faults of each kind were injected (the tests compare with what was seen)."""
 
     counts: dict[str, int] = field(
-        default_factory=lambda: dict.fromkeys((*DATAGRAM_FAULTS, *SERIAL_FAULTS, "lose_port"),
-                                              0))
+        default_factory=lambda: dict.fromkeys((*SCHEDULED_FAULTS, "lose_port"), 0))
 
     def add(self, name: str) -> None:
         self.counts[name] += 1
@@ -111,6 +145,14 @@ class DatagramFaultInjector:
                  injected: InjectedFaults) -> None:
         self.spec, self.rng, self.injected = spec, rng, injected
         self._held: bytes | None = None
+        self._forced: list[str] = []
+
+    def force(self, kind: str) -> None:
+        """Apply ``kind`` (one of ``DATAGRAM_FAULTS``) to the next datagram (a scheduled
+        fault); the rate draw is still made, so the draws of later datagrams do not shift."""
+        if kind not in DATAGRAM_FAULTS:
+            raise ValueError(f"{kind!r} is not a datagram fault ({', '.join(DATAGRAM_FAULTS)})")
+        self._forced.append(kind)
 
     def apply(self, datagram: bytes) -> list[bytes]:
         """The datagrams to send, in order, for one produced ``datagram``."""
@@ -123,6 +165,8 @@ class DatagramFaultInjector:
             if draw < edge:
                 kind = name
                 break
+        if self._forced:
+            kind = self._forced.pop(0)
         if kind == "drop":
             out = []
         elif kind == "duplicate":

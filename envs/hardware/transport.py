@@ -28,6 +28,25 @@ DEFAULT_UDP_PORT = 5005
 MAX_DATAGRAM_BYTES = 65535
 
 
+def parse_host_port(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` -> ``(host, port)`` with a clear error.
+
+    Examples:
+        >>> parse_host_port("127.0.0.1:5005")
+        ('127.0.0.1', 5005)
+    """
+    host, sep, port_text = text.rpartition(":")
+    if not sep or not host:
+        raise ValueError(f"--udp must be HOST:PORT, got {text!r}")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"--udp port must be an integer, got {port_text!r}") from None
+    if not 1 <= port <= 65535:
+        raise ValueError(f"--udp port must be in [1, 65535], got {port}")
+    return host, port
+
+
 class TransportError(RuntimeError):
     """A transport failed."""
 
