@@ -1,23 +1,31 @@
 """``tactile-rl explore``: curious exploration runs with checkpoints and exact resume.
 
-Two worlds: the chain walk (``--env chain-walk``, section 3.1) and the simulated finger
+Three worlds: the chain walk (``--env chain-walk``, section 3.1), the simulated finger
 (``--env finger-sim --surface coarse-textile``, section 3.2.2: Table 1's finger parameters,
-k-means on 3-channel spectra, or ``--abstractor autoencoder``).
+k-means on 3-channel spectra, or ``--abstractor autoencoder``) and the real finger or its
+emulator (``--env finger-hw --serial PATH --udp HOST:PORT``: the same agent, abstractor and
+observation processing over the hardware env; :mod:`trainers.hardware_run` adds the hardware
+counters, the run log and the clean stop on a fault).
 
 A run directory (default ``checkpoints/runs/<env>-k<k>-seed<seed>``) holds ``config.json``,
 ``metrics.csv`` (one row per episode), ``checkpoint-<episode>.pt`` every
 ``--checkpoint-every`` episodes and ``last.pt``. ``--resume`` continues from ``last.pt``
 bit-exactly: the agent, its generator, the abstractor, the model and the world's generator are
 all in the checkpoint (on the finger also the physics, the sensor stream and the filter
-state), and metrics rows written after it are dropped before continuing.
+state), and metrics rows written after it are dropped before continuing. On the real finger
+the physical world cannot be restored: resume is exact for the learner (agent, abstractor,
+model, generators) and repositions the finger at the next episode's start; ``last.pt`` is
+written after every episode there.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,16 +36,30 @@ from tqdm import tqdm
 from envs.chain_walk import ChainWalkConfig
 from envs.chain_world import ChainWalkWorld
 from envs.finger_world import FingerWorld, FingerWorldConfig
+from envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
 from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
 from tactile_rl.config import ModelConfig
 from trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from trainers.config_cli import add_config_arguments, overrides_from_args
+from trainers.hardware_run import (
+    EXIT_FAULT,
+    EXIT_INTERRUPTED,
+    SETUP_FAULTS,
+    HardwareMonitor,
+    HardwareStopError,
+    calibration_for,
+    counter_columns,
+    resume_command,
+    run_log,
+)
 
-ENVS = ("chain-walk", "finger-sim")
+ENVS = ("chain-walk", "finger-sim", "finger-hw")
+FINGER_ENVS = ("finger-sim", "finger-hw")
 RUNS_ROOT = Path("checkpoints/runs")
 ENV_ABSTRACTORS: dict[str, tuple[str, ...]] = {
-    "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder")}
+    "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder"),
+    "finger-hw": ("kmeans", "autoencoder")}
 """The abstractors each env can use; the first is its default."""
 QUICK_EPISODES = 5
 QUICK_CALIBRATION_REPETITIONS = 4
@@ -54,6 +76,9 @@ class RunConfig:
     agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
     chain_walk: ChainWalkConfig = dataclasses.field(default_factory=ChainWalkConfig)
     finger: FingerWorldConfig = dataclasses.field(default_factory=FingerWorldConfig)
+    """The finger's world (on ``finger-hw``: its surface, channels and spectrum)."""
+    hardware: HardwareLink = dataclasses.field(default_factory=HardwareLink)
+    """Where the real finger is (``finger-hw``); a resume may change it."""
     abstractor: str = ""
     """The abstractor (``ENV_ABSTRACTORS``); empty: the env's default."""
 
@@ -63,6 +88,10 @@ class RunConfig:
         for name in ("episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.env == "finger-hw" and not self.hardware.serial:
+            raise ValueError("--env finger-hw needs --serial PATH: the motion controllers' "
+                             "port (e.g. /dev/ttyUSB0), or the emulator's (`tactile-rl "
+                             "emulate --serial-link PATH`)")
         if self.abstractor and self.abstractor not in ENV_ABSTRACTORS[self.env]:
             raise ValueError(f"abstractor must be one of {', '.join(ENV_ABSTRACTORS[self.env])} "
                              f"for env {self.env}; got {self.abstractor!r}")
@@ -73,7 +102,7 @@ class RunConfig:
         return self.abstractor or ENV_ABSTRACTORS[self.env][0]
 
     def default_name(self) -> str:
-        if self.env == "finger-sim":
+        if self.env in FINGER_ENVS:
             surface = self.finger.surface.replace("_", "-")
             suffix = "" if self.abstractor_kind == "kmeans" else f"-{self.abstractor_kind}"
             return f"{self.env}-{surface}-k{self.agent.k}{suffix}-seed{self.seed}"
@@ -91,27 +120,35 @@ class RunConfig:
         finger = dict(values.get("finger", {}))  # runs made before the finger env have none
         if "channels" in finger:
             finger["channels"] = tuple(finger["channels"])
+        hardware = HardwareLink(**values.get("hardware", {}))  # none before the real finger
         return cls(**{**values, "agent": AgentConfig(**agent),
                       "chain_walk": ChainWalkConfig(**chain),
-                      "finger": FingerWorldConfig(**finger)})
+                      "finger": FingerWorldConfig(**finger), "hardware": hardware})
 
 
-def build(config: RunConfig) -> tuple[CuriousAgent, World]:
+def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent, World]:
     """The agent and its world for a run (seeded from ``config.seed``).
 
     On the finger the world records its calibration (channel selection, reference spectra)
-    first; the abstractor clusters the world's flattened spectra.
+    first; the abstractor clusters the world's flattened spectra. On the real finger the world
+    connects to it (its encoder calibration: :func:`trainers.hardware_run.calibration_for`,
+    which may keep it in ``run_dir``); close it with ``world.close()``.
     """
-    world: ChainWalkWorld | FingerWorld
+    world: ChainWalkWorld | FingerWorld | HardwareFingerWorld
     abstractor: Abstractor
-    if config.env == "finger-sim":
-        world = FingerWorld(config.finger, seed=config.seed)
+    if config.env == "chain-walk":
+        world = ChainWalkWorld(config.chain_walk, seed=config.seed)
+        abstractor = EqualDivision(config.agent.k)
+    else:
+        if config.env == "finger-hw":
+            encoders = calibration_for(config.hardware, run_dir)
+            world = HardwareFingerWorld.connect(config.hardware, encoders, config.finger,
+                                                seed=config.seed)
+        else:
+            world = FingerWorld(config.finger, seed=config.seed)
         abstractor = make_abstractor(config.abstractor_kind, config.agent.k,
                                      num_features=world.num_features,
                                      seed=config.seed + 2_000_003)
-    else:
-        world = ChainWalkWorld(config.chain_walk, seed=config.seed)
-        abstractor = EqualDivision(config.agent.k)
     agent = CuriousAgent(world.n_states, world.n_primitives, config.agent, abstractor,
                          seed=config.seed + 1_000_003)
     return agent, world
@@ -122,12 +159,14 @@ METRIC_FIELDS_FIXED = ("episode", "progressor_calls", "explorer_calls", "progres
 
 
 def metric_fields(agent: CuriousAgent, env: str = "chain-walk") -> list[str]:
-    """The metrics CSV's columns (the finger adds each cluster's step count per episode)."""
+    """The metrics CSV's columns (the finger adds each cluster's step count per episode, the
+    real finger then its hardware counters over the episode)."""
     k, n_modules = agent.config.k, agent.layout.n_modules
-    extra = ["cluster_counts"] if env == "finger-sim" else []
+    extra = ["cluster_counts"] if env in FINGER_ENVS else []
+    hardware = counter_columns() if env == "finger-hw" else []
     return (["episode"] + [f"intrinsic_reward_{j}" for j in range(k)]
             + list(METRIC_FIELDS_FIXED[1:]) + extra
-            + [f"lspi_iterations_{m}" for m in range(n_modules)])
+            + [f"lspi_iterations_{m}" for m in range(n_modules)] + hardware)
 
 
 def module_name(agent: CuriousAgent, module: int) -> str:
@@ -162,7 +201,7 @@ def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int
         row["boundaries"] = ";".join(repr(b) for b in abstractor.boundaries().tolist())
     else:
         row["boundaries"] = ""
-    if env == "finger-sim":
+    if env in FINGER_ENVS:
         counts = [record.clusters.count(j) for j in range(agent.config.k)]
         row["cluster_counts"] = ";".join(str(c) for c in counts)
     for m, iterations in enumerate(result.lspi.iterations.tolist()):
@@ -210,46 +249,80 @@ def read_metrics(path: Path) -> list[dict[str, str]]:
 
 def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
             quiet: bool = True) -> CuriousAgent:
-    """Run (or continue) curious exploration; returns the trained agent."""
-    agent, world = build(config)
+    """Run (or continue) curious exploration; returns the trained agent.
+
+    Raises:
+        HardwareStopError: on the real finger, an unrecoverable fault or Ctrl-C stopped the
+            run cleanly (motors disabled, ``last.pt`` at the last completed episode).
+    """
     run_dir.mkdir(parents=True, exist_ok=True)
     metrics_path = run_dir / "metrics.csv"
     last = run_dir / "last.pt"
-    fields = metric_fields(agent, config.env)
-    rows: list[dict[str, str]] = []
+    checkpoint: dict[str, Any] | None = None
     if resume:
         checkpoint = load_checkpoint(last)
         saved = RunConfig.from_dict(checkpoint["config"])
-        if dataclasses.replace(saved, episodes=config.episodes) != config:
+        if dataclasses.replace(saved, episodes=config.episodes,
+                               hardware=config.hardware) != config:
             raise CheckpointError(f"{last} was made with another configuration; resume with "
                                   f"the saved one (see {run_dir / 'config.json'})")
-        agent.load_state_dict(checkpoint["agent"])
-        world.load_state_dict(checkpoint["world"])
-        rows = read_metrics(metrics_path)[: int(agent.episode)]
     elif last.exists():
         raise FileExistsError(f"{run_dir} already holds a run: pass --resume to continue it, "
                               f"or choose another --run-dir")
-    (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    with contextlib.ExitStack() as stack:
+        if config.env == "finger-hw":
+            stack.enter_context(run_log(run_dir))  # from the calibration on
+        agent, world = build(config, run_dir)
+        monitor = None
+        if isinstance(world, HardwareFingerWorld):
+            checkpointed = None if checkpoint is None else int(checkpoint["episode"])
+            monitor = HardwareMonitor(world, run_dir, checkpointed)
+            stack.callback(monitor.close)  # DI and release however the run ends, logged
+        rows: list[dict[str, str]] = []
+        if checkpoint is not None:
+            agent.load_state_dict(checkpoint["agent"])
+            world.load_state_dict(checkpoint["world"])
+            rows = read_metrics(metrics_path)[: int(agent.episode)]
+        (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+        _run_episodes(config, agent, world, run_dir, rows, monitor, quiet)
+    return agent
+
+
+def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, run_dir: Path,
+                  rows: list[dict[str, str]], monitor: HardwareMonitor | None,
+                  quiet: bool) -> None:
+    """The episode loop: a metrics row per episode, checkpoints every ``checkpoint_every``
+    (and ``last.pt`` after every episode on the real finger)."""
+    last = run_dir / "last.pt"
     furthest = max((int(r["furthest_so_far"]) for r in rows), default=-1)
-    with metrics_path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=fields)
+    with (run_dir / "metrics.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=metric_fields(agent, config.env))
         writer.writeheader()
         writer.writerows(rows)
         handle.flush()
         remaining = range(int(agent.episode), config.episodes)
         for _ in tqdm(remaining, disable=quiet, desc=config.default_name(), unit="episode"):
-            result = agent.run_episode(world)
+            guard = (monitor.episode(int(agent.episode) + 1) if monitor is not None
+                     else contextlib.nullcontext())
+            with guard:
+                result = agent.run_episode(world)
             furthest = max(furthest, max(result.record.visited, default=-1))
-            writer.writerow(metrics_row(agent, result, furthest, config.env))
+            row = metrics_row(agent, result, furthest, config.env)
+            if monitor is not None:
+                row.update(monitor.last_counters)
+            writer.writerow(row)
             handle.flush()
             episode = int(agent.episode)
-            if episode % config.checkpoint_every == 0 or episode == config.episodes:
+            periodic = episode % config.checkpoint_every == 0 or episode == config.episodes
+            if periodic or monitor is not None:
                 payload = {"config": config.to_dict(), "agent": agent.state_dict(),
                            "world": world.state_dict(), "episode": episode,
                            "abstractor": getattr(agent.abstractor, "kind", None)}
-                save_checkpoint(run_dir / f"checkpoint-{episode}.pt", payload)
+                if periodic:
+                    save_checkpoint(run_dir / f"checkpoint-{episode}.pt", payload)
                 save_checkpoint(last, payload)
-    return agent
+                if monitor is not None:
+                    monitor.checkpointed(episode)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -276,14 +349,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the literal reading of the paper (DESIGN 2.0) instead of the "
                              "pinned choices")
     add_config_arguments(parser, AgentConfig, skip=("k",),
-                         title="agent (Table 1; the finger column with --env finger-sim)")
+                         title="agent (Table 1; the finger column with --env finger-sim or "
+                               "finger-hw)")
     add_config_arguments(parser, ModelConfig, title="Markov model (Table 1)")
     add_config_arguments(parser, ChainWalkConfig, title="chain walk")
-    add_config_arguments(parser, FingerWorldConfig, title="simulated finger (--env finger-sim)")
+    add_config_arguments(parser, FingerWorldConfig,
+                         title="finger (--env finger-sim; with finger-hw all but "
+                               f"{', '.join(FingerWorldConfig.SIMULATION_FIELDS)})")
+    add_config_arguments(parser, HardwareLink, title="real finger (--env finger-hw)")
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
-    finger_env = args.env == "finger-sim"
+    finger_env = args.env in FINGER_ENVS
     model_overrides = overrides_from_args(args, ModelConfig)
     model = ModelConfig.finger(**model_overrides) if finger_env else ModelConfig(**model_overrides)
     k = args.inskills if args.inskills is not None else (5 if finger_env else 4)
@@ -293,12 +370,22 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         agent = agent.literal()
     chain_overrides = overrides_from_args(args, ChainWalkConfig)
     finger_overrides = overrides_from_args(args, FingerWorldConfig)
+    link_overrides = overrides_from_args(args, HardwareLink)
     if finger_env and chain_overrides:
         raise ValueError(f"{', '.join(sorted(chain_overrides))}: chain-walk fields, but "
-                         f"--env is finger-sim")
+                         f"--env is {args.env}")
     if not finger_env and finger_overrides:
         raise ValueError(f"{', '.join(sorted(finger_overrides))}: finger fields, but --env is "
                          f"{args.env} (pass --env finger-sim)")
+    simulation_only = sorted(set(finger_overrides) & set(FingerWorldConfig.SIMULATION_FIELDS))
+    if args.env == "finger-hw" and simulation_only:
+        raise ValueError(f"{', '.join(simulation_only)}: simulated-finger fields, but --env is "
+                         f"finger-hw (the real finger's primitives are set by its motors' "
+                         f"current limits)")
+    if args.env != "finger-hw" and link_overrides:
+        flags = ", ".join("--" + name.replace("_", "-") for name in sorted(link_overrides))
+        raise ValueError(f"{flags}: real-finger options, but --env is {args.env} (pass "
+                         f"--env finger-hw)")
     if finger_env and args.quick:
         finger_overrides.setdefault("calibration_repetitions", QUICK_CALIBRATION_REPETITIONS)
     episodes = args.episodes
@@ -310,23 +397,41 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     return RunConfig(env=args.env, episodes=episodes, seed=args.seed, checkpoint_every=every,
                      agent=agent, chain_walk=ChainWalkConfig(**chain_overrides),
                      finger=FingerWorldConfig(**finger_overrides),
-                     abstractor=args.abstractor or "")
+                     hardware=HardwareLink(**link_overrides), abstractor=args.abstractor or "")
 
 
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     run_dir = args.run_dir or RUNS_ROOT / config.default_name()
     torch.manual_seed(config.seed)  # nothing should draw from it; seeded in case a library does
-    if config.env == "finger-sim":
+    if config.env in FINGER_ENVS:
         torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
-    agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet)
+    try:
+        agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet)
+    except HardwareStopError as stop:
+        parser = argparse.ArgumentParser()
+        add_arguments(parser)
+        print(f"tactile-rl explore: {stop.describe(resume_command(parser, args, run_dir))}",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED if stop.interrupted else EXIT_FAULT
+    except SETUP_FAULTS as error:  # connecting or calibrating
+        print(f"tactile-rl explore: hardware fault before the first episode: "
+              f"{type(error).__name__}: {error}. No session was opened (a calibration sends "
+              f"DI on its way out); fix the cause and run the same command again.",
+              file=sys.stderr)
+        return EXIT_FAULT
     rows = read_metrics(run_dir / "metrics.csv")
-    if config.env == "finger-sim":
+    if config.env in FINGER_ENVS:
         stable = stabilisation_episode(rows, config.agent.k, config.agent.r_x)
         print(f"{len(rows)} episodes in {run_dir} ({config.finger.surface}, "
               f"{config.abstractor_kind}); every intrinsic reward below r_x = "
               f"{config.agent.r_x} from episode {stable if stable is not None else 'never'}; "
               f"last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})")
+        if config.env == "finger-hw":
+            totals = {name: sum(int(r[name]) for r in rows) for name in counter_columns()}
+            print("hardware counters over the run's episodes: "
+                  + " ".join(f"{k}={v}" for k, v in totals.items() if v)
+                  + f" (per episode: metrics.csv; log: {run_dir / 'hardware.log'})")
         return 0
     covered = next((int(r["episode"]) for r in rows
                     if int(r["furthest_so_far"]) == config.chain_walk.n_states - 1), None)

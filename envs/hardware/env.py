@@ -12,13 +12,15 @@ primitive's direction (a holding motor to its last position), record the 125 MEM
 that follow the last one received before the command (the step's time span, 0.329 s on the
 sensor's clock), then read ``POS`` of both and hold them there. Reset: the same with goals at
 uniformly drawn encoder positions (MCP 0.1-0.9, PDIP 0.1-0.5) over 250 samples; its ``mems``
-is the last 125.
+is the last 125 (the whole record: :attr:`FingerHardwareEnv.last_positioning`).
 
 Faults: recoverable ones (a timeout, a garbage reply, a lost, duplicated or reordered
 datagram, a repairable window) are handled by the codecs' documented rules and counted in
 :attr:`FingerHardwareEnv.hardware_metrics`. Anything else (an error reply, a repeated
 timeout, a lost port, a window with too much missing data, Ctrl-C) disables both motors
-(``DI``), is counted and logged, and is raised again unchanged. ``close`` disables them too.
+(``DI``), is counted and logged, and is raised again unchanged (``fault_error`` and
+``disable_failures`` tell what it was and whether ``DI`` got through). ``close`` disables them
+too.
 """
 
 from __future__ import annotations
@@ -27,15 +29,23 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
+from numpy.typing import NDArray
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
 from envs.finger.env import set_finger_specs
 from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
 from envs.hardware.calibration import EncoderCalibration
-from envs.hardware.mems_udp import MemsUdpReceiver, WindowPolicy
-from envs.hardware.motion import MCP_NODE, PDIP_NODE, RetryPolicy, SerialMotionController
+from envs.hardware.mems_udp import MemsCounters, MemsUdpReceiver, WindowPolicy
+from envs.hardware.motion import (
+    MCP_NODE,
+    PDIP_NODE,
+    MotionCounters,
+    RetryPolicy,
+    SerialMotionController,
+)
 from envs.hardware.transport import (
     DEFAULT_UDP_HOST,
     DEFAULT_UDP_PORT,
@@ -128,7 +138,14 @@ class FingerHardwareEnv(EnvBase):
         self._hw_closed = False
         self.faults: dict[str, int] = {}
         self.last_fault: str | None = None
+        self.fault_error: BaseException | None = None
+        """The exception of the last unrecoverable fault."""
+        self.disable_failures: list[str] = []
+        """What went wrong sending ``DI`` after that fault (empty: both motors disabled)."""
         self.last_window_repaired_samples = 0
+        self.last_positioning: NDArray[np.float64] | None = None
+        """[16, positioning_samples] (mV) the MEMS record of the last reset's positioning;
+        its last ``window_samples`` are the reset's ``mems``."""
         self._make_spec()
 
     @classmethod
@@ -160,6 +177,12 @@ class FingerHardwareEnv(EnvBase):
         self.generator.manual_seed(int(seed))
 
     # ---- metrics ---------------------------------------------------------------------------
+    @staticmethod
+    def counter_names() -> tuple[str, ...]:
+        """The keys of :attr:`hardware_metrics` other than the ``fault_*`` ones: the serial
+        link's and the MEMS stream's counters (a run's metrics columns)."""
+        return (*MotionCounters.names(), *MemsCounters().as_dict())
+
     @property
     def hardware_metrics(self) -> dict[str, int]:
         """Every counter of the serial link, the MEMS stream and the unrecoverable faults."""
@@ -173,12 +196,13 @@ class FingerHardwareEnv(EnvBase):
         name = type(error).__name__
         self.faults[name] = self.faults.get(name, 0) + 1
         self.last_fault = f"{name}: {error}"
+        self.fault_error = error
         LOG.error("hardware fault, disabling the motors: %s", self.last_fault)
         self._session_open = False  # a step now refuses to run; reset opens a new session
         self._limits_sent.clear()
-        failures = self.controller.disable_all()
-        if failures:
-            LOG.error("DI failed on the way out: %s", "; ".join(failures))
+        self.disable_failures = self.controller.disable_all()
+        if self.disable_failures:
+            LOG.error("DI failed on the way out: %s", "; ".join(self.disable_failures))
 
     # ---- driving ---------------------------------------------------------------------------
     def _open_session(self) -> None:
@@ -245,6 +269,7 @@ class FingerHardwareEnv(EnvBase):
         except BaseException as error:
             self._fail(error)
             raise
+        self.last_positioning = mems
         out = self._observation(counts, mems[:, -c.window_samples:])
         return TensorDict(out, batch_size=(), device=self.device)
 

@@ -104,8 +104,19 @@ class MotionCounters:
     def as_dict(self) -> dict[str, int]:
         flat = {k: v for k, v in asdict(self).items() if k != "error_replies"}
         for text, count in self.error_replies.items():
-            flat["error_" + text.lower().replace(" ", "_")] = count
+            flat[error_counter_name(text)] = count
         return flat
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """Every key :meth:`as_dict` can have (an error reply's only once it was seen)."""
+        errors = (error_counter_name(line.decode("ascii")) for line in ERROR_REPLIES)
+        return (*cls().as_dict(), *errors)
+
+
+def error_counter_name(text: str) -> str:
+    """The counter of an error reply: ``Invalid parameter`` -> ``error_invalid_parameter``."""
+    return "error_" + text.lower().replace(" ", "_")
 
 
 def encode_command(node: int | None, name: str, value: int | None = None) -> bytes:

@@ -1,0 +1,160 @@
+"""The real finger (or its emulator) as the agent's inner loop sees it (``tactile_rl.agent.World``).
+
+Each step runs one primitive of :class:`~envs.hardware.env.FingerHardwareEnv` through its
+TorchRL ``step`` and turns the MEMS window into the abstractor's input with the same
+:class:`~envs.finger_observer.FingerObserver` as the simulated finger's world
+(:class:`~envs.finger_world.FingerWorld`): the same channel choice, streaming filter and
+spectrum. The positioning at every episode start runs through the filter too (all but its
+last window advance the filter, the last one is the reset's observation).
+
+Resume: the physical world cannot be put back where it was, so :meth:`state_dict` holds only
+what belongs to the learner's side of the world: the generator of the episode-start positions,
+the channels and the encoder calibration. A resumed run repositions the finger at the next
+episode's start (drawn from the restored generator) and starts the sensor stream's filter
+afresh, as at the start of any session.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+
+from envs.finger.scripted import Recording
+from envs.finger.simulation import PRIMITIVES
+from envs.finger_world import FingerWorldConfig
+from envs.hardware.calibration import EncoderCalibration
+from envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from envs.hardware.motion import RetryPolicy
+from envs.hardware.transport import (
+    DEFAULT_BAUDRATE,
+    DEFAULT_UDP_HOST,
+    DEFAULT_UDP_PORT,
+    parse_host_port,
+)
+from tactile_rl.agent.world import Observation
+
+LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class HardwareLink:
+    """Where the finger is and how patient to be with it (``--env finger-hw``).
+
+    None of it is part of what the learner is: a resumed run may use another port.
+    """
+
+    serial: str = ""
+    """The controllers' serial port: a device (/dev/ttyUSB0), a pty (the emulator's
+    --serial-link) or a pyserial URL."""
+    udp: str = f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}"
+    """HOST:PORT the MEMS datagrams arrive at (the env binds it)."""
+    calibration: str = ""
+    """Encoder calibration file from `tactile-rl calibrate`; empty: the run folder's
+    calibration.json, measured at the start of the run if it is not there."""
+    baudrate: int = DEFAULT_BAUDRATE
+    """Serial line speed (8N1)."""
+    reply_timeout_s: float = RetryPolicy().timeout_s
+    """Time allowed for one controller reply before the command is sent again."""
+    max_attempts: int = RetryPolicy().max_attempts
+    """Sends of one command before its timeouts (or garbage replies) stop the run."""
+    window_timeout_s: float = HardwareConfig().window_timeout_s
+    """Wall time allowed beyond a MEMS window's span before it is assembled as is."""
+
+    def __post_init__(self) -> None:
+        parse_host_port(self.udp)
+        RetryPolicy(self.reply_timeout_s, self.max_attempts)  # validates both
+        if not self.window_timeout_s > 0:
+            raise ValueError(f"window_timeout_s must be > 0, got {self.window_timeout_s}")
+
+    def hardware_config(self) -> HardwareConfig:
+        """The env's configuration: its defaults with this link's timeouts and retries."""
+        return HardwareConfig(retry=RetryPolicy(self.reply_timeout_s, self.max_attempts),
+                              window_timeout_s=self.window_timeout_s)
+
+
+class HardwareFingerWorld:
+    """One real finger, unbatched, for :class:`tactile_rl.agent.CuriousAgent`.
+
+    Args:
+        env: the connected hardware env (the world closes it).
+        config: the observation side of the world (surface, channels, spectrum); its
+            simulation-only fields are not used.
+        calibration: the scripted recording that chooses the channels (default: recorded
+            now on the simulated ``config.surface``; see :meth:`FingerWorldConfig.observer`).
+    """
+
+    n_primitives = len(PRIMITIVES)
+
+    def __init__(self, env: FingerHardwareEnv, config: FingerWorldConfig | None = None,
+                 calibration: Recording | None = None) -> None:
+        self.env = env
+        self.config = config if config is not None else FingerWorldConfig()
+        self.observer = self.config.observer(calibration)
+        self.n_states = int(env.config.n_bins) ** 2
+        self.channels = self.observer.channels
+        self.num_features = self.observer.num_features
+
+    @classmethod
+    def connect(cls, link: HardwareLink, calibration: EncoderCalibration,
+                config: FingerWorldConfig | None = None, *, seed: int = 0) -> HardwareFingerWorld:
+        """Open the serial port and bind the UDP socket of ``link``, then build the world."""
+        host, port = parse_host_port(link.udp)
+        env = FingerHardwareEnv.connect(link.serial, calibration, udp_host=host, udp_port=port,
+                                        config=link.hardware_config(), seed=seed,
+                                        baudrate=link.baudrate)
+        try:
+            return cls(env, config)
+        except BaseException:
+            env.close()
+            raise
+
+    def reset(self) -> Observation:
+        """Position the finger at random encoders; the positioning runs through the filter."""
+        td = self.env.reset()
+        positioning = self.env.last_positioning  # [16, positioning_samples] mV
+        assert positioning is not None
+        window = td["mems"]  # [16, 125] mV
+        self.observer.advance(torch.from_numpy(positioning[:, :-window.shape[-1]]))
+        return self.observer.observe(int(td["state"]), window)
+
+    def step(self, action: int) -> Observation:
+        """Run primitive ``action`` (0..7) for one MEMS window."""
+        td = TensorDict({"action": torch.tensor(int(action))}, batch_size=())
+        out = self.env.step(td)["next"]
+        return self.observer.observe(int(out["state"]), out["mems"])
+
+    @property
+    def hardware_metrics(self) -> dict[str, int]:
+        """The env's counters (:attr:`FingerHardwareEnv.hardware_metrics`)."""
+        return self.env.hardware_metrics
+
+    def disable_motors(self, error: BaseException | None = None) -> list[str]:
+        """Make sure both motors got ``DI`` after ``error``; returns what failed (empty: both
+        disabled). The env already sent it if ``error`` came out of its reset or step."""
+        if error is not None and error is self.env.fault_error:
+            return list(self.env.disable_failures)
+        return self.env.controller.disable_all()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"generator": self.env.generator.get_state(), "channels": list(self.channels),
+                "calibration": dataclasses.asdict(self.env.calibration)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore the start-position generator (the finger itself is repositioned at the next
+        reset; see the module doc)."""
+        self.observer.check_channels(state["channels"])
+        self.env.generator.set_state(state["generator"])
+        saved = EncoderCalibration(**state["calibration"])
+        if saved != self.env.calibration:
+            LOG.warning("the checkpoint was made with encoder calibration %s, this run uses %s:"
+                        " the same RL state now means a slightly different posture", saved,
+                        self.env.calibration)
+
+    def close(self) -> None:
+        """Disable both motors, release the port and the socket."""
+        self.env.close()
