@@ -6,28 +6,38 @@ its nominal wall time is 125 / 380 Hz = 0.329 s minus the time since that sample
 overhead quoted is the mean step time minus 0.329 s (the serial commands, the POS reads, the
 hold commands and the window assembly), and the time spent outside waiting for samples.
 
-Run: ``python benchmarks/hardware.py [steps]``.
+``--world`` times the exploration's path instead: :class:`~envs.hardware_world.HardwareFingerWorld`
+steps (the env's step plus the spectrum of the window), as ``explore --env finger-hw`` runs them.
+
+Run: ``python benchmarks/hardware.py [steps] [--world]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
-import sys
 import time
 
 import torch
 
+from envs.finger.simulation import FingerConfig
+from envs.finger_world import FingerWorldConfig
 from envs.hardware.calibration import EncoderCalibration
 from envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from envs.hardware.env import FingerHardwareEnv, HardwareConfig
 from envs.hardware.mems_udp import SAMPLE_RATE_HZ, MemsUdpReceiver
 from envs.hardware.motion import SerialMotionController
 from envs.hardware.transport import SerialTransport, UdpTransport
+from envs.hardware_world import HardwareFingerWorld
+
+SURFACE = "coarse_textile"
 
 
-def main(steps: int = 30) -> None:
+def main(steps: int = 30, world: bool = False) -> None:
+    torch.set_num_threads(1)  # as explore runs the finger (DESIGN 4): threads only contend
     udp = UdpTransport("127.0.0.1", 0)
-    emulator = FingerEmulator(EmulatorConfig(speed=1.0, udp_target=udp.address)).start()
+    emulator = FingerEmulator(EmulatorConfig(finger=FingerConfig(surface=SURFACE), speed=1.0,
+                                             udp_target=udp.address)).start()
     controller = SerialMotionController(SerialTransport(emulator.serial_path))
     env = FingerHardwareEnv(controller, MemsUdpReceiver(udp),
                             EncoderCalibration(1000, 13000, -100, 6000), HardwareConfig(), seed=0)
@@ -45,16 +55,23 @@ def main(steps: int = 30) -> None:
                 waits.append(time.perf_counter() - start)
 
         env.receiver.wait_for_slot = timed_wait  # type: ignore[method-assign]
+        adapter = (HardwareFingerWorld(env, FingerWorldConfig(surface=SURFACE,
+                                                              calibration_repetitions=2))
+                   if world else None)
         for k in range(steps):
             start = time.perf_counter()
-            td = env.step(td.set("action", torch.tensor(k % 8)))["next"]
+            if adapter is not None:
+                adapter.step(k % 8)
+            else:
+                td = env.step(td.set("action", torch.tensor(k % 8)))["next"]
             times.append(time.perf_counter() - start)
     finally:
         env.close()
         emulator.stop()
     mean_s = statistics.fmean(times)
     busy_ms = [1e3 * (t - w) for t, w in zip(times, waits, strict=True)]
-    print(f"FingerHardwareEnv vs emulator at 1x, {steps} steps: mean step {1e3 * mean_s:.1f} ms, "
+    what = "HardwareFingerWorld (env + spectrum)" if world else "FingerHardwareEnv"
+    print(f"{what} vs emulator at 1x, {steps} steps: mean step {1e3 * mean_s:.1f} ms, "
           f"overhead vs {1e3 * nominal_s:.1f} ms: {1e3 * (mean_s - nominal_s):+.1f} ms; "
           f"time not waiting for samples: median {statistics.median(busy_ms):.1f} ms, "
           f"max {max(busy_ms):.1f} ms (target: overhead <= 5 ms)")
@@ -62,4 +79,9 @@ def main(steps: int = 30) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 30)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("steps", type=int, nargs="?", default=30)
+    parser.add_argument("--world", action="store_true",
+                        help="time HardwareFingerWorld.step (the explore path)")
+    options = parser.parse_args()
+    main(options.steps, options.world)
