@@ -11,18 +11,19 @@ from pathlib import Path
 import pytest
 import torch
 
+from envs.finger.scripted import MOVEMENTS
 from envs.finger_world import FingerWorld, FingerWorldConfig, nearest_movements, surface_name
 from tactile_rl.agent import AgentConfig
 from trainers.checkpoint import load_checkpoint, save_checkpoint
-from trainers.explore import (
-    RunConfig,
-    add_arguments,
-    config_from_args,
-    explore,
+from trainers.explore import RunConfig, add_arguments, config_from_args, explore, read_metrics
+from trainers.stabilisation import (
     explorer_greedy_from,
+    explorer_takeover_from,
     first_all_below,
-    read_metrics,
-    stabilisation_episode,
+    names_settled_from,
+    rewards_below_r_x_from,
+    stabilisation,
+    takeover_from,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -127,6 +128,11 @@ def test_cli_quick_finger_exploration_and_resume(tmp_path):
                "--quick", "--run-dir", str(run), "--quiet", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "5 episodes" in done.stdout and "coarse_textile" in done.stdout
+    assert "the explorer took over" in done.stdout
+    for row in read_metrics(run / "metrics.csv"):
+        assert 0 <= int(row["explorer_steps"]) <= 20
+        assert set(row["inskill_names"].split(";")) <= set(MOVEMENTS)
+        assert len(row["inskill_names"].split(";")) == 5
     saved = RunConfig.from_dict(load_checkpoint(run / "last.pt")["config"])
     assert saved.agent == AgentConfig.finger()  # Table 1: k 5, r_x 0.2, w_f 0, tau 20
     assert saved.agent.r_x == 0.2 and saved.agent.model.w_f == 0.0 and saved.agent.tau_e == 20
@@ -157,6 +163,36 @@ def test_stabilisation_measures_on_constructed_metrics():
              "intrinsic_reward_1": repr(b), "progressor_greedy": g}
             for e, ((a, b), g) in enumerate(zip(rewards, greedy, strict=True))]
     assert first_all_below(rows, 2, 0.2) == 2
-    assert stabilisation_episode(rows, 2, 0.2) == 4
-    assert stabilisation_episode(rows[:3], 2, 0.2) is None
+    assert rewards_below_r_x_from(rows, 2, 0.2) == 4
+    assert rewards_below_r_x_from(rows[:3], 2, 0.2) is None
     assert explorer_greedy_from(rows) == 4
+
+
+def test_the_explorer_takeover_on_a_hand_made_series():
+    # 12 episodes of tau_e = 20 steps: inSkill learning, then the explorer takes over from
+    # episode 5 with one short exception (episode 9), as the paper describes Figure 9.
+    steps = [0, 4, 0, 10, 20, 20, 16, 20, 0, 20, 20, 18]
+    rows = [{"episode": str(e + 1), "explorer_steps": str(s), "intrinsic_reward_0": "0.1",
+             "progressor_greedy": "X", "inskill_names": "tap;free"}
+            for e, s in enumerate(steps)]
+    share = [s / 20 for s in steps]
+    # Trailing 4-episode means: 0.425 at episode 5, then 0.625 (episodes 3-6) and >= 0.7.
+    assert takeover_from(share, range(1, 13), window=4) == 6
+    assert takeover_from(share, range(1, 13), window=4, threshold=0.9) is None
+    assert takeover_from(share, range(1, 13), window=1) == 10  # no exception tolerated
+    assert takeover_from(share[:4], range(1, 5), window=4) is None  # never took over
+    assert explorer_takeover_from(rows, tau_e=20, window=4) == 6
+    # The default window (10) averages over the episodes so far at the start: 3.5 / 7 = 0.5
+    # at episode 7, 0.45 at episode 6.
+    assert explorer_takeover_from(rows, tau_e=20) == 7
+    with pytest.raises(ValueError, match="window"):
+        takeover_from(share, range(1, 13), window=0)
+    rows[6]["inskill_names"] = "tap;tap"
+    assert names_settled_from(rows) == 8
+    measures = stabilisation(rows, 1, 0.2, 20)
+    assert measures["explorer_share"] == share and measures["rewards_below_r_x_from"] == 1
+    # Metrics written before explorer_steps existed: no takeover, a clear error if asked.
+    old = [{k: v for k, v in r.items() if k != "explorer_steps"} for r in rows]
+    assert stabilisation(old, 1, 0.2, 20)["explorer_takeover_from"] is None
+    with pytest.raises(ValueError, match="explorer_steps"):
+        explorer_takeover_from(old, tau_e=20)

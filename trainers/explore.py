@@ -27,12 +27,13 @@ from tqdm import tqdm
 
 from envs.chain_walk import ChainWalkConfig
 from envs.chain_world import ChainWalkWorld
-from envs.finger_world import FingerWorld, FingerWorldConfig
+from envs.finger_world import FingerWorld, FingerWorldConfig, nearest_movements
 from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
 from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
 from tactile_rl.config import ModelConfig
 from trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from trainers.config_cli import add_config_arguments, overrides_from_args
+from trainers.stabilisation import stabilisation
 
 ENVS = ("chain-walk", "finger-sim")
 RUNS_ROOT = Path("checkpoints/runs")
@@ -117,14 +118,16 @@ def build(config: RunConfig) -> tuple[CuriousAgent, World]:
     return agent, world
 
 
-METRIC_FIELDS_FIXED = ("episode", "progressor_calls", "explorer_calls", "progressor_greedy",
-                       "states_visited", "furthest_state", "furthest_so_far", "boundaries")
+METRIC_FIELDS_FIXED = ("episode", "progressor_calls", "explorer_calls", "explorer_steps",
+                       "progressor_greedy", "states_visited", "furthest_state",
+                       "furthest_so_far", "boundaries")
 
 
 def metric_fields(agent: CuriousAgent, env: str = "chain-walk") -> list[str]:
-    """The metrics CSV's columns (the finger adds each cluster's step count per episode)."""
+    """The metrics CSV's columns (the finger adds each cluster's step count per episode and
+    each inSkill's nearest movement class after it)."""
     k, n_modules = agent.config.k, agent.layout.n_modules
-    extra = ["cluster_counts"] if env == "finger-sim" else []
+    extra = ["cluster_counts", "inskill_names"] if env == "finger-sim" else []
     return (["episode"] + [f"intrinsic_reward_{j}" for j in range(k)]
             + list(METRIC_FIELDS_FIXED[1:]) + extra
             + [f"lspi_iterations_{m}" for m in range(n_modules)])
@@ -142,15 +145,20 @@ def module_name(agent: CuriousAgent, module: int) -> str:
 
 
 def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int,
-                env: str = "chain-walk") -> dict:
+                env: str = "chain-walk", names: list[str] | None = None) -> dict:
+    """One episode's metrics; ``names``: each inSkill's nearest movement class (finger)."""
     record = result.record
-    progressor_calls = [module_name(agent, called) for caller, called, _, _ in record.calls
-                        if caller == agent.layout.progressor]
+    layout = agent.layout
+    from_progressor = [(called, steps) for caller, called, steps, _ in record.calls
+                       if caller == layout.progressor]
+    progressor_calls = [module_name(agent, called) for called, _ in from_progressor]
     row: dict[str, Any] = {"episode": int(agent.episode)}
     for j, value in enumerate(result.progress.tolist()):
         row[f"intrinsic_reward_{j}"] = repr(value)
     row["progressor_calls"] = ";".join(progressor_calls)
     row["explorer_calls"] = progressor_calls.count("X")
+    row["explorer_steps"] = sum(steps for called, steps in from_progressor
+                                if called == layout.explorer)
     start = record.state[0] if record.state else 0  # the episode's start state
     greedy = int(agent.policy[agent.layout.progressor, start])
     row["progressor_greedy"] = module_name(agent, agent.layout.module_of_action(greedy))
@@ -165,40 +173,18 @@ def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int
     if env == "finger-sim":
         counts = [record.clusters.count(j) for j in range(agent.config.k)]
         row["cluster_counts"] = ";".join(str(c) for c in counts)
+        row["inskill_names"] = ";".join(names or [])
     for m, iterations in enumerate(result.lspi.iterations.tolist()):
         row[f"lspi_iterations_{m}"] = iterations
     return row
 
 
-def stabilisation_episode(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
-    """The first episode from which every inSkill's intrinsic reward stays below ``r_x`` to
-    the end of the run (None if the last episode still has one at or above it)."""
-    episode = None
-    for row in rows:
-        below = all(float(row[f"intrinsic_reward_{j}"]) < r_x for j in range(k))
-        if not below:
-            episode = None
-        elif episode is None:
-            episode = int(row["episode"])
-    return episode
-
-
-def explorer_greedy_from(rows: list[dict[str, str]]) -> int | None:
-    """The first episode from which the progressor's greedy choice at the episode start is
-    the explorer in every remaining episode (None if it is not in the last one)."""
-    episode = None
-    for row in rows:
-        if row["progressor_greedy"] != "X":
-            episode = None
-        elif episode is None:
-            episode = int(row["episode"])
-    return episode
-
-
-def first_all_below(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
-    """The first episode in which every inSkill's intrinsic reward is below ``r_x``."""
-    return next((int(r["episode"]) for r in rows
-                 if all(float(r[f"intrinsic_reward_{j}"]) < r_x for j in range(k))), None)
+def inskill_classes(agent: CuriousAgent, world: World) -> list[str] | None:
+    """On the finger, each inSkill's nearest scripted movement class (free, tap, slide) by
+    its cluster centre; None elsewhere."""
+    if not isinstance(world, FingerWorld) or agent.abstractor is None:
+        return None
+    return nearest_movements(agent.abstractor.centres(), world.references)[0]
 
 
 def read_metrics(path: Path) -> list[dict[str, str]]:
@@ -240,7 +226,8 @@ def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
         for _ in tqdm(remaining, disable=quiet, desc=config.default_name(), unit="episode"):
             result = agent.run_episode(world)
             furthest = max(furthest, max(result.record.visited, default=-1))
-            writer.writerow(metrics_row(agent, result, furthest, config.env))
+            writer.writerow(metrics_row(agent, result, furthest, config.env,
+                                        inskill_classes(agent, world)))
             handle.flush()
             episode = int(agent.episode)
             if episode % config.checkpoint_every == 0 or episode == config.episodes:
@@ -322,10 +309,12 @@ def run(args: argparse.Namespace) -> int:
     agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet)
     rows = read_metrics(run_dir / "metrics.csv")
     if config.env == "finger-sim":
-        stable = stabilisation_episode(rows, config.agent.k, config.agent.r_x)
+        agent_config = config.agent
+        stable = stabilisation(rows, agent_config.k, agent_config.r_x,
+                               agent_config.tau_e)["explorer_takeover_from"]
         print(f"{len(rows)} episodes in {run_dir} ({config.finger.surface}, "
-              f"{config.abstractor_kind}); every intrinsic reward below r_x = "
-              f"{config.agent.r_x} from episode {stable if stable is not None else 'never'}; "
+              f"{config.abstractor_kind}); the explorer took over (the inSkills stabilised) "
+              f"from episode {stable if stable is not None else 'never'}; "
               f"last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})")
         return 0
     covered = next((int(r["episode"]) for r in rows

@@ -1,9 +1,12 @@
 """``tactile-rl reproduce fig9``: intrinsic reward per inSkill over episodes on the finger (Fig. 9).
 
 From a finger exploration run's metrics: each inSkill's intrinsic reward (its progress, the
-progressor's reward for calling it), the r_x line, the episodes in which the progressor ran
-the explorer, and when the inSkills stabilised (every intrinsic reward below r_x from then on;
-also: from when the progressor's greedy choice stays the explorer).
+progressor's reward for calling it), the r_x line, the share of the progressor's steps that
+went to the explorer, and the stabilisation episode: from then on the explorer holds the
+majority of the progressor's steps over the last 10 episodes (``trainers.stabilisation``;
+the paper: "the inSkills stabilize, and the exploring module takes over"). The JSON also has
+the reward criterion (every intrinsic reward below r_x from then on), which the default
+``max`` progress form meets from episode 1 (docs/finger-curiosity.md).
 Each inSkill is named by its nearest scripted movement class (free, tap, slide).
 """
 
@@ -21,42 +24,46 @@ import matplotlib.pyplot as plt
 
 from trainers.experiments import run_as_script
 from trainers.experiments.finger_run import add_run_arguments, inskill_names, trained_run
-from trainers.explore import (
-    explorer_greedy_from,
-    first_all_below,
-    read_metrics,
-    stabilisation_episode,
-)
+from trainers.explore import read_metrics
+from trainers.stabilisation import stabilisation
 
 
-def figure_data(rows: list[dict[str, str]], k: int, r_x: float) -> dict[str, Any]:
+def figure_data(rows: list[dict[str, str]], k: int, r_x: float, tau_e: int) -> dict[str, Any]:
     """The numbers Figure 9 plots, from a run's metrics rows."""
+    measures = stabilisation(rows, k, r_x, tau_e)
     return {
         "episode": [int(r["episode"]) for r in rows],
         "intrinsic_reward": [[float(r[f"intrinsic_reward_{j}"]) for r in rows]
                              for j in range(k)],
         "explorer_episodes": [int(r["episode"]) for r in rows if int(r["explorer_calls"]) > 0],
         "r_x": r_x,
-        "first_all_below_r_x": first_all_below(rows, k, r_x),
-        "stable_from": stabilisation_episode(rows, k, r_x),
-        "explorer_greedy_from": explorer_greedy_from(rows),
+        "stable_from": measures["explorer_takeover_from"],
+        **measures,
     }
 
 
 def plot(data: dict[str, Any], path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig, (ax, share) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True,
+                                    gridspec_kw={"height_ratios": (3, 1)})
     for j, series in enumerate(data["intrinsic_reward"]):
         ax.plot(data["episode"], series, label=f"I{j + 1} ({data['names'][j]})")
     ax.axhline(data["r_x"], color="black", linestyle="--", linewidth=0.8, label="r_x")
-    ax.scatter(data["explorer_episodes"], [0.0] * len(data["explorer_episodes"]), marker="|",
-               color="black", label="explorer ran")
+    top = max([data["r_x"], *(v for series in data["intrinsic_reward"] for v in series)])
+    ax.set_ylim(0, 1.4 * top)  # room for the legend above the curves
+    if data["explorer_share"]:
+        share.bar(data["episode"], data["explorer_share"], width=1.0, color="tab:grey")
+    share.axhline(data["takeover_share"], color="black", linestyle=":", linewidth=0.8)
     if data["stable_from"] is not None:
-        ax.axvline(data["stable_from"], color="tab:grey", linewidth=0.8,
-                   label=f"all below r_x from episode {data['stable_from']}")
-    ax.set_xlabel("episode")
+        for axis in (ax, share):
+            axis.axvline(data["stable_from"], color="tab:red", linewidth=0.8)
+        ax.plot([], [], color="tab:red", linewidth=0.8,
+                label=f"explorer takes over: episode {data['stable_from']}")
     ax.set_ylabel("intrinsic reward")
     ax.set_title(f"curious exploration of the simulated finger on {data['surface']}")
-    ax.legend(fontsize=8, ncol=3)
+    ax.legend(fontsize=8, ncol=4, loc="upper center")
+    share.set_ylim(0, 1)
+    share.set_ylabel("explorer's\nshare of steps", fontsize=8)
+    share.set_xlabel("episode")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -74,13 +81,13 @@ def run(args: argparse.Namespace) -> int:
     data = {"run": str(finger.run_dir), "surface": config.finger.surface,
             "abstractor": config.abstractor_kind, "names": names,
             "distances_to_free_tap_slide": distances.tolist(),
-            **figure_data(rows, config.agent.k, config.agent.r_x)}
+            **figure_data(rows, config.agent.k, config.agent.r_x, config.agent.tau_e)}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fig9.json").write_text(json.dumps(data, indent=1) + "\n")
     plot(data, args.out / "fig9.png")
     print(f"fig9: wrote {args.out / 'fig9.png'} and fig9.json (run {finger.run_dir}); "
-          f"inSkills {', '.join(f'I{j + 1}={n}' for j, n in enumerate(names))}; all below "
-          f"r_x from episode {data['stable_from']}")
+          f"inSkills {', '.join(f'I{j + 1}={n}' for j, n in enumerate(names))}; the explorer "
+          f"took over (the inSkills stabilised) from episode {data['stable_from']}")
     return 0
 
 

@@ -3,8 +3,9 @@
 For every surface (seed ``--seed``): a finger exploration run of ``--episodes`` episodes
 (made, timed, or reused from ``checkpoints/runs/finger-skills-<surface>-seed<seed>`` when
 finished), each inSkill named by its nearest scripted movement class, whether free, tap and
-slide each have an inSkill, the episode from which every intrinsic reward stays below r_x,
-and the run's wall time. Writes ``finger_skills.json`` and prints the table.
+slide each have an inSkill, the stabilisation episode (from which the explorer holds the
+majority of the progressor's steps, ``trainers.stabilisation``) with the other stabilisation
+measures, and the run's wall time. Writes ``finger_skills.json`` and prints the table.
 """
 
 from __future__ import annotations
@@ -21,27 +22,22 @@ from envs.finger.scripted import MOVEMENTS
 from envs.finger.surfaces import SURFACES
 from envs.finger_world import FingerWorldConfig
 from tactile_rl.agent import AgentConfig
+from tactile_rl.config import PROGRESS_FORMS, ModelConfig
 from trainers.experiments import run_as_script
 from trainers.experiments.finger_run import coverage, inskill_names, load_run
-from trainers.explore import (
-    RUNS_ROOT,
-    RunConfig,
-    explore,
-    explorer_greedy_from,
-    first_all_below,
-    read_metrics,
-    stabilisation_episode,
-)
+from trainers.explore import RUNS_ROOT, RunConfig, explore, read_metrics
+from trainers.stabilisation import stabilisation
 
 
 def study_surface(surface: str, episodes: int, seed: int, root: Path,
-                  calibration_repetitions: int) -> dict[str, Any]:
-    """One surface's run and its numbers."""
+                  calibration_repetitions: int, progress: str = "max") -> dict[str, Any]:
+    """One surface's run and its numbers (``progress``: the inSkills' progress form)."""
     config = RunConfig(env="finger-sim", episodes=episodes, seed=seed, checkpoint_every=25,
-                       agent=AgentConfig.finger(),
+                       agent=AgentConfig.finger(model=ModelConfig.finger(progress=progress)),
                        finger=FingerWorldConfig(surface=surface,
                                                 calibration_repetitions=calibration_repetitions))
-    run_dir = root / f"finger-skills-{surface}-seed{seed}-{episodes}"
+    form = "" if progress == ModelConfig().progress else f"-progress-{progress}"
+    run_dir = root / f"finger-skills-{surface}-seed{seed}-{episodes}{form}"
     wall = None
     if load_run(run_dir) is None:
         start = time.perf_counter()
@@ -54,13 +50,16 @@ def study_surface(surface: str, episodes: int, seed: int, root: Path,
     assert run is not None
     names, distances = inskill_names(run)
     rows = read_metrics(run_dir / "metrics.csv")
-    k, r_x = run.config.agent.k, run.config.agent.r_x
+    agent = run.config.agent
+    measures = stabilisation(rows, agent.k, agent.r_x, agent.tau_e)
+    share = measures.pop("explorer_share")
+    half = len(share) // 2
     return {"surface": surface, "run": str(run_dir), "names": names,
             "distances": distances.tolist(), "coverage": coverage(names),
             "channels": list(run.world.channels),
-            "stable_from": stabilisation_episode(rows, k, r_x),
-            "first_all_below_r_x": first_all_below(rows, k, r_x),
-            "explorer_greedy_from": explorer_greedy_from(rows),
+            "stable_from": measures["explorer_takeover_from"], **measures,
+            "explorer_share_first_half": sum(share[:half]) / max(half, 1),
+            "explorer_share_second_half": sum(share[half:]) / max(len(share) - half, 1),
             "explorer_episodes": sum(int(r["explorer_calls"]) > 0 for r in rows),
             "wall_time_s": wall}
 
@@ -70,6 +69,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--surfaces", nargs="+", default=list(SURFACES))
     parser.add_argument("--calibration-repetitions", type=int, default=20)
+    parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
+                        help="the inSkills' progress form (DESIGN 2.3); default: the finger's")
     parser.add_argument("--root", type=Path, default=RUNS_ROOT)
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
@@ -77,22 +78,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     results = [study_surface(s, args.episodes, args.seed, args.root,
-                             args.calibration_repetitions) for s in args.surfaces]
+                             args.calibration_repetitions, args.progress)
+               for s in args.surfaces]
     found = {m: sum(bool(r["coverage"][m]) for r in results) for m in MOVEMENTS}
-    summary = {"episodes": args.episodes, "seed": args.seed, "surfaces": results,
-               "surfaces_with_inskill": found,
-               "each_on_at_least_4_of_5": all(v >= 4 for v in found.values())}
+    summary = {"episodes": args.episodes, "seed": args.seed, "progress": args.progress,
+               "surfaces": results, "surfaces_with_inskill": found,
+               "each_on_at_least_4_of_5": all(v >= 4 for v in found.values()),
+               "stable_from": {r["surface"]: r["stable_from"] for r in results}}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "finger_skills.json").write_text(json.dumps(summary, indent=1) + "\n")
+    suffix = ("" if args.seed == 0 else f"-seed{args.seed}") + (
+        "" if args.progress == ModelConfig().progress else f"-progress-{args.progress}")
+    (args.out / f"finger_skills{suffix}.json").write_text(json.dumps(summary, indent=1) + "\n")
     print("| surface | " + " | ".join(f"I{j + 1}" for j in range(len(results[0]["names"])))
-          + " | free | tap | slide | all < r_x from | wall (s) |")
+          + " | free | tap | slide | stable from | names settled | all < r_x from "
+            "| explorer share 1st/2nd half | wall (s) |")
     for r in results:
         cov = r["coverage"]
         wall = "reused" if r["wall_time_s"] is None else f"{r['wall_time_s']:.1f}"
         print(f"| {r['surface']} | " + " | ".join(r["names"]) + " | "
               + " | ".join(",".join(f"I{j}" for j in cov[m]) or "-" for m in MOVEMENTS)
-              + f" | {r['stable_from']} | {wall} |")
-    print(f"surfaces with an inSkill: {found}")
+              + f" | {r['stable_from']} | {r['names_settled_from']} | "
+              f"{r['rewards_below_r_x_from']} | {r['explorer_share_first_half']:.2f} / "
+              f"{r['explorer_share_second_half']:.2f} | {wall} |")
+    print(f"surfaces with an inSkill: {found}; the explorer took over (the inSkills "
+          f"stabilised) from episode {summary['stable_from']}")
     return 0
 
 
