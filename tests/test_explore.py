@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from tactile_rl.agent import AgentConfig
-from trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from trainers.checkpoint import CheckpointError, load_checkpoint, records, save_checkpoint
 from trainers.explore import RunConfig, explore
 
 
@@ -72,6 +72,22 @@ def test_truncated_and_corrupted_checkpoints_give_clear_errors(tmp_path):
             load_checkpoint(tmp_path / "garbage.pt")
     with pytest.raises(CheckpointError, match="no checkpoint"):
         load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_checkpoints_are_byte_deterministic_and_compress_losslessly(tmp_path):
+    payload = {"p": torch.zeros(5, 14, 36, dtype=torch.float64), "k": 5, "names": ["tap"],
+               "rng": {"state": 2**100 + 7}}
+    payload["p"][0, 3, 2] = 0.25
+    plain = save_checkpoint(tmp_path / "a.pt", payload)
+    again = save_checkpoint(tmp_path / "sub" / "b.pt", payload)
+    assert plain.read_bytes() == again.read_bytes()  # the file name does not enter the bytes
+    small = save_checkpoint(tmp_path / "c.pt", payload, compress=True)
+    assert small.stat().st_size < plain.stat().st_size / 5
+    assert small.read_bytes() == save_checkpoint(tmp_path / "d.pt", payload,
+                                                 compress=True).read_bytes()
+    assert records(small) == records(plain)  # the same torch.save bytes inside
+    loaded = load_checkpoint(small)
+    assert torch.equal(loaded["p"], payload["p"]) and loaded["rng"] == payload["rng"]
 
 
 class RunsCode:

@@ -4,13 +4,21 @@ A checkpoint is written to a temporary file in the same folder, flushed to disk 
 place with ``os.replace``, so a killed run never leaves a half-written file under the real
 name. It is loaded with ``torch.load(weights_only=True)``: a file holding a pickled object
 that would run code is refused before anything runs.
+
+``torch.save`` output is byte-deterministic (same payload, same bytes). ``compress=True``
+(the released skill sets) rewrites its zip records deflated, with fixed metadata: the model's
+tensors are ~99% zeros, so a finger skill set shrinks about tenfold, and ``torch.load`` reads
+it as it is. :func:`records` gives the uncompressed records, i.e. ``torch.save``'s own bytes,
+to compare two checkpoints whatever zlib compressed them.
 """
 
 from __future__ import annotations
 
+import io
 import os
 import pickle
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -23,15 +31,45 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be used: missing, truncated, corrupted, unsafe or foreign."""
 
 
-def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
-    """Write ``payload`` (plus ``format_version``) to ``path`` atomically."""
+ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+"""The time stamp of every record of a compressed checkpoint (``torch.save`` writes 1980 too)."""
+COMPRESS_LEVEL = 9
+
+
+def deflated(archive: bytes) -> bytes:
+    """``torch.save``'s zip archive with every record deflated, in the same order, with fixed
+    time stamps (the same input gives the same bytes with the same zlib)."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(archive)) as source, \
+            zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as target:
+        for item in source.infolist():
+            info = zipfile.ZipInfo(item.filename, date_time=ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            target.writestr(info, source.read(item.filename), compresslevel=COMPRESS_LEVEL)
+    return out.getvalue()
+
+
+def records(path: str | Path) -> list[tuple[str, bytes]]:
+    """A checkpoint's zip records, uncompressed, in order: ``torch.save``'s bytes, equal for
+    two files with the same content however each was compressed."""
+    with zipfile.ZipFile(path) as archive:
+        return [(item.filename, archive.read(item.filename)) for item in archive.infolist()]
+
+
+def save_checkpoint(path: str | Path, payload: dict[str, Any], *,
+                    compress: bool = False) -> Path:
+    """Write ``payload`` (plus ``format_version``) to ``path`` atomically (``compress``:
+    deflate the records, see :func:`deflated`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"format_version": FORMAT_VERSION, **payload}
+    buffer = io.BytesIO()
+    torch.save(data, buffer)
+    archive = deflated(buffer.getvalue()) if compress else buffer.getvalue()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as handle:
-            torch.save(data, handle)
+            handle.write(archive)
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)

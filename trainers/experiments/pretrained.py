@@ -1,0 +1,188 @@
+"""``tactile-rl reproduce pretrained``: the released skill sets in ``checkpoints/pretrained/``.
+
+Each file is what one curious exploration run learned, made exactly as its ``tactile-rl
+explore`` command (``RELEASES``: fixed seed 0, the CLI's defaults):
+
+- ``finger-<surface>.pt``: the simulated finger on each of the 5 surfaces, 100 episodes,
+  k = 5 (Table 1's finger column, k-means on 3-channel spectra);
+- ``chain-walk-k{4,7,10}.pt``: the chain walk, 200 episodes, k = 4, 7, 10.
+
+A skill set holds the run's ``config``, the agent's ``state_dict`` (model, Q-values and greedy
+policies of every module, the abstractor with its buffer of the last observations, the
+decision generator), ``episode``, ``abstractor`` and a small ``skill_set`` summary. It drops
+what only a resumed exploration needs: the world's state (physics, sensor stream, filters).
+The records are deflated (``save_checkpoint(compress=True)``); ``load_checkpoint`` reads a
+skill set like any checkpoint, and ``tactile-rl exploit --skills FILE`` loads it.
+
+Every file regenerates bit-exactly. ``--check`` regenerates into a temporary folder and
+compares ``torch.save``'s bytes (the uncompressed records) with the tracked files; it exits 1
+on a mismatch. ``--only NAME`` makes one file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from envs.finger.surfaces import SURFACES
+from trainers.checkpoint import load_checkpoint, records, save_checkpoint
+from trainers.experiments import run_as_script
+from trainers.explore import RunConfig, config_from_args, explore, read_metrics
+from trainers.explore import add_arguments as add_explore_arguments
+from trainers.stabilisation import stabilisation
+
+RELEASE_DIR = Path("checkpoints/pretrained")
+SEED = 0
+FINGER_EPISODES, CHAIN_WALK_EPISODES = 100, 200
+CHAIN_WALK_K = (4, 7, 10)
+SKILL_SET_KEYS = ("format_version", "config", "agent", "episode", "abstractor", "skill_set")
+"""The keys of a released skill set (``load_checkpoint`` adds nothing)."""
+
+
+@dataclass(frozen=True)
+class Release:
+    """One released skill set: its file name and the ``tactile-rl explore`` options."""
+
+    name: str
+    options: tuple[str, ...]
+
+    @property
+    def command(self) -> str:
+        return "tactile-rl explore " + " ".join(self.options)
+
+    def config(self) -> RunConfig:
+        """The run's configuration, parsed from the options as the CLI parses them."""
+        parser = argparse.ArgumentParser()
+        add_explore_arguments(parser)
+        return config_from_args(parser.parse_args(list(self.options)))
+
+
+def releases() -> dict[str, Release]:
+    """Every released skill set by name, fingers first."""
+    made = [Release(f"finger-{surface.replace('_', '-')}",
+                    ("--env", "finger-sim", "--surface", surface.replace("_", "-"),
+                     "--inskills", "5", "--episodes", str(FINGER_EPISODES),
+                     "--seed", str(SEED)))
+            for surface in SURFACES]
+    made += [Release(f"chain-walk-k{k}",
+                     ("--env", "chain-walk", "--inskills", str(k),
+                      "--episodes", str(CHAIN_WALK_EPISODES), "--seed", str(SEED)))
+             for k in CHAIN_WALK_K]
+    return {release.name: release for release in made}
+
+
+def summary(config: RunConfig, rows: list[dict[str, str]]) -> dict[str, Any]:
+    """What the run found, from its metrics (plain values, kept in the file)."""
+    agent = config.agent
+    if config.env == "finger-sim":
+        return {"inskill_names": rows[-1]["inskill_names"].split(";"),
+                "explorer_takeover_from": stabilisation(
+                    rows, agent.k, agent.r_x, agent.tau_e)["explorer_takeover_from"]}
+    last_state = config.chain_walk.n_states - 1
+    return {"whole_chain_reached_in": next(
+        (int(r["episode"]) for r in rows if int(r["furthest_so_far"]) == last_state), None)}
+
+
+def skill_set(release: Release) -> dict[str, Any]:
+    """Run the release's exploration (in a temporary folder) and return its skill set."""
+    config = release.config()
+    with tempfile.TemporaryDirectory(prefix=f"{release.name}-") as tmp:
+        run_dir = Path(tmp) / "run"
+        torch.manual_seed(config.seed)  # as ``tactile-rl explore`` does (nothing draws from it)
+        agent = explore(config, run_dir)
+        rows = read_metrics(run_dir / "metrics.csv")
+    return {"config": config.to_dict(), "agent": agent.state_dict(),
+            "episode": int(agent.episode), "abstractor": config.abstractor_kind,
+            "skill_set": {"name": release.name, "command": release.command,
+                          "seed": config.seed, "episodes": config.episodes,
+                          **summary(config, rows)}}
+
+
+def write(release: Release, out_dir: Path) -> Path:
+    """Make one skill set file in ``out_dir``."""
+    return save_checkpoint(out_dir / f"{release.name}.pt", skill_set(release), compress=True)
+
+
+def same_content(made: Path, tracked: Path) -> bool:
+    """Whether two skill set files hold the same ``torch.save`` bytes."""
+    return tracked.is_file() and records(made) == records(tracked)
+
+
+def differences(made: Path, tracked: Path) -> list[str]:
+    """The entries in which two checkpoints differ (for a mismatch message)."""
+    if not tracked.is_file():
+        return ["the tracked file is missing"]
+    a, b = load_checkpoint(made), load_checkpoint(tracked)
+    out: list[str] = []
+
+    def walk(x: Any, y: Any, where: str) -> None:
+        if isinstance(x, dict) and isinstance(y, dict):
+            for key in sorted(set(x) | set(y), key=str):
+                if key not in x or key not in y:
+                    out.append(f"{where}/{key}: only in one file")
+                else:
+                    walk(x[key], y[key], f"{where}/{key}")
+        elif isinstance(x, torch.Tensor) and isinstance(y, torch.Tensor):
+            if x.dtype != y.dtype or x.shape != y.shape or not torch.equal(x, y):
+                out.append(f"{where}: tensors differ")
+        elif x != y:
+            out.append(f"{where}: {x!r} != {y!r}"[:200])
+
+    walk(a, b, "")
+    return out or ["same values, different bytes (torch.save's layout changed?)"]
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--only", action="append", choices=list(releases()), metavar="NAME",
+                        help=f"make only this skill set (repeatable): "
+                             f"{', '.join(releases())}")
+    parser.add_argument("--out", type=Path, default=RELEASE_DIR,
+                        help="where to write the files (default: the tracked folder)")
+    parser.add_argument("--check", action="store_true",
+                        help="regenerate into a temporary folder and compare with the files "
+                             "in --out; exit 1 on a mismatch")
+
+
+def run(args: argparse.Namespace) -> int:
+    torch.set_num_threads(1)  # small solves: threads only contend (DESIGN 4)
+    chosen = [releases()[name] for name in (args.only or releases())]
+    with tempfile.TemporaryDirectory(prefix="pretrained-check-") as tmp:
+        out_dir = Path(tmp) if args.check else args.out
+        mismatches = 0
+        for release in chosen:
+            start = time.perf_counter()
+            path = write(release, out_dir)
+            wall = time.perf_counter() - start
+            line = (f"{release.name}: {path.stat().st_size / 1024:.0f} KiB, "
+                    f"sha256 {sha256(path)[:12]}, {wall:.1f} s")
+            if args.check:
+                tracked = args.out / path.name
+                if same_content(path, tracked):
+                    exact = sha256(path) == sha256(tracked)
+                    line += ": matches " + str(tracked) + (
+                        "" if exact else " (same records, compressed differently)")
+                else:
+                    mismatches += 1
+                    line += f": DIFFERS from {tracked}: " + "; ".join(
+                        differences(path, tracked)[:5])
+            else:
+                line += f": wrote {path}"
+            print(line, flush=True)
+    if args.check:
+        print(f"{len(chosen) - mismatches} of {len(chosen)} skill sets regenerate bit-exactly")
+    return 1 if mismatches else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))
