@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from envs.chain_walk import ChainWalkConfig
 from envs.chain_world import ChainWalkWorld
+from envs.finger_observer import nearest_movements
 from envs.finger_world import FingerWorld, FingerWorldConfig
 from envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
@@ -53,6 +54,7 @@ from trainers.hardware_run import (
     resume_command,
     run_log,
 )
+from trainers.stabilisation import stabilisation
 
 ENVS = ("chain-walk", "finger-sim", "finger-hw")
 FINGER_ENVS = ("finger-sim", "finger-hw")
@@ -154,15 +156,17 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
     return agent, world
 
 
-METRIC_FIELDS_FIXED = ("episode", "progressor_calls", "explorer_calls", "progressor_greedy",
-                       "states_visited", "furthest_state", "furthest_so_far", "boundaries")
+METRIC_FIELDS_FIXED = ("episode", "progressor_calls", "explorer_calls", "explorer_steps",
+                       "progressor_greedy", "states_visited", "furthest_state",
+                       "furthest_so_far", "boundaries")
 
 
 def metric_fields(agent: CuriousAgent, env: str = "chain-walk") -> list[str]:
-    """The metrics CSV's columns (the finger adds each cluster's step count per episode, the
-    real finger then its hardware counters over the episode)."""
+    """The metrics CSV's columns (the finger adds each cluster's step count per episode and
+    each inSkill's nearest movement class after it; the real finger then its hardware
+    counters over the episode)."""
     k, n_modules = agent.config.k, agent.layout.n_modules
-    extra = ["cluster_counts"] if env in FINGER_ENVS else []
+    extra = ["cluster_counts", "inskill_names"] if env in FINGER_ENVS else []
     hardware = counter_columns() if env == "finger-hw" else []
     return (["episode"] + [f"intrinsic_reward_{j}" for j in range(k)]
             + list(METRIC_FIELDS_FIXED[1:]) + extra
@@ -181,15 +185,20 @@ def module_name(agent: CuriousAgent, module: int) -> str:
 
 
 def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int,
-                env: str = "chain-walk") -> dict:
+                env: str = "chain-walk", names: list[str] | None = None) -> dict:
+    """One episode's metrics; ``names``: each inSkill's nearest movement class (finger)."""
     record = result.record
-    progressor_calls = [module_name(agent, called) for caller, called, _, _ in record.calls
-                        if caller == agent.layout.progressor]
+    layout = agent.layout
+    from_progressor = [(called, steps) for caller, called, steps, _ in record.calls
+                       if caller == layout.progressor]
+    progressor_calls = [module_name(agent, called) for called, _ in from_progressor]
     row: dict[str, Any] = {"episode": int(agent.episode)}
     for j, value in enumerate(result.progress.tolist()):
         row[f"intrinsic_reward_{j}"] = repr(value)
     row["progressor_calls"] = ";".join(progressor_calls)
     row["explorer_calls"] = progressor_calls.count("X")
+    row["explorer_steps"] = sum(steps for called, steps in from_progressor
+                                if called == layout.explorer)
     start = record.state[0] if record.state else 0  # the episode's start state
     greedy = int(agent.policy[agent.layout.progressor, start])
     row["progressor_greedy"] = module_name(agent, agent.layout.module_of_action(greedy))
@@ -204,40 +213,19 @@ def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int
     if env in FINGER_ENVS:
         counts = [record.clusters.count(j) for j in range(agent.config.k)]
         row["cluster_counts"] = ";".join(str(c) for c in counts)
+        row["inskill_names"] = ";".join(names or [])
     for m, iterations in enumerate(result.lspi.iterations.tolist()):
         row[f"lspi_iterations_{m}"] = iterations
     return row
 
 
-def stabilisation_episode(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
-    """The first episode from which every inSkill's intrinsic reward stays below ``r_x`` to
-    the end of the run (None if the last episode still has one at or above it)."""
-    episode = None
-    for row in rows:
-        below = all(float(row[f"intrinsic_reward_{j}"]) < r_x for j in range(k))
-        if not below:
-            episode = None
-        elif episode is None:
-            episode = int(row["episode"])
-    return episode
-
-
-def explorer_greedy_from(rows: list[dict[str, str]]) -> int | None:
-    """The first episode from which the progressor's greedy choice at the episode start is
-    the explorer in every remaining episode (None if it is not in the last one)."""
-    episode = None
-    for row in rows:
-        if row["progressor_greedy"] != "X":
-            episode = None
-        elif episode is None:
-            episode = int(row["episode"])
-    return episode
-
-
-def first_all_below(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
-    """The first episode in which every inSkill's intrinsic reward is below ``r_x``."""
-    return next((int(r["episode"]) for r in rows
-                 if all(float(r[f"intrinsic_reward_{j}"]) < r_x for j in range(k))), None)
+def inskill_classes(agent: CuriousAgent, world: World) -> list[str] | None:
+    """On the finger, each inSkill's nearest scripted movement class (free, tap, slide) by
+    its cluster centre; None elsewhere."""
+    observer = getattr(world, "observer", None)
+    if observer is None or agent.abstractor is None:
+        return None
+    return nearest_movements(agent.abstractor.centres(), observer.references)[0]
 
 
 def read_metrics(path: Path) -> list[dict[str, str]]:
@@ -307,7 +295,8 @@ def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, run_dir:
             with guard:
                 result = agent.run_episode(world)
             furthest = max(furthest, max(result.record.visited, default=-1))
-            row = metrics_row(agent, result, furthest, config.env)
+            row = metrics_row(agent, result, furthest, config.env,
+                              inskill_classes(agent, world))
             if monitor is not None:
                 row.update(monitor.last_counters)
             writer.writerow(row)
@@ -422,10 +411,12 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_FAULT
     rows = read_metrics(run_dir / "metrics.csv")
     if config.env in FINGER_ENVS:
-        stable = stabilisation_episode(rows, config.agent.k, config.agent.r_x)
+        agent_config = config.agent
+        stable = stabilisation(rows, agent_config.k, agent_config.r_x,
+                               agent_config.tau_e)["explorer_takeover_from"]
         print(f"{len(rows)} episodes in {run_dir} ({config.finger.surface}, "
-              f"{config.abstractor_kind}); every intrinsic reward below r_x = "
-              f"{config.agent.r_x} from episode {stable if stable is not None else 'never'}; "
+              f"{config.abstractor_kind}); the explorer took over (the inSkills stabilised) "
+              f"from episode {stable if stable is not None else 'never'}; "
               f"last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})")
         if config.env == "finger-hw":
             totals = {name: sum(int(r[name]) for r in rows) for name in counter_columns()}
