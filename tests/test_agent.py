@@ -240,3 +240,48 @@ def test_a_torchrl_rollout_with_the_agent_policy_equals_the_plain_loop():
     for key, value in plain.state_dict().items():
         if isinstance(value, torch.Tensor):
             assert torch.equal(value, through_torchrl.state_dict()[key]), key
+
+
+class RewardingWorld(ScriptedWorld):
+    """A :class:`ScriptedWorld` that also pays a scripted external reward at each step."""
+
+    def __init__(self, sensors: list[int], rewards: list[float]) -> None:
+        super().__init__(sensors)
+        self.rewards = rewards
+
+    def step(self, action: int) -> Observation:
+        reward = self.rewards[self.t]
+        observation = super().step(action)
+        observation.external_reward = reward
+        return observation
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_the_external_reward_is_added_to_the_inskills_that_made_the_rewarded_samples(share):
+    config = AgentConfig(k=2, tau_e=2, tau_z=5, epsilon=0.0, share_external_reward=share,
+                         ex_skill_actions="primitives+explorer+inskills")
+    abstractor = EqualDivision(2)
+    abstractor.update(torch.arange(10))
+    agent = CuriousAgent(10, 2, config, abstractor, n_ex_skills=1)
+    layout = agent.layout
+    E = layout.ex_skill(0)
+    agent.q.zero_()
+    agent.q[E, :, layout.inskill_action(0)] = 1.0  # E calls I1,
+    agent.q[0, :, layout.inskill_action(1)] = 1.0  # I1 calls I2,
+    agent.q[1, :, 1] = 1.0  # I2 steps right.
+    tried = np.ones((10, layout.n_actions), dtype=bool)
+    # Step 1: cluster 0 (I1's) and the external reward, with E, I1, I2 on the stack.
+    # Step 2: cluster 1 ends I2, then I1 (its cluster came in the call), then E (its goal).
+    record = agent.runner.run(RewardingWorld([2, 7], [1.0, 0.0]), E, agent.q.numpy(),
+                              tried, epsilon=0.0)
+    assert record.calls == [(0, 1, 2, "own"), (E, 0, 2, "own")]
+    rows = {(s, a): (r.tolist(), z.tolist()) for s, a, r, z in
+            zip(record.state, record.action, record.reward, record.termination, strict=True)}
+    paid = 1.0 if share else 0.0
+    # Columns [I1, I2, E]. The step's sample was made by I2 (top of the stack) ...
+    assert rows[(0, 1)] == ([1.0, paid, 1.0], [1.0, 0.0, 1.0])
+    assert rows[(1, 1)] == ([0.0, 1.0, 0.0], [0.0, 1.0, 0.0])
+    # ... the call of I2 by I1, which contains the rewarded step, by I1 ...
+    assert rows[(0, layout.inskill_action(1))] == ([1.0 + paid, 1.0, 1.0], [1.0, 1.0, 1.0])
+    # ... and the call of I1 by E, an exSkill: its own column carries the reward as always.
+    assert rows[(0, layout.inskill_action(0))] == ([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])

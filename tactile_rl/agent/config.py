@@ -49,6 +49,11 @@ class AgentConfig:
     """The exSkill's static action set (task mode)."""
     ex_skill_epsilon: float = 0.1
     """epsilon of every module during the task phase (the paper keeps epsilon-greedy on)."""
+    share_external_reward: bool = False
+    """Section 3.2.3: an inSkill also earns the external reward of the transitions it executes
+    (its own primitive steps and its calls of other modules), so the inSkills that were on the
+    call stack when the reward came are adjusted to the task. Off: inSkills see only their
+    clusters (the chain walk's goal task, Fig. 5). Termination is unchanged either way."""
     max_policy_iterations: int = 50
     """Cap on LSPI's policy-iteration steps per solve."""
 

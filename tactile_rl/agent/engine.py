@@ -9,6 +9,12 @@
 * A tau_z ending is a failure for inSkills and exSkills: their last (s, a) gets ``-w_f``.
 * Every primitive step gives a sample; every call gives one with its duration and events,
   calls cut by the episode end included (without a failure penalty).
+* A sample's maker is the module that chose its action: the top of the stack for a primitive
+  step, the caller for a call. With ``share_external_reward`` (the task phase, section 3.2.3)
+  a maker that is an inSkill gets the sample's external reward (the step's, or the sum over
+  the call) added to its own reward column; its termination column is unchanged. The makers
+  of the samples that contain a step are exactly the modules on the stack at that step, so
+  every inSkill active when the reward came is paid, each on its own transition.
 """
 
 from __future__ import annotations
@@ -128,8 +134,8 @@ class EpisodeRunner:
         return self.layout.tracked_column(module) is not None
 
     # --------------------------------------------------------------- samples
-    def _event_vectors(self, clusters: set[int], external_reward: float,
-                       goal: bool) -> tuple[np.ndarray, np.ndarray]:
+    def _event_vectors(self, clusters: set[int], external_reward: float, goal: bool,
+                       maker: int) -> tuple[np.ndarray, np.ndarray]:
         k, n_ex = self.layout.k, self.layout.n_ex_skills
         hit = np.zeros(k + n_ex)
         for c in clusters:
@@ -138,11 +144,15 @@ class EpisodeRunner:
         reward, termination = hit.copy(), hit
         reward[k:] = external_reward
         termination[k:] = float(goal)
+        if self.config.share_external_reward and maker < k:
+            reward[maker] += external_reward  # section 3.2.3: the active inSkill is paid too
         return reward, termination
 
     def _add_sample(self, record: EpisodeRecord, s: int, a: int, s2: int, d: int,
-                    clusters: set[int], external_reward: float, goal: bool) -> int:
-        reward, termination = self._event_vectors(clusters, external_reward, goal)
+                    clusters: set[int], external_reward: float, goal: bool,
+                    maker: int) -> int:
+        """Append a sample whose action ``maker`` chose; returns its index."""
+        reward, termination = self._event_vectors(clusters, external_reward, goal, maker)
         record.state.append(s)
         record.action.append(a)
         record.next_state.append(s2)
@@ -161,9 +171,10 @@ class EpisodeRunner:
             record.failure[frame.last_sample][column] = 1.0
         if frame.action is None:  # the top-level module has no caller
             return
-        index = self._add_sample(record, frame.start_state, frame.action, state, frame.steps,
-                                 frame.clusters, frame.external_reward, frame.goal)
         caller = stack[-1]
+        index = self._add_sample(record, frame.start_state, frame.action, state, frame.steps,
+                                 frame.clusters, frame.external_reward, frame.goal,
+                                 caller.module)
         caller.last_sample = index
         self._tried[frame.start_state, frame.action] = True
         record.calls.append((caller.module, frame.module, frame.steps, how))
@@ -242,7 +253,7 @@ class EpisodeRunner:
         goal = reward > 0.0
         self._tried[state, action] = True
         stack[-1].last_sample = self._add_sample(record, state, action, observation.state, 1,
-                                                 {cluster}, reward, goal)
+                                                 {cluster}, reward, goal, stack[-1].module)
         for f in stack:
             f.steps += 1
             f.clusters.add(cluster)
