@@ -114,12 +114,18 @@ def calibrate_channels(recording: Recording, n_channels: int = 3) -> tuple[int, 
                            num_selected=n_channels)
 
 
+def stream_spectra(recording: Recording, config: SpectrumConfig) -> Tensor:
+    """``[windows, D]`` float64, the flattened spectrum of every window of the recording, its
+    whole stream run through one filter (as the world runs its own stream)."""
+    transform = SpectrumTransform(config)
+    return torch.stack([transform.spectrum(torch.from_numpy(w.astype(np.float64)))
+                        for w in recording.mems]).flatten(1).to(torch.float64)
+
+
 def reference_spectra(recording: Recording, config: SpectrumConfig) -> Tensor:
     """``[movements, D]`` float64, the mean flattened spectrum of each scripted movement class
-    (``MOVEMENTS`` order), the recording's whole stream run through one filter."""
-    transform = SpectrumTransform(config)
-    spectra = torch.stack([transform.spectrum(torch.from_numpy(w.astype(np.float64)))
-                           for w in recording.mems]).flatten(1).to(torch.float64)
+    (``MOVEMENTS`` order), from :func:`stream_spectra`."""
+    spectra = stream_spectra(recording, config)
     labels = torch.from_numpy(recording.label)
     return torch.stack([spectra[labels == j].mean(0) for j in range(len(MOVEMENTS))])
 

@@ -49,7 +49,7 @@ def add_config_arguments(parser: argparse.ArgumentParser | Any, cls: type, *,
         if dataclasses.is_dataclass(default):
             continue
         if isinstance(default, bool):
-            group.add_argument(flag, type=_parse_bool, default=None, metavar="BOOL",
+            group.add_argument(flag, type=parse_bool, default=None, metavar="BOOL",
                                help=help_text, dest=f"{cls.__name__}.{field.name}")
         elif isinstance(default, tuple):
             group.add_argument(flag, type=int, nargs="+", default=None, help=help_text,
@@ -71,7 +71,8 @@ def overrides_from_args(args: argparse.Namespace, cls: type) -> dict[str, Any]:
     return values
 
 
-def _parse_bool(text: str) -> bool:
+def parse_bool(text: str) -> bool:
+    """An option's true or false (1/0, yes/no, on/off too)."""
     lowered = text.lower()
     if lowered in ("1", "true", "yes", "on"):
         return True

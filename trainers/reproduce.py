@@ -30,6 +30,8 @@ FIGURES: dict[str, tuple[str, str]] = {
              "Fig. 7: k-means (k = 3, 4, 5) free/tap/slide accuracy per surface"),
     "fig11": ("trainers.experiments.fig11",
               "Fig. 11: 10-means accuracy over 7 classes, with the confusion matrix"),
+    "fig12": ("trainers.experiments.fig12",
+              "Fig. 12: surface classification with and without saved skills (finger)"),
     "finger": ("trainers.experiments.finger_picture",
                "a drawing of the simulated finger in its three movements (docs/finger.png)"),
 }

@@ -1,0 +1,166 @@
+"""The surface-classification task (section 3.2.3): references, the task world, exploit, fig12."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from envs.finger.scripted import MOVEMENTS, record_scripted
+from envs.finger.surfaces import SURFACES
+from envs.finger_task import (
+    CLASSES,
+    SurfaceClassificationWorld,
+    nearest_class,
+    scripted_recordings,
+    slide_class,
+    surface_references,
+)
+from envs.finger_world import FingerWorldConfig, stream_spectra
+from tactile_rl.agent import AgentConfig
+from tactile_rl.transforms.spectrum import SpectrumConfig
+from trainers.checkpoint import load_checkpoint
+from trainers.exploit import ExploitConfig, exploit, task_agent
+from trainers.explore import RunConfig, explore
+
+ROOT = Path(__file__).resolve().parents[1]
+REPETITIONS = 3
+"""Scripted repetitions behind the references and the tiny skill set's calibration."""
+WORLD = FingerWorldConfig(calibration_repetitions=REPETITIONS)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    """Recordings of every surface, made once for the whole module."""
+    folder = tmp_path_factory.mktemp("recordings")
+    scripted_recordings(REPETITIONS, 0, folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def skill_set(tmp_path_factory, cache) -> Path:
+    """A tiny finger skill set: 3 curious episodes on the coarse textile."""
+    run = tmp_path_factory.mktemp("skills")
+    explore(RunConfig(env="finger-sim", episodes=3, seed=1, checkpoint_every=3,
+                      agent=AgentConfig.finger(), finger=WORLD), run)
+    return run / "last.pt"
+
+
+def test_classes_are_free_tap_and_a_slide_per_surface():
+    assert CLASSES[:2] == ("free", "tap") and len(CLASSES) == 2 + len(SURFACES)
+    assert CLASSES[slide_class("coarse-textile")] == "slide coarse-textile"
+    assert slide_class("grating320") == 2
+
+
+@pytest.mark.parametrize("surface", list(SURFACES))
+def test_a_new_slide_recording_is_that_surfaces_slide_and_free_and_tap_are_not(surface, cache):
+    recordings = scripted_recordings(REPETITIONS, 0, cache)
+    config = SpectrumConfig(channels=(8, 9, 10), log=True, flatten=True)
+    references = surface_references(recordings, config)
+    assert references.shape == (7, 189) and references.dtype == torch.float64
+    if surface == "paper":  # deterministic: recorded afresh (no cache) they are the same
+        again = surface_references({**recordings, surface: record_scripted(surface, REPETITIONS)},
+                                   config)
+        assert torch.equal(references, again)
+    held_out = record_scripted(surface, 2, seed=11)  # another seed: unseen windows
+    predicted = nearest_class(stream_spectra(held_out, config), references).numpy()
+    for movement, expected in (("slide", slide_class(surface)), ("free", 0), ("tap", 1)):
+        windows = held_out.label == MOVEMENTS.index(movement)
+        assert (predicted[windows] == expected).all(), (movement, predicted[windows])
+
+
+def test_the_task_world_pays_for_the_target_slide_only(cache):
+    world = SurfaceClassificationWorld(WORLD, seed=3, cache_dir=cache)
+    assert world.target == slide_class("coarse_textile") and len(world.channels) == 3
+    world.reset()
+    for action in range(8):
+        observation = world.step(action)
+        hit = int(nearest_class(observation.sensor, world.references)) == world.target
+        assert observation.external_reward == float(hit)
+    before = world.world.sim.true_encoders().copy()
+    world.reset()  # repositions the finger, as at an episode start
+    assert not np.allclose(before, world.world.sim.true_encoders())
+
+
+def test_a_saved_finger_skill_set_runs_two_classification_episodes(skill_set, cache, tmp_path):
+    config = ExploitConfig(task="classify-surface", episodes=2, seed=4, skills=str(skill_set),
+                           ex_skill_actions="primitives+explorer+inskills",
+                           surface="coarse-textile")
+    rows = exploit(config, tmp_path / "run", cache_dir=cache)
+    assert [r["episode"] for r in rows] == [1, 2]
+    for row in rows:
+        assert row["goals"] == row["external_reward"]  # each correct one ends the exSkill
+        assert sum(map(int, row["class_counts"].split(";"))) == 20
+    checkpoint = load_checkpoint(skill_set)
+    agent, world = task_agent(config, checkpoint, cache)
+    trained = checkpoint["agent"]
+    assert agent.config.share_external_reward and agent.config.k == 5
+    assert torch.equal(agent.model.p, trained["model.p"])
+    assert torch.equal(agent.abstractor.means, trained["abstractor.means"])
+    assert list(world.channels) == checkpoint["world"]["channels"]
+    assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 3
+
+
+@pytest.mark.parametrize("actions", ["primitives", "primitives+explorer"])
+def test_the_task_from_scratch_runs(actions, cache):
+    config = ExploitConfig(task="classify-surface", episodes=2, seed=2, surface="paper",
+                           ex_skill_actions=actions, reference_repetitions=REPETITIONS)
+    rows = exploit(config, cache_dir=cache)
+    assert len(rows) == 2
+    called = {m for r in rows for m in r["ex_skill_calls"].split(";") if m}
+    assert called <= ({"X"} if actions == "primitives+explorer" else set())
+    agent, world = task_agent(config, None, cache)
+    assert agent.config.k == 0 and agent.abstractor is None
+    assert world.target == slide_class("paper")
+
+
+def test_mismatched_skill_sets_and_options_are_clear_errors(skill_set, tmp_path):
+    with pytest.raises(ValueError, match="needs --surface"):
+        task_agent(ExploitConfig(task="classify-surface"))
+    with pytest.raises(ValueError, match="surface is for the classify-surface task"):
+        ExploitConfig(surface="paper")
+    chain = tmp_path / "chain"
+    explore(RunConfig(episodes=1, checkpoint_every=1), chain)
+    with pytest.raises(ValueError, match="learned on 'chain-walk'"):
+        task_agent(ExploitConfig(task="classify-surface"), load_checkpoint(chain / "last.pt"))
+    with pytest.raises(ValueError, match="learned on 'finger-sim'"):
+        task_agent(ExploitConfig(), load_checkpoint(skill_set))
+
+
+def test_cli_exploit_classify_surface_and_a_missing_skill_set(skill_set, cache, tmp_path,
+                                                               capsys):
+    from trainers.cli import main
+
+    assert main(["exploit", "--skills", str(skill_set), "--task", "classify-surface",
+                 "--surface", "coarse-textile", "--episodes", "2", "--cache", str(cache),
+                 "--ex-skill-actions", "primitives+explorer+inskills",
+                 "--run-dir", str(tmp_path / "exploit")]) == 0
+    assert "2 task episodes" in capsys.readouterr().out
+    assert main(["reproduce", "fig12", "--quick", "--skills-dir", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert "finger-grating320.pt" in error and "reproduce pretrained" in error
+
+
+def test_cli_fig12_quick(skill_set, cache, tmp_path):
+    skills = tmp_path / "skills"
+    skills.mkdir()
+    shutil.copy(skill_set, skills / "finger-coarse-textile.pt")
+    done = subprocess.run(
+        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+         "--out", str(tmp_path / "fig")],
+        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0, done.stderr
+    data = json.loads((tmp_path / "fig" / "fig12.json").read_text())
+    assert set(data["agents"]) == {"saved skills", "primitives only", "primitives + explorer"}
+    for summary in data["agents"].values():
+        assert len(summary["mean"]) == 3 and summary["per_surface"].keys() == {"coarse_textile"}
+    assert len(data["runs"]) == 3 and len(data["runs"][0]["inskill_classes_before"]) == 5
+    assert (tmp_path / "fig" / "fig12.png").stat().st_size > 1000
