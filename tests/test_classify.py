@@ -140,9 +140,11 @@ def test_cli_exploit_classify_surface_and_a_missing_skill_set(skill_set, cache, 
 
     assert main(["exploit", "--skills", str(skill_set), "--task", "classify-surface",
                  "--surface", "coarse-textile", "--episodes", "2", "--cache", str(cache),
-                 "--ex-skill-actions", "primitives+explorer+inskills",
                  "--run-dir", str(tmp_path / "exploit")]) == 0
     assert "2 task episodes" in capsys.readouterr().out
+    saved = json.loads((tmp_path / "exploit" / "config.json").read_text())
+    assert saved["ex_skill_actions"] == "primitives+explorer+inskills"  # a skill set's default
+    assert saved["surface"] == "coarse_textile" and saved["share_external_reward"] is True
     assert main(["reproduce", "fig12", "--quick", "--skills-dir", str(tmp_path)]) == 2
     error = capsys.readouterr().err
     assert "finger-grating320.pt" in error and "reproduce pretrained" in error
