@@ -32,6 +32,8 @@ FIGURES: dict[str, tuple[str, str]] = {
               "Fig. 11: 10-means accuracy over 7 classes, with the confusion matrix"),
     "pretrained": ("trainers.experiments.pretrained",
                    "the released skill sets in checkpoints/pretrained (--check compares)"),
+    "fig12": ("trainers.experiments.fig12",
+              "Fig. 12: surface classification with and without saved skills (finger)"),
     "finger": ("trainers.experiments.finger_picture",
                "a drawing of the simulated finger in its three movements (docs/finger.png)"),
 }
