@@ -28,7 +28,7 @@ from torch import Tensor
 
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
-from tactile_rl.lspi import LspiResult, TabularTerms, greedy, reward_scale
+from tactile_rl.lspi import LspiResult, TabularTerms, greedy
 from tactile_rl.lspi.common import solve_linear
 from tactile_rl.markov_model import AugmentedMarkovModel
 
@@ -43,6 +43,8 @@ class EntryTerms:
         R: ``[n, S, A, M]`` expected scaled one-step reward (Eq. 9).
         agent, s, a, s_next: ``[E]`` the supported transitions, agent-major.
         continuation: ``[E, M]`` ``p gamma^d (1 - z)`` (Eq. 8).
+        row_start, row_count: ``[n * S * A]`` where each (agent, s, a)'s entries start in
+            the lists and how many there are (the entries are sorted by that row).
     """
 
     R: Tensor
@@ -51,11 +53,15 @@ class EntryTerms:
     a: Tensor
     s_next: Tensor
     continuation: Tensor
+    row_start: Tensor
+    row_count: Tensor
 
     def select(self, keep: Tensor) -> EntryTerms:
-        """The entries where ``keep`` ([E] bool) holds."""
+        """The entries where ``keep`` ([E] bool) holds (the row index then no longer
+        applies and is dropped)."""
+        empty = torch.zeros(0, dtype=torch.long)
         return EntryTerms(self.R, self.agent[keep], self.s[keep], self.a[keep],
-                          self.s_next[keep], self.continuation[keep])
+                          self.s_next[keep], self.continuation[keep], empty, empty)
 
 
 def entry_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
@@ -75,17 +81,23 @@ def entry_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: Agent
     r_e, z_e = model.r.reshape(-1)[tracked], model.z.reshape(-1)[tracked]  # [E, k + exSkills]
     pair, s_next = entry // S, entry % S  # pair = s * A + a
     action = pair % A
-    once = (p_e * reward_scale(d_e, gamma, False)).unsqueeze(-1)  # Eq. 9, paid at the end
-    continuation = (p_e * gamma**d_e).unsqueeze(-1)  # Eq. 8 without termination
+    discount = gamma**d_e  # gamma^d
+    delayed = gamma ** (d_e - 1.0)
+    once = (p_e * delayed).unsqueeze(-1)  # Eq. 9: gamma^(d - 1), paid at the end
+    continuation = (p_e * discount).unsqueeze(-1)  # Eq. 8 without termination
     # The explorer: exp(-c(s')) over the primitives' arrivals.
-    arrivals = model.counts[..., :P, :].sum(dim=(-3, -2)).reshape(n, S)
+    primitive_rows = (torch.arange(S * A) % A < P).to(p.dtype)  # (s, a) rows of primitives
+    arrivals = primitive_rows @ model.counts.reshape(n, S * A, S)  # [n, S']
     novelty = torch.exp(-arrivals)[agent, s_next]
-    # The progressor: a reward per called module.
+    # The progressor: a reward per called module, paid per step of the call (or once).
     per_call = torch.zeros(n, A, dtype=p.dtype)
     per_call[:, P:P + k] = progress.reshape(n, k)
     per_call[:, layout.explorer_action] = config.r_x
-    paid = p_e * reward_scale(d_e, gamma, config.progressor_reward_per_step) * per_call[
-        agent, action]
+    if config.progressor_reward_per_step:
+        scale = d_e.clone() if gamma == 1.0 else (1.0 - discount) / (1.0 - gamma)
+    else:
+        scale = delayed
+    paid = p_e * scale * per_call[agent, action]
     reward_e = torch.cat([once * r_e[:, :k], once * novelty.unsqueeze(-1), paid.unsqueeze(-1),
                           once * r_e[:, k:]], dim=-1)  # [E, M] in layout order
     continuation_e = torch.cat([continuation * (1.0 - z_e[:, :k]), continuation, continuation,
@@ -95,9 +107,13 @@ def entry_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: Agent
     R.index_add_(0, agent * (S * A) + pair, reward_e)
     R = R.reshape(n, S, A, M)
     if config.explorer_optimism:  # an untried primitive: a step to an unvisited state
-        untried = ~(p > 0).reshape(n, S, A, S).any(dim=-1) & layout.primitive_mask()
+        tried = torch.zeros(n * S * A, dtype=torch.bool)
+        tried[agent * (S * A) + pair] = True
+        untried = ~tried.reshape(n, S, A) & layout.primitive_mask()
         R[..., layout.explorer] = torch.where(untried, 1.0, R[..., layout.explorer])
-    return EntryTerms(R, agent, pair // A, action, s_next, continuation_e)
+    row_count = torch.bincount(agent * (S * A) + pair, minlength=n * S * A)
+    row_start = torch.cumsum(row_count, 0) - row_count
+    return EntryTerms(R, agent, pair // A, action, s_next, continuation_e, row_start, row_count)
 
 
 def module_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
@@ -116,14 +132,15 @@ def module_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: Agen
     return TabularTerms(R_sa=R_sa, index=index, continuation=terms.continuation.reshape(-1))
 
 
-def evaluate(terms: EntryTerms, local: Tensor, policy: Tensor, agents: Tensor,
-             problems: Tensor) -> Tensor:
+def evaluate(terms: EntryTerms, entries: EntryTerms, local: Tensor, policy: Tensor,
+             agents: Tensor, problems: Tensor) -> Tensor:
     """Q of every module of ``agents`` under ``policy``.
 
     Args:
-        terms: entries of ``agents`` only.
+        terms: every agent's terms (with the row index).
+        entries: the entries of ``agents`` only.
         local: ``[n]`` each agent's position in ``agents`` (-1 if absent).
-        policy: ``[m, S, M]`` the agents' greedy actions.
+        policy: ``[m, M, S]`` the agents' greedy actions.
         problems: ``[m, M]`` bool, the (agent, module) systems to solve; the others get V = 0
             (their Q is not used).
 
@@ -132,18 +149,27 @@ def evaluate(terms: EntryTerms, local: Tensor, policy: Tensor, agents: Tensor,
     """
     R = terms.R[agents]  # [m, S, A, M]
     m, S, A, M = R.shape
-    agent = local[terms.agent]
-    chosen = policy[agent, terms.s] == terms.a.unsqueeze(-1)  # [E, M]: the entries of M_pi
-    e, module = torch.nonzero(chosen, as_tuple=True)
-    M_pi = torch.zeros(m, M, S, S, dtype=R.dtype)
-    M_pi[agent[e], module, terms.s[e], terms.s_next[e]] = terms.continuation[e, module]
-    R_pi = R.gather(2, policy.unsqueeze(2)).squeeze(2).transpose(1, 2)  # [m, M, S]
-    V = torch.zeros(m, M, S, dtype=R.dtype)
+    # M_pi: the entries of each problem's chosen rows (agent, s, policy(s)).
+    rows = ((agents[:, None, None] * S + torch.arange(S)) * A + policy).reshape(-1)
+    count = terms.row_count[rows]
+    owner = torch.repeat_interleave(torch.arange(rows.numel()), count)  # (agent, m, s) flat
+    offset = torch.arange(owner.numel()) - (torch.cumsum(count, 0) - count)[owner]
+    e = terms.row_start[rows][owner] + offset
+    problem, state = owner // S, owner % S
+    M_pi = torch.zeros(m * M, S, S, dtype=R.dtype)
+    M_pi[problem, state, terms.s_next[e]] = terms.continuation[e, problem % M]
+    M_pi = M_pi.reshape(m, M, S, S)
+    R_pi = R.gather(2, policy.transpose(1, 2).unsqueeze(2)).squeeze(2).transpose(1, 2)
     eye = torch.eye(S, dtype=R.dtype)
-    V[problems] = solve_linear(eye - M_pi[problems], R_pi[problems])
-    V_next = V.transpose(1, 2).contiguous()[agent, terms.s_next]  # [E, M]
-    rows = (agent * S + terms.s) * A + terms.a
-    Q = R.reshape(m * S * A, M).index_add(0, rows, terms.continuation * V_next)
+    if bool(problems.all()):
+        V = solve_linear(eye - M_pi, R_pi)  # [m, M, S]
+    else:
+        V = torch.zeros(m, M, S, dtype=R.dtype)
+        V[problems] = solve_linear(eye - M_pi[problems], R_pi[problems])
+    agent = local[entries.agent]
+    V_next = V.transpose(1, 2).contiguous()[agent, entries.s_next]  # [E, M]
+    flat_rows = (agent * S + entries.s) * A + entries.a
+    Q = R.reshape(m * S * A, M).index_add(0, flat_rows, entries.continuation * V_next)
     return Q.reshape(m, S, A, M)
 
 
@@ -173,11 +199,12 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     converged = torch.zeros(n, M, dtype=torch.bool)
     changing = torch.ones(n, M, dtype=torch.bool)  # problems whose policy still changes
     agents = torch.arange(n)  # the agents with such a problem
+    entries = terms  # their entries
     for _ in range(config.max_policy_iterations):
         local = torch.full((n,), -1, dtype=torch.long)
         local[agents] = torch.arange(agents.numel())
         unsettled = changing[agents]  # [m, M]
-        q_agents = evaluate(terms, local, policy[agents].transpose(1, 2).contiguous(), agents,
+        q_agents = evaluate(terms, entries, local, policy[agents], agents,
                             unsettled).permute(0, 3, 1, 2)  # [m, M, S, A]
         q[agents] = torch.where(unsettled[..., None, None], q_agents, q[agents])
         new_policy = greedy(q_agents, allowed, prefer=policy[agents])
@@ -191,7 +218,7 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
             agents = agents[still]
             keep = torch.zeros(n, dtype=torch.bool)
             keep[agents] = True
-            terms = terms.select(keep[terms.agent])
+            entries = entries.select(keep[entries.agent])
         if agents.numel() == 0:
             break
     if not converged.all():

@@ -80,18 +80,21 @@ def task(name: str, repeats: int, pretrained: CuriousAgentBatch | None, episodes
     return hits.tolist(), repeats * episodes * config.tau_e
 
 
-def one_agent(job: tuple[str, int, int, int, float]) -> tuple[list[list[int]], int]:
-    """Pretraining (if the agent has inSkills) and the task for every repeat of one agent."""
+def one_agent(job: tuple[str, int, int, int, float]) -> tuple[list[list[int]], int, float]:
+    """Pretraining (if the agent has inSkills) and the task for every repeat of one agent;
+    returns the hits, the agent-steps and the seconds taken."""
     name, repeats, pretrain_episodes, task_episodes, epsilon = job
+    start = time.perf_counter()
     k, _ = AGENTS[name]
     pretrained, steps = pretrain(k, repeats, pretrain_episodes) if k else (None, 0)
     hits, task_steps = task(name, repeats, pretrained, task_episodes, epsilon)
-    return hits, steps + task_steps
+    return hits, steps + task_steps, time.perf_counter() - start
 
 
 def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon: float,
-               workers: int = 1) -> tuple[dict[str, list[list[int]]], int]:
-    """Figure 5's runs: every agent's hits and the agent-steps taken in all.
+               workers: int = 1) -> tuple[dict[str, list[list[int]]], int, dict[str, float]]:
+    """Figure 5's runs: every agent's hits, the agent-steps taken in all and each agent's
+    seconds.
 
     With ``workers`` > 1 the agents run in that many processes of one torch thread each
     (largest first); every agent's repeats are one batch either way, so the numbers do not
@@ -107,7 +110,8 @@ def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon
         results = [one_agent(job) for job in jobs]
     by_name = dict(zip(names, results, strict=True))
     hits = {name: by_name[name][0] for name in AGENTS}
-    return hits, sum(steps for _, steps in results)
+    seconds = {name: by_name[name][2] for name in AGENTS}
+    return hits, sum(steps for _, steps, _ in results), seconds
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -157,13 +161,13 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     workers = 1 if args.quick else args.workers
     start = time.perf_counter()
-    hits, steps = experiment(repeats, pretrain_episodes, task_episodes, args.task_epsilon,
-                             workers)
+    hits, steps, per_agent = experiment(repeats, pretrain_episodes, task_episodes,
+                                        args.task_epsilon, workers)
     seconds = time.perf_counter() - start
     data = {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
             "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
             "steps_per_episode": 25, "wall_time_s": seconds, "agent_steps": steps,
-            "workers": workers,
+            "workers": workers, "seconds_per_agent": per_agent,
             "agents": {name: summarise(h) for name, h in hits.items()}}
     args.out.mkdir(parents=True, exist_ok=True)
     stem = f"fig5-eps{args.task_epsilon:g}"
