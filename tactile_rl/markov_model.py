@@ -244,7 +244,7 @@ class AugmentedMarkovModel(nn.Module):
     def _update_long_term_reward(self, entries: tuple[Tensor, Tensor]) -> None:
         """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
         elsewhere. Computed on the supported entries only (the model is sparse)."""
-        flat = self._tracked_index(entries)  # [E, M] into the flattened buffers
+        flat = self._tracked_index(entries)  # [M, E] into the flattened buffers
         q, r, dq = self.q.view(-1), self.r.view(-1), self.dq.view(-1)
         q_old = q[flat]
         q_new = (1 - self.config.w_q) * q_old + self.config.w_q * r[flat]
@@ -252,11 +252,12 @@ class AugmentedMarkovModel(nn.Module):
         dq[flat] = q_new - q_old  # outside the support dq is 0 (pruning clears it)
 
     def _tracked_index(self, entries: tuple[Tensor, Tensor]) -> Tensor:
-        """``[E, M]`` flat indices into ``r``, ``z``, ``q``, ``dq`` of the supported entries."""
+        """``[M, E]`` flat indices into ``r``, ``z``, ``q``, ``dq`` of the supported entries
+        (module-major, so that each module's entries are read in memory order)."""
         agent, entry = entries
         M, size = self.n_modules, self.n_states * self.n_actions * self.n_states
-        module = agent.unsqueeze(-1) * M + torch.arange(M)
-        return module * size + entry.unsqueeze(-1)
+        module = agent.unsqueeze(0) * M + torch.arange(M).unsqueeze(-1)
+        return module * size + entry.unsqueeze(0)
 
     def progress(self, form: str | None = None) -> Tensor:
         """Each tracked module's progress from the last q update, ``[*B, M]`` (DESIGN 2.3).
@@ -273,16 +274,16 @@ class AugmentedMarkovModel(nn.Module):
         S, A, M = self.n_states, self.n_actions, self.n_modules
         agent, entry = entries
         p = self.p.reshape(-1, S * A * S)[agent, entry]  # [E]
-        change = (p.unsqueeze(-1) * self.dq.view(-1)[self._tracked_index(entries)]).abs()
+        change = (p.unsqueeze(0) * self.dq.view(-1)[self._tracked_index(entries)]).abs()
         n_agents = self.p.reshape(-1, S * A * S).shape[0]
-        per_sa = torch.zeros(n_agents * S * A, M, dtype=self.p.dtype)
-        per_sa.index_add_(0, agent * (S * A) + entry // S, change)  # sum over s'
-        per_sa = per_sa.reshape(n_agents, S * A, M)
+        per_sa = torch.zeros(M, n_agents * S * A, dtype=self.p.dtype)
+        per_sa.index_add_(1, agent * (S * A) + entry // S, change)  # sum over s'
+        per_sa = per_sa.reshape(M, n_agents, S * A)
         if form == "max":
-            result = per_sa.amax(dim=1)
+            result = per_sa.amax(dim=-1)
         elif form == "sum":  # Eq. 10
-            result = per_sa.sum(dim=1)
+            result = per_sa.sum(dim=-1)
         else:
             n_tried = self.tried.reshape(n_agents, S * A).sum(dim=-1).clamp(min=1)
-            result = per_sa.sum(dim=1) / n_tried.unsqueeze(-1)
-        return result.reshape(*self.batch_shape, M)
+            result = per_sa.sum(dim=-1) / n_tried
+        return result.T.reshape(*self.batch_shape, M)

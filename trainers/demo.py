@@ -1,8 +1,17 @@
-"""``tactile-rl demo``: the main job, curious exploration of the chain walk and its figures.
+"""``tactile-rl demo``: the main job on the simulated finger, then where its figures are.
 
-By default it runs curious exploration (k = 4 inSkills, 200 episodes, seed 0) and writes
-Figures 3 and 4 to ``figures/`` (the run itself, with checkpoints and metrics, goes to
-``checkpoints/runs/``). ``--random-walk`` runs the earlier model-only demo instead:
+By default (sections 3.2.2-3.2.3 of the paper):
+
+1. curious exploration of the simulated finger on the coarse textile (5 inSkills, 100
+   episodes, seed 0; its run, with checkpoints and metrics, goes to ``checkpoints/runs/``,
+   and a second ``demo`` reuses it);
+2. Figures 9 and 10 of that run in ``figures/``: each inSkill's intrinsic reward over the
+   episodes, and its cluster's mean spectrum with its Q-values and greedy actions;
+3. the surface-classification task from the released skill set
+   ``checkpoints/pretrained/finger-coarse-textile.pt`` (10 episodes).
+
+``--chain-walk`` runs curious exploration of the chain walk instead (k = 4, 200 episodes,
+Figures 3 and 4). ``--random-walk`` runs the earliest, model-only demo:
 
 The random walk runs through the TorchRL env (``ChainWalkEnv.rollout`` with a seeded random
 policy); its transitions update an :class:`AugmentedMarkovModel` whose one tracked module
@@ -26,9 +35,14 @@ from envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
 from tactile_rl.config import ModelConfig
 from tactile_rl.lspi import solve_model
 from tactile_rl.markov_model import AugmentedMarkovModel
-from trainers.experiments import fig3, fig4
+from trainers import exploit
+from trainers.experiments import fig3, fig4, fig9, fig10
 from trainers.experiments.chain_walk_run import trained_run
+from trainers.experiments.finger_run import add_run_arguments
 from trainers.explore import read_metrics
+
+SURFACE = "coarse-textile"
+SKILLS = Path("checkpoints/pretrained") / f"finger-{SURFACE}.pt"
 
 ARROWS = {"left": "<", "right": ">"}
 
@@ -73,6 +87,8 @@ def solve_goal_task(steps: int = 2000, seed: int = 0, episode_length: int = 25,
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--chain-walk", action="store_true",
+                        help="curious exploration of the chain walk (Figures 3 and 4) instead")
     parser.add_argument("--random-walk", action="store_true",
                         help="learn a model from a random walk and solve the goal task instead")
     parser.add_argument("--steps", type=int, default=2000, help="random-walk length")
@@ -81,12 +97,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.random_walk:
-        return run_exploration(args)
-    return run_random_walk(args)
+    if args.random_walk:
+        return run_random_walk(args)
+    if args.chain_walk:
+        return run_chain_walk(args)
+    return run_finger(args)
 
 
-def run_exploration(args: argparse.Namespace) -> int:
+def run_finger(args: argparse.Namespace) -> int:
+    torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    figure_args = parser.parse_args(["--surface", SURFACE, "--seed", str(args.seed),
+                                     "--out", str(args.out)])
+    print(f"1. Curious exploration of the simulated finger on the {SURFACE}: 5 inSkills, the "
+          f"explorer and the progressor, {figure_args.episodes} episodes (seed {args.seed})")
+    fig9.run(figure_args)
+    fig10.run(figure_args)
+    print(f"2. The surface-classification task with the released skill set {SKILLS}")
+    parser = argparse.ArgumentParser()
+    exploit.add_arguments(parser)
+    exploit.run(parser.parse_args(["--skills", str(SKILLS), "--task", "classify-surface",
+                                   "--surface", SURFACE, "--episodes", "10",
+                                   "--seed", str(args.seed)]))
+    print(f"figures: {args.out / 'fig9.png'} (intrinsic reward per inSkill), "
+          f"{args.out / 'fig10.png'} (each inSkill's spectrum, Q-values and greedy actions); "
+          f"the numbers are beside them as JSON")
+    return 0
+
+
+def run_chain_walk(args: argparse.Namespace) -> int:
     figure_args = argparse.Namespace(inskills=4, episodes=200, seed=args.seed, quick=False,
                                      run_dir=None, out=args.out)
     print("Curious exploration of the chain walk: k = 4 inSkills, 200 episodes "

@@ -1,0 +1,67 @@
+"""Figure 5's whole experiment (issue 4): wall time and agent-steps per second; target 120 s.
+
+It runs exactly what ``tactile-rl reproduce fig5`` runs (every agent's repeats as one batch of
+curious agents, pretraining included; by default two processes of one torch thread each) and
+prints the wall time, the agent-steps per second and each agent's own seconds. A second line
+times the single-agent loop on a few repeats of the costliest agent (k = 10), so the batched
+path's gain is measured in the same run.
+
+Run: ``python benchmarks/fig5.py [--repeats 500] [--workers 2] [--task-epsilon 0.1]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from tactile_rl.agent import TASK, AgentConfig
+from trainers.experiments.fig5 import experiment
+from trainers.exploit import ExploitConfig, task_agent
+from trainers.explore import RunConfig, build
+
+
+def single_agent_seconds(repeats: int, epsilon: float) -> float:
+    """Seconds per repeat of the k = 10 agent with the single-agent loop (200 curious
+    episodes, then 40 task episodes)."""
+    start = time.perf_counter()
+    for repeat in range(repeats):
+        config = RunConfig(episodes=200, seed=repeat, agent=AgentConfig(k=10))
+        agent, world = build(config)
+        for _ in range(200):
+            agent.run_episode(world)
+        skills = {"config": config.to_dict(), "agent": agent.state_dict()}
+        task = ExploitConfig(episodes=40, seed=repeat,
+                             ex_skill_actions="primitives+explorer+inskills",
+                             ex_skill_epsilon=epsilon)
+        task_agent_, task_world = task_agent(task, skills)
+        for _ in range(40):
+            task_agent_.run_episode(task_world, mode=TASK)
+    return (time.perf_counter() - start) / repeats
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=500)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--task-epsilon", type=float, default=0.1)
+    parser.add_argument("--single-repeats", type=int, default=3,
+                        help="repeats of the single-agent comparison (0: skip it)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    _, steps, per_agent = experiment(args.repeats, 200, 40, args.task_epsilon, args.workers)
+    seconds = time.perf_counter() - start
+    print(f"fig5, {args.repeats} repeats, {args.workers} worker(s): {seconds:.1f} s wall "
+          f"(target 120 s), {steps / seconds:,.0f} agent-steps/s")
+    print("  per agent (s): " + ", ".join(f"{name} {s:.1f}" for name, s in per_agent.items()))
+    if args.single_repeats:
+        single = single_agent_seconds(args.single_repeats, args.task_epsilon)
+        batched = per_agent["k=10"] / args.repeats
+        print(f"  k=10 per repeat: single-agent loop {single:.2f} s, batched {batched:.3f} s "
+              f"({single / batched:.1f}x)")
+
+
+if __name__ == "__main__":
+    main()
