@@ -79,7 +79,7 @@ def test_same_keys_and_specs_as_the_simulated_finger(rig):
 
 
 def test_rollout_end_to_end_and_di_on_close(rig):
-    r = rig()
+    r = rig(timeout_s=1.0)  # no faults injected: a busy machine must not make a timeout
     check_env_specs(r.env, seed=0)
     torch.manual_seed(0)
     td = r.env.rollout(6, break_when_any_done=False)
