@@ -9,14 +9,25 @@ hold commands and the window assembly), and the time spent outside waiting for s
 ``--world`` times the exploration's path instead: :class:`~envs.hardware_world.HardwareFingerWorld`
 steps (the env's step plus the spectrum of the window), as ``explore --env finger-hw`` runs them.
 
-Run: ``python benchmarks/hardware.py [steps] [--world]``.
+By default the emulator is its own ``tactile-rl emulate`` process, as a user runs it;
+``--in-process`` makes it a thread of the benchmark's process (then it competes with the env
+for the GIL, which this measures too).
+
+Run: ``python benchmarks/hardware.py [steps] [--world] [--in-process]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
 import torch
 
@@ -33,12 +44,50 @@ from envs.hardware_world import HardwareFingerWorld
 SURFACE = "coarse_textile"
 
 
-def main(steps: int = 30, world: bool = False) -> None:
+@contextlib.contextmanager
+def emulator_link(udp_address: tuple[str, int], in_process: bool) -> Iterator[str]:
+    """The emulator at 1x sending to ``udp_address``; yields its serial path.
+
+    By default it is a separate ``tactile-rl emulate`` process, as a user runs it (and as the
+    real finger is: nothing of it shares the env's interpreter); ``in_process`` runs it as a
+    thread of this process instead, which then competes with the env for the GIL.
+    """
+    if in_process:
+        emulator = FingerEmulator(EmulatorConfig(finger=FingerConfig(surface=SURFACE),
+                                                 speed=1.0, udp_target=udp_address)).start()
+        try:
+            yield emulator.serial_path
+        finally:
+            emulator.stop()
+        return
+    with tempfile.TemporaryDirectory() as folder:
+        link = Path(folder) / "finger"
+        process = subprocess.Popen(
+            [sys.executable, "-m", "trainers.cli", "emulate", "--surface", SURFACE,
+             "--serial-link", str(link), "--udp", f"{udp_address[0]}:{udp_address[1]}"],
+            stdout=subprocess.DEVNULL, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        try:
+            deadline = time.monotonic() + 120
+            while not link.exists():
+                if process.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError("the emulator process did not start")
+                time.sleep(0.1)
+            yield str(link)
+        finally:
+            process.terminate()
+            process.wait(timeout=30)
+
+
+def main(steps: int = 30, world: bool = False, in_process: bool = False) -> None:
     torch.set_num_threads(1)  # as explore runs the finger (DESIGN 4): threads only contend
     udp = UdpTransport("127.0.0.1", 0)
-    emulator = FingerEmulator(EmulatorConfig(finger=FingerConfig(surface=SURFACE), speed=1.0,
-                                             udp_target=udp.address)).start()
-    controller = SerialMotionController(SerialTransport(emulator.serial_path))
+    with emulator_link(udp.address, in_process) as serial_path:
+        measure(udp, serial_path, steps, world, in_process)
+
+
+def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
+            in_process: bool) -> None:
+    controller = SerialMotionController(SerialTransport(serial_path))
     env = FingerHardwareEnv(controller, MemsUdpReceiver(udp),
                             EncoderCalibration(1000, 13000, -100, 6000), HardwareConfig(), seed=0)
     nominal_s = 125 / SAMPLE_RATE_HZ
@@ -67,12 +116,13 @@ def main(steps: int = 30, world: bool = False) -> None:
             times.append(time.perf_counter() - start)
     finally:
         env.close()
-        emulator.stop()
     mean_s = statistics.fmean(times)
     busy_ms = [1e3 * (t - w) for t, w in zip(times, waits, strict=True)]
     what = "HardwareFingerWorld (env + spectrum)" if world else "FingerHardwareEnv"
-    print(f"{what} vs emulator at 1x, {steps} steps: mean step {1e3 * mean_s:.1f} ms, "
-          f"overhead vs {1e3 * nominal_s:.1f} ms: {1e3 * (mean_s - nominal_s):+.1f} ms; "
+    where = "in this process" if in_process else "in its own process"
+    print(f"{what} vs emulator ({where}) at 1x, {steps} steps: mean step {1e3 * mean_s:.1f} ms, "
+          f"overhead vs {1e3 * nominal_s:.1f} ms: {1e3 * (mean_s - nominal_s):+.1f} ms mean, "
+          f"{1e3 * (statistics.median(times) - nominal_s):+.1f} ms median; "
           f"time not waiting for samples: median {statistics.median(busy_ms):.1f} ms, "
           f"max {max(busy_ms):.1f} ms (target: overhead <= 5 ms)")
     print("metrics:", env.hardware_metrics)
@@ -83,5 +133,8 @@ if __name__ == "__main__":
     parser.add_argument("steps", type=int, nargs="?", default=30)
     parser.add_argument("--world", action="store_true",
                         help="time HardwareFingerWorld.step (the explore path)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="run the emulator as a thread of this process (it then competes "
+                             "with the env for the GIL)")
     options = parser.parse_args()
-    main(options.steps, options.world)
+    main(options.steps, options.world, options.in_process)
