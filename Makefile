@@ -32,6 +32,9 @@ bench: install
 	$(BIN)/python benchmarks/agent.py
 	$(BIN)/python benchmarks/signal_pipeline.py
 	$(BIN)/python benchmarks/finger_sim.py
+	$(BIN)/python benchmarks/update.py
+	$(BIN)/python benchmarks/hardware.py 60
+	$(BIN)/python benchmarks/fig5.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info
