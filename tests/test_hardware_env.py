@@ -36,7 +36,9 @@ CALIBRATION = EncoderCalibration(1000, 13000, -100, 6000)
 class Rig:
     """An emulator and a hardware env wired to it."""
 
-    def __init__(self, faults: str = "", seed: int = 0, timeout_s: float = 0.1,
+    # A generous reply timeout by default: a busy machine must not turn a slow reply into a
+    # timeout the test did not inject (tests of timeouts set their own).
+    def __init__(self, faults: str = "", seed: int = 0, timeout_s: float = 1.0,
                  attempts: int = 3, policy: WindowPolicy | None = None) -> None:
         self.udp = UdpTransport("127.0.0.1", 0)
         self.emulator = FingerEmulator(EmulatorConfig(
@@ -79,7 +81,7 @@ def test_same_keys_and_specs_as_the_simulated_finger(rig):
 
 
 def test_rollout_end_to_end_and_di_on_close(rig):
-    r = rig(timeout_s=1.0)  # no faults injected: a busy machine must not make a timeout
+    r = rig()
     check_env_specs(r.env, seed=0)
     torch.manual_seed(0)
     td = r.env.rollout(6, break_when_any_done=False)

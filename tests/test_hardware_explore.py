@@ -81,10 +81,10 @@ class Bench:
         return self.emulator.enabled(1) or self.emulator.enabled(2)
 
     def args(self, *extra: str, episodes: int = 3, calibration: bool = True) -> list[str]:
-        """``explore`` options; 0.5 s reply timeouts so load cannot fake a timeout."""
+        """``explore`` options; 1 s reply timeouts so load cannot fake a timeout."""
         words = ["--env", "finger-hw", "--serial", str(self.link), "--udp",
                  f"127.0.0.1:{self.port}", "--episodes", str(episodes),
-                 "--calibration-repetitions", "2", "--reply-timeout-s", "0.5",
+                 "--calibration-repetitions", "2", "--reply-timeout-s", "1.0",
                  "--run-dir", str(self.run_dir), "--quiet"]
         if calibration:
             words += ["--calibration", str(self.calibration)]
@@ -117,7 +117,7 @@ def test_the_hardware_world_observes_like_the_simulated_world(bench: Bench, tmp_
     bench.start()
     config = FingerWorldConfig(surface=SURFACE, calibration_repetitions=2)
     link = HardwareLink(serial=str(bench.link), udp=f"127.0.0.1:{bench.port}",
-                        reply_timeout_s=0.5)
+                        reply_timeout_s=1.0)
     world = HardwareFingerWorld.connect(link, CALIBRATION, config, seed=1)
     try:
         simulated = FingerWorld(config, seed=1)
