@@ -97,12 +97,14 @@ def test_rollout_end_to_end_and_di_on_close(rig):
 
 
 def test_flex_moves_the_mcp_up_and_extend_moves_it_down(rig):
+    # Each move is compared with the position the finger had just before it (the episode
+    # starts are random, MCP in [0.1, 0.9] of its span, so there is room either way).
     env = rig().env
-    env.reset()
-    up = env.step(env.reset().set("action", torch.tensor(2)))["next", "encoders"][0]
-    down = env.step(env.reset().set("action", torch.tensor(5)))["next", "encoders"][0]
-    start = env.reset()["encoders"][0]
-    assert up > 0.05 and down < start + 0.05
+    for action, sign in ((2, 1.0), (5, -1.0)):  # flex, extend
+        td = env.reset()
+        before = td["encoders"][0]
+        after = env.step(td.set("action", torch.tensor(action)))["next", "encoders"][0]
+        assert sign * (after - before) > 0.02, (action, float(before), float(after))
 
 
 @pytest.mark.parametrize("interrupt", [RuntimeError, KeyboardInterrupt])
