@@ -120,7 +120,7 @@ class AugmentedMarkovModel(nn.Module):
         """
         arrays = self._check_samples(samples)
         self._apply_samples(*arrays)
-        entries = self._support_entries()
+        entries = self.support_entries()
         self._update_long_term_reward(entries)
         return self._progress(self.config.progress, entries)
 
@@ -234,7 +234,7 @@ class AugmentedMarkovModel(nn.Module):
         z[ag, :, s, a] = z[ag, :, s, a] * keep[:, None, :]
         dq[ag, :, s, a] = dq[ag, :, s, a] * keep[:, None, :]  # dq lives on the support only
 
-    def _support_entries(self) -> tuple[Tensor, Tensor]:
+    def support_entries(self) -> tuple[Tensor, Tensor]:
         """The supported transitions as (agent, flat (s, a, s') index) pairs, agent-major."""
         S, A = self.n_states, self.n_actions
         flat = self.p.reshape(-1, S * A * S) > 0
@@ -244,14 +244,14 @@ class AugmentedMarkovModel(nn.Module):
     def _update_long_term_reward(self, entries: tuple[Tensor, Tensor]) -> None:
         """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
         elsewhere. Computed on the supported entries only (the model is sparse)."""
-        flat = self._tracked_index(entries)  # [M, E] into the flattened buffers
+        flat = self.tracked_index(entries)  # [M, E] into the flattened buffers
         q, r, dq = self.q.view(-1), self.r.view(-1), self.dq.view(-1)
         q_old = q[flat]
         q_new = (1 - self.config.w_q) * q_old + self.config.w_q * r[flat]
         q[flat] = q_new
         dq[flat] = q_new - q_old  # outside the support dq is 0 (pruning clears it)
 
-    def _tracked_index(self, entries: tuple[Tensor, Tensor]) -> Tensor:
+    def tracked_index(self, entries: tuple[Tensor, Tensor]) -> Tensor:
         """``[M, E]`` flat indices into ``r``, ``z``, ``q``, ``dq`` of the supported entries
         (module-major, so that each module's entries are read in memory order)."""
         agent, entry = entries
@@ -266,7 +266,7 @@ class AugmentedMarkovModel(nn.Module):
         ``sum``: Eq. 10 as printed, the sum over all (s, a, s');
         ``mean``: the sum divided by the number of supported (s, a).
         """
-        return self._progress(form or self.config.progress, self._support_entries())
+        return self._progress(form or self.config.progress, self.support_entries())
 
     def _progress(self, form: str, entries: tuple[Tensor, Tensor]) -> Tensor:
         if form not in ("max", "sum", "mean"):
@@ -274,7 +274,7 @@ class AugmentedMarkovModel(nn.Module):
         S, A, M = self.n_states, self.n_actions, self.n_modules
         agent, entry = entries
         p = self.p.reshape(-1, S * A * S)[agent, entry]  # [E]
-        change = (p.unsqueeze(0) * self.dq.view(-1)[self._tracked_index(entries)]).abs()
+        change = (p.unsqueeze(0) * self.dq.view(-1)[self.tracked_index(entries)]).abs()
         n_agents = self.p.reshape(-1, S * A * S).shape[0]
         per_sa = torch.zeros(M, n_agents * S * A, dtype=self.p.dtype)
         per_sa.index_add_(1, agent * (S * A) + entry // S, change)  # sum over s'

@@ -72,13 +72,12 @@ def entry_terms(model: AugmentedMarkovModel, layout: ModuleLayout, config: Agent
         progress: ``[*B, k]`` the inSkills' intrinsic rewards (the progressor pays them).
     """
     k, P, gamma = layout.k, layout.n_primitives, config.gamma
-    S, A, n_tracked = model.n_states, model.n_actions, model.n_modules
+    S, A = model.n_states, model.n_actions
     n, flat = math.prod(model.batch_shape), S * A * S
     p, d = model.p.reshape(n, flat), model.d.reshape(n, flat)
-    agent, entry = torch.nonzero(p > 0, as_tuple=True)
+    agent, entry = entries = model.support_entries()
     p_e, d_e = p[agent, entry], d[agent, entry]  # [E]
-    tracked = ((agent.unsqueeze(0) * n_tracked + torch.arange(n_tracked).unsqueeze(-1)) * flat
-               + entry.unsqueeze(0))  # [k + exSkills, E], read module by module
+    tracked = model.tracked_index(entries)  # [k + exSkills, E], read module by module
     r_e, z_e = model.r.reshape(-1)[tracked].T, model.z.reshape(-1)[tracked].T  # [E, k + x]
     pair, s_next = entry // S, entry % S  # pair = s * A + a
     action = pair % A
@@ -207,22 +206,13 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
         unsettled = changing[agents]  # [m, M]
         q_agents = evaluate(terms, entries, local, policy[agents], agents,
                             unsettled).permute(0, 3, 1, 2)  # [m, M, S, A]
-        if agents.numel() == n and bool(unsettled.all()):  # the first step: every problem
-            q = q_agents.contiguous()
-            new_policy = greedy(q_agents, allowed, prefer=policy)
-            stable = (new_policy == policy).all(dim=-1)
-            iterations += 1
-            converged |= stable
-            policy = new_policy
-            changing = ~stable
-        else:
-            q[agents] = torch.where(unsettled[..., None, None], q_agents, q[agents])
-            new_policy = greedy(q_agents, allowed, prefer=policy[agents])
-            stable = (new_policy == policy[agents]).all(dim=-1) | ~unsettled
-            iterations[agents] += unsettled.long()
-            converged[agents] |= stable
-            policy[agents] = torch.where(unsettled[..., None], new_policy, policy[agents])
-            changing[agents] = ~stable
+        q[agents] = torch.where(unsettled[..., None, None], q_agents, q[agents])
+        new_policy = greedy(q_agents, allowed, prefer=policy[agents])
+        stable = (new_policy == policy[agents]).all(dim=-1) | ~unsettled
+        iterations[agents] += unsettled.long()
+        converged[agents] |= stable
+        policy[agents] = torch.where(unsettled[..., None], new_policy, policy[agents])
+        changing[agents] = ~stable
         still = changing[agents].any(dim=-1)
         if not still.all():  # keep the entries of the agents still changing
             agents = agents[still]
