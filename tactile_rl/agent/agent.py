@@ -27,6 +27,18 @@ from tactile_rl.markov_model import AugmentedMarkovModel
 CURIOUS, TASK = "curious", "task"
 
 
+def top_module(layout: ModuleLayout, config: AgentConfig, mode: str) -> tuple[int, float]:
+    """The module that runs an episode and the epsilon of its modules: the progressor in
+    curious mode, exSkill 0 in task mode."""
+    if mode == CURIOUS:
+        return layout.progressor, config.epsilon
+    if mode == TASK:
+        if layout.n_ex_skills == 0:
+            raise ValueError("task mode needs an exSkill (n_ex_skills >= 1)")
+        return layout.ex_skill(0), config.ex_skill_epsilon
+    raise ValueError(f"mode must be {CURIOUS!r} or {TASK!r}, got {mode!r}")
+
+
 @dataclass
 class EpisodeResult:
     """One episode and the updates that followed it."""
@@ -93,13 +105,7 @@ class CuriousAgent(nn.Module):
         self.runner.begin(top, self.q.numpy(), self._tried(), epsilon, state)
 
     def _top_module(self, mode: str) -> tuple[int, float]:
-        if mode == CURIOUS:
-            return self.layout.progressor, self.config.epsilon
-        if mode == TASK:
-            if self.layout.n_ex_skills == 0:
-                raise ValueError("task mode needs an exSkill (n_ex_skills >= 1)")
-            return self.layout.ex_skill(0), self.config.ex_skill_epsilon
-        raise ValueError(f"mode must be {CURIOUS!r} or {TASK!r}, got {mode!r}")
+        return top_module(self.layout, self.config, mode)
 
     def _tried(self) -> np.ndarray:
         return (self.model.counts.sum(dim=-1) > 0).numpy().copy()  # [S, A]

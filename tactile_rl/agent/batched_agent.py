@@ -17,10 +17,11 @@ import torch
 from torch import Tensor, nn
 
 from tactile_rl.abstractors import Abstractor
-from tactile_rl.agent.agent import CURIOUS, TASK
+from tactile_rl.agent.agent import CURIOUS, top_module
 from tactile_rl.agent.batched_engine import BatchedEpisodeRunner, BatchRecord, BatchWorld
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.skills import merge_skills
 from tactile_rl.agent.solve import solve_modules
 from tactile_rl.agent.streams import UniformStreams
 from tactile_rl.lspi import LspiResult
@@ -68,14 +69,7 @@ class CuriousAgentBatch(nn.Module):
 
     def run_episode(self, world: BatchWorld, mode: str = CURIOUS) -> BatchRecord:
         """One episode of every agent (from a reset of every world), then the updates."""
-        if mode == CURIOUS:
-            top, epsilon = self.layout.progressor, self.config.epsilon
-        elif mode == TASK:
-            if self.layout.n_ex_skills == 0:
-                raise ValueError("task mode needs an exSkill (n_ex_skills >= 1)")
-            top, epsilon = self.layout.ex_skill(0), self.config.ex_skill_epsilon
-        else:
-            raise ValueError(f"mode must be {CURIOUS!r} or {TASK!r}, got {mode!r}")
+        top, epsilon = top_module(self.layout, self.config, mode)
         tried = (self.model.counts.sum(dim=-1) > 0).numpy().copy()  # [B, S, A]
         start = world.reset(np.arange(self.size))
         record = self.runner.run(world, top, self.q.numpy(), tried, epsilon, self.streams,
@@ -86,8 +80,8 @@ class CuriousAgentBatch(nn.Module):
     def end_episode(self, record: BatchRecord) -> None:
         """Model, then abstractor, then LSPI for every module of every agent."""
         progress = self.model.update_episode(record.samples())[:, : self.config.k]
-        if self.abstractor is not None:
-            self.abstractor.update(torch.from_numpy(record.truths))
+        if self.abstractor is not None:  # it learns from the true states (the chain walk's)
+            self.abstractor.update(torch.from_numpy(record.visited))
         result = self.solve(progress)
         self.q.copy_(result.q)
         self.policy.copy_(result.policy)
@@ -106,21 +100,13 @@ class CuriousAgentBatch(nn.Module):
                              start_policy=self.policy)
 
     def load_skills(self, skills: CuriousAgentBatch) -> None:
-        """Take over a batch of saved skill sets (as :func:`tactile_rl.agent.skills.
-        load_skills` does for one agent): the model, the inSkills', explorer's and
-        progressor's solutions and the abstractor; exSkills start fresh."""
+        """Take over a batch of saved skill sets, as :func:`tactile_rl.agent.skills.load_skills`
+        does for one agent (:func:`~tactile_rl.agent.skills.merge_skills`)."""
         if (skills.size, skills.n_states, skills.config.k) != (self.size, self.n_states,
                                                               self.config.k):
             raise ValueError(f"skills for {skills.size} agents, {skills.n_states} states and "
                              f"k = {skills.config.k} do not fit {self.size} agents, "
                              f"{self.n_states} states and k = {self.config.k}")
-        k = self.config.k
-        model, saved = self.model, skills.model
-        for name in ("counts", "p", "d"):
-            getattr(model, name).copy_(getattr(saved, name))
-        for name in ("r", "z", "q", "dq"):
-            getattr(model, name)[:, :k] = getattr(saved, name)[:, :k]
-        self.q[:, : k + 2] = skills.q[:, : k + 2]
-        self.policy[:, : k + 2] = skills.policy[:, : k + 2]
-        if self.abstractor is not None and skills.abstractor is not None:
-            self.abstractor.load_state_dict(skills.abstractor.state_dict())
+        state = self.state_dict()
+        merge_skills(state, skills.state_dict(), self.config.k, agent_dims=1)
+        self.load_state_dict(state)

@@ -53,7 +53,6 @@ class BatchRecord:
     count: np.ndarray  # [B]
     visited: np.ndarray  # [B, tau_e] the state after every primitive step
     actions: np.ndarray  # [B, tau_e] the primitive taken at every step
-    truths: np.ndarray  # [B, tau_e] what the abstractor learns from (the true state)
     external_reward: np.ndarray  # [B]
     goals: np.ndarray  # [B] steps with external reward
 
@@ -156,8 +155,7 @@ class BatchedEpisodeRunner:
                 break
             self._end_calls(cut, np.zeros(cut.size, dtype=bool))
         return BatchRecord(self.s, self.a, self.s2, self.d, self.r, self.z, self.fail,
-                           self.count, visited, actions, visited.copy(), external_reward,
-                           goals)
+                           self.count, visited, actions, external_reward, goals)
 
     # ----------------------------------------------------------- decisions
     def _decide(self) -> np.ndarray:

@@ -40,14 +40,27 @@ def load_skills(agent: CuriousAgent, skills: Mapping[str, Any]) -> None:
             f"the skill set has {saved_actions - agent.layout.n_primitives - 1} inSkills over "
             f"{saved_actions} actions; the task agent has k = {k} ({A} actions)")
     state = agent.state_dict()
+    merge_skills(state, skills, k)
+    agent.load_state_dict(state)
+
+
+def merge_skills(state: dict[str, Any], skills: Mapping[str, Any], k: int,
+                 agent_dims: int = 0) -> None:
+    """Write a skill set's learned tensors into a task agent's ``state_dict`` in place: the
+    whole model's counts, p and d; the k inSkills' r, z, q and dq (the saved agent tracks them
+    first); the Q-values and policies of the inSkills, the explorer and the progressor; the
+    abstractor. The exSkills' own entries keep their fresh values.
+
+    Args:
+        agent_dims: leading agent dimensions of every tensor (1 for a batch of agents).
+    """
+    lead = (slice(None),) * agent_dims
     for key in SHARED:
         state[key] = skills[key].clone()
-    tracked_k = agent.layout.k  # the saved agent tracks its k inSkills first
-    for key in PER_TRACKED:
-        state[key][:tracked_k] = skills[key][:tracked_k]
-    for key in PER_MODULE:
-        state[key][: k + 2] = skills[key][: k + 2]  # inSkills, explorer, progressor
+    for key, modules in [*((key, k) for key in PER_TRACKED),
+                         *((key, k + 2) for key in PER_MODULE)]:
+        index = (*lead, slice(0, modules))
+        state[key][index] = skills[key][index]
     for key, value in skills.items():
         if key.startswith("abstractor."):
             state[key] = value
-    agent.load_state_dict(state)
