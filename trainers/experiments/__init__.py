@@ -7,7 +7,14 @@ lists them, and ``python -m trainers.experiments.<name>`` runs one directly.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 from collections.abc import Callable, Sequence
+from typing import TypeVar
+
+import torch
+
+Job = TypeVar("Job")
+Result = TypeVar("Result")
 
 
 def run_as_script(add_arguments: Callable[[argparse.ArgumentParser], None],
@@ -17,3 +24,15 @@ def run_as_script(add_arguments: Callable[[argparse.ArgumentParser], None],
     parser = argparse.ArgumentParser(description=(doc or "").splitlines()[0] if doc else None)
     add_arguments(parser)
     return int(run(parser.parse_args(argv)))
+
+
+def map_jobs(function: Callable[[Job], Result], jobs: Sequence[Job],
+             workers: int) -> list[Result]:
+    """``[function(job) for job in jobs]``, in ``workers`` spawned processes when more than
+    one, each of one torch thread: two processes of two threads each contend for the two
+    cores and made every small op about 10x slower (measured)."""
+    if workers <= 1:
+        return [function(job) for job in jobs]
+    with multiprocessing.get_context("spawn").Pool(
+            workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
+        return pool.map(function, jobs, chunksize=1)

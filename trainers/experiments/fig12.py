@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import statistics
 import time
 from collections import Counter
@@ -41,7 +40,7 @@ from envs.finger_task import CLASSES, nearest_class, scripted_recordings
 from envs.finger_world import surface_name
 from tactile_rl.agent import TASK
 from trainers.checkpoint import load_checkpoint
-from trainers.experiments import run_as_script
+from trainers.experiments import map_jobs, run_as_script
 from trainers.exploit import RECORDINGS_CACHE, ExploitConfig, metrics_row, saved_run, task_agent
 from trainers.explore import module_name
 
@@ -195,13 +194,7 @@ def run(args: argparse.Namespace) -> int:
         for name, (with_skills, _) in AGENTS.items() for surface in surfaces
         for r in range(repeats)]
     start = time.perf_counter()
-    if workers > 1:
-        # One torch thread per worker (two 2-thread processes made small ops ~10x slower).
-        with multiprocessing.get_context("spawn").Pool(
-                workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
-            runs = pool.map(one_run, jobs, chunksize=1)
-    else:
-        runs = [one_run(job) for job in jobs]
+    runs = map_jobs(one_run, jobs, workers)
     seconds = time.perf_counter() - start
     data = {"episodes": episodes, "repeats": repeats, "surfaces": surfaces,
             "steps_per_episode": 20, "task_epsilon": args.task_epsilon, "seed": args.seed,

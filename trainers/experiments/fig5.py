@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
 import time
 from pathlib import Path
 
@@ -26,13 +25,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import torch
 
+from envs.chain_walk import ChainWalkConfig
 from envs.chain_walk_batch import ChainWalkBatch
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig
 from tactile_rl.agent.batched_agent import CuriousAgentBatch
-from trainers.experiments import run_as_script
+from trainers.experiments import map_jobs, run_as_script
 
 AGENTS: dict[str, tuple[int, str]] = {
     "no modules": (0, "primitives"),
@@ -43,12 +42,14 @@ AGENTS: dict[str, tuple[int, str]] = {
 }
 """agent -> (pretrained inSkills, the exSkill's action set)."""
 
-N_STATES = 20
+CHAIN = ChainWalkConfig()
+"""The paper's chain walk (20 states)."""
 
 
 def agent_batch(config: AgentConfig, seeds: list[int], n_ex_skills: int) -> CuriousAgentBatch:
     abstractor = EqualDivision(config.k, batch_shape=(len(seeds),)) if config.k else None
-    return CuriousAgentBatch(N_STATES, 2, config, seeds, abstractor, n_ex_skills=n_ex_skills)
+    return CuriousAgentBatch(CHAIN.n_states, ChainWalkBatch.n_primitives, config, seeds,
+                             abstractor, n_ex_skills=n_ex_skills)
 
 
 def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgentBatch, int]:
@@ -56,7 +57,7 @@ def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgentBatch, in
     its own seeds; returns the batch and the agent-steps taken."""
     seeds = [10_000 + 97 * r + k for r in range(repeats)]
     agents = agent_batch(AgentConfig(k=k), seeds, n_ex_skills=0)
-    world = ChainWalkBatch(seeds=[s + 1_000_003 for s in seeds])
+    world = ChainWalkBatch(CHAIN, seeds=[s + 1_000_003 for s in seeds])
     for _ in range(episodes):
         agents.run_episode(world)
     return agents, repeats * episodes * agents.config.tau_e
@@ -73,7 +74,7 @@ def task(name: str, repeats: int, pretrained: CuriousAgentBatch | None, episodes
     agents = agent_batch(config, seeds, n_ex_skills=1)
     if pretrained is not None:
         agents.load_skills(pretrained)
-    world = ChainWalkBatch(seeds=[s + 7919 for s in seeds])
+    world = ChainWalkBatch(CHAIN, seeds=[s + 7919 for s in seeds])
     hits = np.zeros((repeats, episodes), dtype=np.int64)
     for e in range(episodes):
         hits[:, e] = agents.run_episode(world, mode=TASK).goals > 0
@@ -102,12 +103,7 @@ def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon
     """
     names = sorted(AGENTS, key=lambda name: -AGENTS[name][0])  # the costliest first
     jobs = [(name, repeats, pretrain_episodes, task_episodes, epsilon) for name in names]
-    if workers > 1:
-        with multiprocessing.get_context("spawn").Pool(
-                workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
-            results = pool.map(one_agent, jobs, chunksize=1)
-    else:
-        results = [one_agent(job) for job in jobs]
+    results = map_jobs(one_agent, jobs, workers)
     by_name = dict(zip(names, results, strict=True))
     hits = {name: by_name[name][0] for name in AGENTS}
     seconds = {name: by_name[name][2] for name in AGENTS}
