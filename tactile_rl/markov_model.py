@@ -21,6 +21,8 @@ import torch
 from torch import Tensor, nn
 
 from tactile_rl.config import ModelConfig
+from tactile_rl.kernels import long_term_reward as kernel
+from tactile_rl.kernels.samples import apply_samples
 
 SAMPLE_KEYS = ("state", "action", "next_state", "duration", "reward", "termination")
 """Keys every sample batch must carry; ``failure`` and ``valid`` are optional."""
@@ -120,9 +122,7 @@ class AugmentedMarkovModel(nn.Module):
         """
         arrays = self._check_samples(samples)
         self._apply_samples(*arrays)
-        entries = self.support_entries()
-        self._update_long_term_reward(entries)
-        return self._progress(self.config.progress, entries)
+        return self._update_long_term_reward()
 
     def _check_samples(self, samples: Mapping[str, Tensor]) -> tuple[np.ndarray, ...]:
         missing = [key for key in SAMPLE_KEYS if key not in samples]
@@ -179,85 +179,39 @@ class AugmentedMarkovModel(nn.Module):
         cfg = self.config
         n_agents = state.shape[0]
         S, A, M = self.n_states, self.n_actions, self.n_modules
-        counts = self.counts.numpy().reshape(n_agents, S, A, S)
-        p = self.p.numpy().reshape(n_agents, S, A, S)
-        d = self.d.numpy().reshape(n_agents, S, A, S)
-        r = self.r.numpy().reshape(n_agents, M, S, A, S)
-        z = self.z.numpy().reshape(n_agents, M, S, A, S)
-        dq = self.dq.numpy().reshape(n_agents, M, S, A, S)
-        for t in range(state.shape[1]):
-            ag = np.flatnonzero(valid[:, t])
-            if ag.size == 0:
-                continue
-            s, a, s2 = state[ag, t], action[ag, t], next_state[ag, t]
-            counts[ag, s, a, s2] += 1.0
-            row = p[ag, s, a]  # [b, S'] (a copy)
-            first = row.sum(axis=-1) == 0.0
-            new_entry = row[np.arange(ag.size), s2] == 0.0
-            # p: the first sample of (s, a) sets a one-hot; later ones add w_p and rescale.
-            row[np.arange(ag.size), s2] += np.where(first, 1.0, cfg.w_p)
-            row /= row.sum(axis=-1, keepdims=True)
-            p[ag, s, a] = row
-            # d: set by the first sample of an entry, then Eq. 1 with w_d.
-            v_d = duration[ag, t]
-            old_d = d[ag, s, a, s2]
-            d[ag, s, a, s2] = np.where(new_entry, v_d, old_d + cfg.w_d * (v_d - old_d))
-            # r_j, z_j: Eq. 1 from 0 for every observation, the first included.
-            r_old = r[ag, :, s, a, s2]  # [b, M]
-            z_old = z[ag, :, s, a, s2]
-            r[ag, :, s, a, s2] = r_old + cfg.w_r * (reward[ag, t] - r_old)
-            z[ag, :, s, a, s2] = z_old + cfg.w_z * (termination[ag, t] - z_old)
-            # A tau_z ending: -w_f on r_j(s, a, s'') for every supported s''.
-            fail = failure[ag, t]  # [b, M]
-            failing = np.flatnonzero(fail.any(axis=-1))
-            if failing.size:
-                f, supported = ag[failing], row[failing] > 0.0  # [f, S']
-                penalty = cfg.w_f * fail[failing, :, None] * supported[:, None, :]
-                r[f, :, s[failing], a[failing], :] -= penalty
-            # Pruning of the row that changed: entries with p < w_o leave the support.
-            pruned = (row > 0.0) & (row < cfg.w_o)
-            changed = np.flatnonzero(pruned.any(axis=-1))
-            if changed.size:
-                self._prune_rows(p, d, r, z, dq, ag[changed], s[changed], a[changed],
-                                 pruned[changed])
+        sas, msas = (n_agents, S, A, S), (n_agents, M, S, A, S)
+        apply_samples(self.counts.numpy().reshape(sas), self.p.numpy().reshape(sas),
+                      self.d.numpy().reshape(sas), self.r.numpy().reshape(msas),
+                      self.z.numpy().reshape(msas), self.dq.numpy().reshape(msas),
+                      state, action, next_state, duration, reward, termination, failure, valid,
+                      float(cfg.w_p), float(cfg.w_d), float(cfg.w_r), float(cfg.w_z),
+                      float(cfg.w_f), float(cfg.w_o))
+
+    def _flat(self, name: str) -> np.ndarray:
+        """A NumPy view of buffer ``name`` as ``[agents, M, S * A * S]`` (``p``:
+        ``[agents, S * A * S]``)."""
+        size = self.n_states * self.n_actions * self.n_states
+        array = getattr(self, name).numpy()
+        if name == "p":
+            return array.reshape(-1, size)
+        return array.reshape(-1, self.n_modules, size)
+
+    def _update_long_term_reward(self) -> Tensor:
+        """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
+        elsewhere (pruning clears it); returns the progress (the config's form). One
+        compiled pass over the supported entries."""
+        p = self._flat("p")
+        out = np.empty((p.shape[0], self.n_modules))
+        kernel.update_long_term_reward(p, self._flat("r"), self._flat("q"), self._flat("dq"),
+                                       float(self.config.w_q), self.n_states,
+                                       self._form_code(self.config.progress), out)
+        return torch.from_numpy(out).reshape(*self.batch_shape, self.n_modules)
 
     @staticmethod
-    def _prune_rows(
-        p: np.ndarray, d: np.ndarray, r: np.ndarray, z: np.ndarray, dq: np.ndarray,
-        ag: np.ndarray, s: np.ndarray, a: np.ndarray, pruned: np.ndarray,
-    ) -> None:
-        keep = ~pruned  # [b, S']
-        row = p[ag, s, a] * keep
-        p[ag, s, a] = row / row.sum(axis=-1, keepdims=True)
-        d[ag, s, a] = d[ag, s, a] * keep
-        r[ag, :, s, a] = r[ag, :, s, a] * keep[:, None, :]
-        z[ag, :, s, a] = z[ag, :, s, a] * keep[:, None, :]
-        dq[ag, :, s, a] = dq[ag, :, s, a] * keep[:, None, :]  # dq lives on the support only
-
-    def support_entries(self) -> tuple[Tensor, Tensor]:
-        """The supported transitions as (agent, flat (s, a, s') index) pairs, agent-major."""
-        S, A = self.n_states, self.n_actions
-        flat = self.p.reshape(-1, S * A * S) > 0
-        agent, entry = torch.nonzero(flat, as_tuple=True)
-        return agent, entry
-
-    def _update_long_term_reward(self, entries: tuple[Tensor, Tensor]) -> None:
-        """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
-        elsewhere. Computed on the supported entries only (the model is sparse)."""
-        flat = self.tracked_index(entries)  # [M, E] into the flattened buffers
-        q, r, dq = self.q.view(-1), self.r.view(-1), self.dq.view(-1)
-        q_old = q[flat]
-        q_new = (1 - self.config.w_q) * q_old + self.config.w_q * r[flat]
-        q[flat] = q_new
-        dq[flat] = q_new - q_old  # outside the support dq is 0 (pruning clears it)
-
-    def tracked_index(self, entries: tuple[Tensor, Tensor]) -> Tensor:
-        """``[M, E]`` flat indices into ``r``, ``z``, ``q``, ``dq`` of the supported entries
-        (module-major, so that each module's entries are read in memory order)."""
-        agent, entry = entries
-        M, size = self.n_modules, self.n_states * self.n_actions * self.n_states
-        module = agent.unsqueeze(0) * M + torch.arange(M).unsqueeze(-1)
-        return module * size + entry.unsqueeze(0)
+    def _form_code(form: str) -> int:
+        if form not in kernel.PROGRESS_FORMS:
+            raise ValueError(f"progress form must be one of max, sum, mean; got {form!r}")
+        return kernel.PROGRESS_FORMS.index(form)
 
     def progress(self, form: str | None = None) -> Tensor:
         """Each tracked module's progress from the last q update, ``[*B, M]`` (DESIGN 2.3).
@@ -266,24 +220,10 @@ class AugmentedMarkovModel(nn.Module):
         ``sum``: Eq. 10 as printed, the sum over all (s, a, s');
         ``mean``: the sum divided by the number of supported (s, a).
         """
-        return self._progress(form or self.config.progress, self.support_entries())
+        return self._progress(form or self.config.progress)
 
-    def _progress(self, form: str, entries: tuple[Tensor, Tensor]) -> Tensor:
-        if form not in ("max", "sum", "mean"):
-            raise ValueError(f"progress form must be one of max, sum, mean; got {form!r}")
-        S, A, M = self.n_states, self.n_actions, self.n_modules
-        agent, entry = entries
-        p = self.p.reshape(-1, S * A * S)[agent, entry]  # [E]
-        change = (p.unsqueeze(0) * self.dq.view(-1)[self.tracked_index(entries)]).abs()
-        n_agents = self.p.reshape(-1, S * A * S).shape[0]
-        per_sa = torch.zeros(M, n_agents * S * A, dtype=self.p.dtype)
-        per_sa.index_add_(1, agent * (S * A) + entry // S, change)  # sum over s'
-        per_sa = per_sa.reshape(M, n_agents, S * A)
-        if form == "max":
-            result = per_sa.amax(dim=-1)
-        elif form == "sum":  # Eq. 10
-            result = per_sa.sum(dim=-1)
-        else:
-            n_tried = self.tried.reshape(n_agents, S * A).sum(dim=-1).clamp(min=1)
-            result = per_sa.sum(dim=-1) / n_tried
-        return result.T.reshape(*self.batch_shape, M)
+    def _progress(self, form: str) -> Tensor:
+        p = self._flat("p")
+        out = np.empty((p.shape[0], self.n_modules))
+        kernel.progress(p, self._flat("dq"), self.n_states, self._form_code(form), out)
+        return torch.from_numpy(out).reshape(*self.batch_shape, self.n_modules)

@@ -8,7 +8,7 @@ import torch
 from envs.chain_world import ChainWalkWorld
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
-from tactile_rl.agent.solve import module_terms, solve_modules
+from tactile_rl.agent.solve import solve_modules
 from tactile_rl.lspi import model_terms, policy_iteration
 from tactile_rl.markov_model import AugmentedMarkovModel
 
@@ -35,24 +35,33 @@ def generic_terms(agent):
 
 
 @pytest.mark.parametrize("literal", [False, True])
-def test_module_terms_and_solution_equal_the_generic_fast_path(literal):
+def test_the_module_solver_equals_the_generic_fast_path(literal):
     config = AgentConfig(k=4, ex_skill_actions="primitives+explorer+inskills")
     agent = trained_agent(config.literal() if literal else config, seed=3)
     config, layout = agent.config, agent.layout
     expected = generic_terms(agent)
+    assert expected.R_sa.abs().sum() > 0 and (expected.dense_T() > 0).sum() > 100
     progress = agent.model.progress()[: config.k]
-    got = module_terms(agent.model, layout, config, progress)
-    assert got.R_sa.abs().sum() > 0 and (got.dense_T() > 0).sum() > 100
-    torch.testing.assert_close(got.R_sa, expected.R_sa, rtol=0, atol=1e-12)
-    torch.testing.assert_close(got.dense_T(), expected.dense_T(), rtol=0, atol=1e-12)
     allowed = layout.static_actions().unsqueeze(1)
     reference = policy_iteration(expected, allowed, max_iterations=200)
     solved = solve_modules(agent.model, layout, config, progress)
     assert bool(reference.converged.all()) and bool(solved.converged.all())
     torch.testing.assert_close(solved.q, reference.q, rtol=0, atol=1e-9)
+    assert torch.equal(solved.policy, reference.policy)
     warm = solve_modules(agent.model, layout, config, progress, start_policy=solved.policy)
     assert int(warm.iterations.max()) == 1  # a converged policy is stable at once
     torch.testing.assert_close(warm.q, reference.q, rtol=0, atol=1e-9)
+
+
+def test_the_module_solver_checks_its_inputs():
+    config = AgentConfig(k=4)
+    agent = trained_agent(config, seed=1, episodes=2, task_episodes=0)
+    progress = agent.model.progress()[: config.k]
+    with pytest.raises(ValueError, match="progress has shape"):
+        solve_modules(agent.model, agent.layout, config, progress[:2])
+    with pytest.raises(ValueError, match="start_policy has shape"):
+        solve_modules(agent.model, agent.layout, config, progress,
+                      start_policy=agent.policy[:2])
 
 
 def test_a_batch_of_models_solves_as_each_model_alone():
@@ -71,3 +80,12 @@ def test_a_batch_of_models_solves_as_each_model_alone():
         assert torch.equal(together.q[i], alone.q)
         assert torch.equal(together.policy[i], alone.policy)
         assert torch.equal(together.iterations[i], alone.iterations)
+
+
+def test_a_non_finite_model_is_an_error_not_a_silent_solution():
+    config = AgentConfig(k=4)
+    agent = trained_agent(config, seed=1, episodes=3, task_episodes=0)
+    s, a, s_next = torch.nonzero(agent.model.p > 0)[0].tolist()
+    agent.model.z[0, s, a, s_next] = float("nan")
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        agent.solve()

@@ -1,0 +1,107 @@
+"""The model's long-term reward update and the modules' progress, one agent at a time
+(DESIGN 2.3; paper Eq. 10 and the ``max``/``mean`` forms).
+
+Arrays are flattened over (s, a, s'): ``p`` ``[n, F]``, ``r``/``q``/``dq`` ``[n, M, F]`` with
+``F = S * A * S``; an entry (s, a, s') is supported where ``p > 0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+PROGRESS_FORMS = ("max", "sum", "mean")
+"""The progress forms, in the order of :func:`progress`'s ``form`` code."""
+
+
+@njit(cache=True)
+def _supported(p: np.ndarray, b: int, out: np.ndarray) -> int:  # pragma: no cover - compiled
+    """Write agent ``b``'s supported flat entries into ``out`` in order; return how many."""
+    count = 0
+    for f in range(p.shape[1]):
+        if p[b, f] > 0.0:
+            out[count] = f
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def update_long_term_reward(p: np.ndarray, r: np.ndarray, q: np.ndarray, dq: np.ndarray,
+                            w_q: float, n_states: int, form: int,
+                            out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """On the support: ``q_j <- (1 - w_q) q_j + w_q r_j`` and ``dq_j = q_new - q_old``, in
+    place (outside the support q and dq are left as they are: dq is 0 there); then each
+    module's progress into ``out`` as :func:`progress` computes it."""
+    n, M, F = r.shape
+    S = n_states
+    entries = np.empty(F, dtype=np.int64)
+    for b in range(n):
+        E = _supported(p, b, entries)
+        tried = _rows(entries, E, S)
+        for j in range(M):
+            best = 0.0
+            total = 0.0
+            change = 0.0
+            for e in range(E):
+                f = entries[e]
+                old = q[b, j, f]
+                new = (1.0 - w_q) * old + w_q * r[b, j, f]
+                q[b, j, f] = new
+                dq[b, j, f] = new - old
+                change += abs(p[b, f] * (new - old))
+                if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
+                    if change > best:
+                        best = change
+                    total += change
+                    change = 0.0
+            out[b, j] = _progress_form(form, best, total, tried)
+
+
+@njit(cache=True)
+def _rows(entries: np.ndarray, E: int, S: int) -> int:  # pragma: no cover - compiled
+    """How many (s, a) rows the ``E`` sorted supported entries cover."""
+    tried, last = 0, -1
+    for e in range(E):
+        if entries[e] // S != last:
+            last = entries[e] // S
+            tried += 1
+    return tried
+
+
+@njit(cache=True)
+def _progress_form(form: int, best: float, total: float,
+                   tried: int) -> float:  # pragma: no cover - compiled
+    if form == 0:
+        return best
+    if form == 1:
+        return total
+    return total / max(tried, 1)
+
+
+@njit(cache=True)
+def progress(p: np.ndarray, dq: np.ndarray, n_states: int, form: int,
+             out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Each module's progress into ``out`` ``[n, M]``.
+
+    Per (s, a): ``c(s, a) = sum_s' |p(s'|s, a) dq_j(s, a, s')|``; then ``form`` 0 (max): the
+    largest c; 1 (sum, Eq. 10): the sum of all c; 2 (mean): the sum over the supported (s, a).
+    """
+    n, M, F = dq.shape
+    S = n_states
+    entries = np.empty(F, dtype=np.int64)
+    for b in range(n):
+        E = _supported(p, b, entries)
+        tried = _rows(entries, E, S)
+        for j in range(M):
+            best = 0.0
+            total = 0.0
+            change = 0.0
+            for e in range(E):
+                f = entries[e]
+                change += abs(p[b, f] * dq[b, j, f])
+                if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
+                    if change > best:
+                        best = change
+                    total += change
+                    change = 0.0
+            out[b, j] = _progress_form(form, best, total, tried)

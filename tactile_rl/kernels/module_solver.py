@@ -1,0 +1,207 @@
+"""Every module's LSPI fast path (exact tabular policy iteration), one agent at a time.
+
+For each agent the supported transitions (p > 0) are listed once per (s, a) row; every
+module's terms of Eqs. 8-9 are kept on them:
+
+* ``R(s, a) = sum_s' p scale(d) r(s, a, s')`` (Eq. 9; ``scale = gamma^(d - 1)``, or for the
+  progressor's per-step rate ``sum_{t<d} gamma^t``),
+* ``T(s, a, s') = p gamma^d (1 - z(s, a, s'))`` (Eq. 8),
+
+and each module's policy iteration evaluates ``(I - T_pi) V = R_pi`` by an LU solve of |S|
+unknowns and improves greedily, keeping the current action on ties. The modules' rewards are
+those of DESIGN 2.1 (see :mod:`tactile_rl.agent.solve`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _solve_system(lhs: np.ndarray, rhs: np.ndarray, work: np.ndarray,
+                  x: np.ndarray) -> None:  # pragma: no cover - compiled
+    """``lhs x = rhs`` by Gaussian elimination with partial pivoting (``work`` is
+    overwritten).
+
+    The systems are ``I - T_pi`` whose rows sum T to at most gamma < 1 (p sums to 1 per row,
+    d >= 1, 0 <= z <= 1): strictly diagonally dominant, so never singular. A zero pivot or a
+    non-finite solution therefore means non-finite values in the model, and is an error.
+    """
+    S = rhs.shape[0]
+    work[:, :S] = lhs
+    work[:, S] = rhs
+    singular = False
+    for col in range(S):
+        pivot = col
+        for row in range(col + 1, S):
+            if abs(work[row, col]) > abs(work[pivot, col]):
+                pivot = row
+        if work[pivot, col] == 0.0:
+            singular = True
+            break
+        if pivot != col:
+            for c in range(col, S + 1):
+                work[col, c], work[pivot, c] = work[pivot, c], work[col, c]
+        for row in range(col + 1, S):
+            factor = work[row, col] / work[col, col]
+            if factor != 0.0:
+                for c in range(col, S + 1):
+                    work[row, c] -= factor * work[col, c]
+    if not singular:
+        for row in range(S - 1, -1, -1):
+            value = work[row, S]
+            for c in range(row + 1, S):
+                value -= work[row, c] * x[c]
+            x[row] = value / work[row, row]
+        if np.all(np.isfinite(x)):
+            return
+    raise FloatingPointError("policy evaluation met a singular or non-finite system: the "
+                             "model's rewards or terminations hold non-finite values")
+
+
+@njit(cache=True)
+def solve_agents(
+    p: np.ndarray,  # [n, S, A, S]
+    d: np.ndarray,  # [n, S, A, S]
+    counts: np.ndarray,  # [n, S, A, S]
+    r: np.ndarray,  # [n, T, S, A, S] tracked rewards (inSkills, then exSkills)
+    z: np.ndarray,  # [n, T, S, A, S] tracked terminations
+    progress: np.ndarray,  # [n, k] the inSkills' intrinsic rewards
+    allowed: np.ndarray,  # [M, A] bool, each module's action set
+    start_policy: np.ndarray,  # [n, M, S] int64 (read when use_start)
+    use_start: bool,
+    n_primitives: int,
+    k: int,
+    gamma: float,
+    r_x: float,
+    per_step: bool,
+    optimism: bool,
+    max_iterations: int,
+    tie: float,
+    q_out: np.ndarray,  # [n, M, S, A]
+    policy_out: np.ndarray,  # [n, M, S] int64
+    iterations_out: np.ndarray,  # [n, M] int64
+    converged_out: np.ndarray,  # [n, M] bool
+) -> None:  # pragma: no cover - compiled
+    """Solve every module of every agent; results go into the ``*_out`` arrays.
+
+    Modules in layout order: inSkills ``[0, k)``, the explorer ``k``, the progressor
+    ``k + 1``, exSkills after; actions: primitives ``[0, P)``, inSkill calls, the explorer
+    call ``P + k``. The initial policy is ``start_policy`` or greedy on the one-step reward.
+    """
+    n, S, A, _ = p.shape
+    M = allowed.shape[0]
+    P = n_primitives
+    explorer, progressor = k, k + 1
+    n_tracked = r.shape[1]
+    SA = S * A
+    entry_next = np.empty(SA * S, dtype=np.int64)
+    row_start = np.empty(SA + 1, dtype=np.int64)
+    continuation = np.empty((M, SA * S))
+    R = np.empty((M, SA))
+    per_call = np.zeros(A)
+    novelty = np.empty(S)
+    lhs = np.empty((S, S))
+    rhs = np.empty(S)
+    work = np.empty((S, S + 1))
+    V = np.empty(S)
+    Q = np.empty(SA)
+    policy = np.empty(S, dtype=np.int64)
+    for b in range(n):
+        # The supported entries, row by row, and each module's terms on them.
+        for s2 in range(S):
+            arrivals = 0.0
+            for s in range(S):
+                for a in range(P):
+                    arrivals += counts[b, s, a, s2]
+            novelty[s2] = np.exp(-arrivals)  # the explorer: exp(-c(s'))
+        per_call[:] = 0.0
+        for j in range(k):
+            per_call[P + j] = progress[b, j]
+        per_call[P + k] = r_x
+        R[:, :] = 0.0
+        E = 0
+        for s in range(S):
+            for a in range(A):
+                sa = s * A + a
+                row_start[sa] = E
+                for s2 in range(S):
+                    pv = p[b, s, a, s2]
+                    if pv <= 0.0:
+                        continue
+                    dv = d[b, s, a, s2]
+                    discount = gamma**dv
+                    delayed = gamma ** (dv - 1.0)
+                    once = pv * delayed  # Eq. 9: gamma^(d - 1), paid at the end
+                    step = pv * discount  # Eq. 8 without termination
+                    for t in range(n_tracked):
+                        m = t if t < k else t + 2
+                        R[m, sa] += once * r[b, t, s, a, s2]
+                        continuation[m, E] = step * (1.0 - z[b, t, s, a, s2])
+                    R[explorer, sa] += once * novelty[s2]
+                    continuation[explorer, E] = step
+                    if per_step:
+                        scale = dv if gamma == 1.0 else (1.0 - discount) / (1.0 - gamma)
+                    else:
+                        scale = delayed
+                    R[progressor, sa] += pv * scale * per_call[a]
+                    continuation[progressor, E] = step
+                    entry_next[E] = s2
+                    E += 1
+                if optimism and a < P and row_start[sa] == E:
+                    R[explorer, sa] = 1.0  # an untried primitive: a step to a new state
+        row_start[SA] = E
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:, :E]))):
+            raise FloatingPointError("the module terms are not finite: the model's rewards, "
+                                     "terminations or the progress hold non-finite values")
+        # Policy iteration, module by module.
+        for m in range(M):
+            for s in range(S):
+                if use_start:
+                    policy[s] = start_policy[b, m, s]
+                else:
+                    best, choice = -np.inf, 0
+                    for a in range(A):
+                        if allowed[m, a] and R[m, s * A + a] > best:
+                            best, choice = R[m, s * A + a], a
+                    policy[s] = choice
+            for sa in range(SA):
+                Q[sa] = R[m, sa]
+            done = False
+            count = 0
+            while count < max_iterations:
+                lhs[:, :] = 0.0
+                for s in range(S):
+                    lhs[s, s] = 1.0
+                    sa = s * A + policy[s]
+                    rhs[s] = R[m, sa]
+                    for e in range(row_start[sa], row_start[sa + 1]):
+                        lhs[s, entry_next[e]] -= continuation[m, e]
+                _solve_system(lhs, rhs, work, V)
+                for sa in range(SA):
+                    value = R[m, sa]
+                    for e in range(row_start[sa], row_start[sa + 1]):
+                        value += continuation[m, e] * V[entry_next[e]]
+                    Q[sa] = value
+                count += 1
+                stable = True
+                for s in range(S):
+                    best, choice = -np.inf, -1
+                    for a in range(A):
+                        if allowed[m, a] and Q[s * A + a] > best:
+                            best, choice = Q[s * A + a], a
+                    keep = policy[s]
+                    kept = Q[s * A + keep] if allowed[m, keep] else -np.inf
+                    if not kept >= best - tie:
+                        policy[s] = choice
+                        stable = False
+                if stable:
+                    done = True
+                    break
+            for s in range(S):
+                policy_out[b, m, s] = policy[s]
+                for a in range(A):
+                    q_out[b, m, s, a] = Q[s * A + a]
+            iterations_out[b, m] = count
+            converged_out[b, m] = done
