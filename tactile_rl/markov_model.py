@@ -50,10 +50,13 @@ class AugmentedMarkovModel(nn.Module):
     counts: Tensor  # [*B, S, A, S] raw transition counts c, never forgotten
     p: Tensor  # [*B, S, A, S] transition probabilities; 0 outside the support
     d: Tensor  # [*B, S, A, S] durations in primitive steps
-    r: Tensor  # [*B, M, S, A, S] short-term rewards r_j
-    z: Tensor  # [*B, M, S, A, S] termination probabilities z_j
-    q: Tensor  # [*B, M, S, A, S] long-term rewards q_j
-    dq: Tensor  # [*B, M, S, A, S] the last episode's change of q_j
+    # Per module, stored transition-major, [*B, S, A, S, M], so that one transition's values
+    # for every module are neighbours in memory (the updates and the solver read them per
+    # supported transition); the properties r, z, q, dq give them module-first.
+    r_by_entry: Tensor  # short-term rewards r_j
+    z_by_entry: Tensor  # termination probabilities z_j
+    q_by_entry: Tensor  # long-term rewards q_j
+    dq_by_entry: Tensor  # the last episode's change of q_j
 
     def __init__(
         self,
@@ -77,15 +80,35 @@ class AugmentedMarkovModel(nn.Module):
         self.config = config if config is not None else ModelConfig()
         self.batch_shape = torch.Size(batch_shape)
         sas = (*self.batch_shape, self.n_states, self.n_actions, self.n_states)
-        msas = (*self.batch_shape, self.n_modules, self.n_states, self.n_actions, self.n_states)
+        sasm = (*self.batch_shape, self.n_states, self.n_actions, self.n_states, self.n_modules)
         f64 = torch.float64
         self.register_buffer("counts", torch.zeros(sas, dtype=f64))
         self.register_buffer("p", torch.zeros(sas, dtype=f64))
         self.register_buffer("d", torch.zeros(sas, dtype=f64))
         for name in ("r", "z", "q", "dq"):
-            self.register_buffer(name, torch.zeros(msas, dtype=f64))
+            self.register_buffer(f"{name}_by_entry", torch.zeros(sasm, dtype=f64))
 
     # ------------------------------------------------------------------ views
+    @property
+    def r(self) -> Tensor:
+        """[*B, M, S, A, S] short-term rewards r_j (a view: writes go to the model)."""
+        return self.r_by_entry.movedim(-1, -4)
+
+    @property
+    def z(self) -> Tensor:
+        """[*B, M, S, A, S] termination probabilities z_j (a view)."""
+        return self.z_by_entry.movedim(-1, -4)
+
+    @property
+    def q(self) -> Tensor:
+        """[*B, M, S, A, S] long-term rewards q_j (a view)."""
+        return self.q_by_entry.movedim(-1, -4)
+
+    @property
+    def dq(self) -> Tensor:
+        """[*B, M, S, A, S] the last episode's change of q_j (a view)."""
+        return self.dq_by_entry.movedim(-1, -4)
+
     @property
     def support(self) -> Tensor:
         """Bool [*B, S, A, S]: the transitions the model currently holds (p > 0)."""
@@ -179,22 +202,22 @@ class AugmentedMarkovModel(nn.Module):
         cfg = self.config
         n_agents = state.shape[0]
         S, A, M = self.n_states, self.n_actions, self.n_modules
-        sas, msas = (n_agents, S, A, S), (n_agents, M, S, A, S)
+        sas, sasm = (n_agents, S, A, S), (n_agents, S, A, S, M)
         apply_samples(self.counts.numpy().reshape(sas), self.p.numpy().reshape(sas),
-                      self.d.numpy().reshape(sas), self.r.numpy().reshape(msas),
-                      self.z.numpy().reshape(msas), self.dq.numpy().reshape(msas),
+                      self.d.numpy().reshape(sas), self.r_by_entry.numpy().reshape(sasm),
+                      self.z_by_entry.numpy().reshape(sasm),
+                      self.dq_by_entry.numpy().reshape(sasm),
                       state, action, next_state, duration, reward, termination, failure, valid,
                       float(cfg.w_p), float(cfg.w_d), float(cfg.w_r), float(cfg.w_z),
                       float(cfg.w_f), float(cfg.w_o))
 
     def _flat(self, name: str) -> np.ndarray:
-        """A NumPy view of buffer ``name`` as ``[agents, M, S * A * S]`` (``p``:
-        ``[agents, S * A * S]``)."""
+        """A NumPy view of buffer ``name`` as ``[agents, S * A * S]`` (``p``) or
+        ``[agents, S * A * S, M]`` (the per-module buffers, ``r``, ``z``, ``q``, ``dq``)."""
         size = self.n_states * self.n_actions * self.n_states
-        array = getattr(self, name).numpy()
         if name == "p":
-            return array.reshape(-1, size)
-        return array.reshape(-1, self.n_modules, size)
+            return self.p.numpy().reshape(-1, size)
+        return getattr(self, f"{name}_by_entry").numpy().reshape(-1, size, self.n_modules)
 
     def _update_long_term_reward(self) -> Tensor:
         """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0

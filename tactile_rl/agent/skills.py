@@ -16,7 +16,8 @@ import torch
 from tactile_rl.agent.agent import CuriousAgent
 
 SHARED = ("model.counts", "model.p", "model.d")
-PER_TRACKED = ("model.r", "model.z", "model.q", "model.dq")
+PER_TRACKED = ("model.r_by_entry", "model.z_by_entry", "model.q_by_entry", "model.dq_by_entry")
+"""Per tracked module, transition-major: the module is the last dimension."""
 PER_MODULE = ("q", "policy")
 
 
@@ -57,9 +58,10 @@ def merge_skills(state: dict[str, Any], skills: Mapping[str, Any], k: int,
     lead = (slice(None),) * agent_dims
     for key in SHARED:
         state[key] = skills[key].clone()
-    for key, modules in [*((key, k) for key in PER_TRACKED),
-                         *((key, k + 2) for key in PER_MODULE)]:
-        index = (*lead, slice(0, modules))
+    for key in PER_TRACKED:
+        state[key][..., :k] = skills[key][..., :k]
+    for key in PER_MODULE:
+        index = (*lead, slice(0, k + 2))
         state[key][index] = skills[key][index]
     for key, value in skills.items():
         if key.startswith("abstractor."):

@@ -66,7 +66,8 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     converged = np.empty((n, M), dtype=np.bool_)
     solve_agents(model.p.numpy().reshape(n, S, A, S), model.d.numpy().reshape(n, S, A, S),
                  model.counts.numpy().reshape(n, S, A, S),
-                 model.r.numpy().reshape(n, T, S, A, S), model.z.numpy().reshape(n, T, S, A, S),
+                 model.r_by_entry.numpy().reshape(n, S, A, S, T),
+                 model.z_by_entry.numpy().reshape(n, S, A, S, T),
                  np.ascontiguousarray(progress.detach().numpy(), dtype=np.float64).reshape(n, k),
                  layout.static_actions(primitives_only).numpy(), start, use_start,
                  layout.n_primitives, k, float(config.gamma), float(config.r_x),

@@ -1,8 +1,9 @@
 """The model's long-term reward update and the modules' progress, one agent at a time
 (DESIGN 2.3; paper Eq. 10 and the ``max``/``mean`` forms).
 
-Arrays are flattened over (s, a, s'): ``p`` ``[n, F]``, ``r``/``q``/``dq`` ``[n, M, F]`` with
-``F = S * A * S``; an entry (s, a, s') is supported where ``p > 0``.
+Arrays are flattened over (s, a, s'): ``p`` ``[n, F]``, ``r``/``q``/``dq`` ``[n, F, M]`` with
+``F = S * A * S`` (the model's transition-major layout); an entry (s, a, s') is supported
+where ``p > 0``.
 """
 
 from __future__ import annotations
@@ -32,29 +33,37 @@ def update_long_term_reward(p: np.ndarray, r: np.ndarray, q: np.ndarray, dq: np.
     """On the support: ``q_j <- (1 - w_q) q_j + w_q r_j`` and ``dq_j = q_new - q_old``, in
     place (outside the support q and dq are left as they are: dq is 0 there); then each
     module's progress into ``out`` as :func:`progress` computes it."""
-    n, M, F = r.shape
+    n, F, M = r.shape
     S = n_states
     entries = np.empty(F, dtype=np.int64)
+    change, best, total = np.empty(M), np.empty(M), np.empty(M)
     for b in range(n):
         E = _supported(p, b, entries)
         tried = _rows(entries, E, S)
+        change[:], best[:], total[:] = 0.0, 0.0, 0.0
+        for e in range(E):
+            f = entries[e]
+            for j in range(M):
+                old = q[b, f, j]
+                new = (1.0 - w_q) * old + w_q * r[b, f, j]
+                q[b, f, j] = new
+                dq[b, f, j] = new - old
+                change[j] += abs(p[b, f] * (new - old))
+            if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
+                _end_row(change, best, total)
         for j in range(M):
-            best = 0.0
-            total = 0.0
-            change = 0.0
-            for e in range(E):
-                f = entries[e]
-                old = q[b, j, f]
-                new = (1.0 - w_q) * old + w_q * r[b, j, f]
-                q[b, j, f] = new
-                dq[b, j, f] = new - old
-                change += abs(p[b, f] * (new - old))
-                if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
-                    if change > best:
-                        best = change
-                    total += change
-                    change = 0.0
-            out[b, j] = _progress_form(form, best, total, tried)
+            out[b, j] = _progress_form(form, best[j], total[j], tried)
+
+
+@njit(cache=True)
+def _end_row(change: np.ndarray, best: np.ndarray,
+             total: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Fold one (s, a) row's per-module change into the running max and sum; reset it."""
+    for j in range(change.shape[0]):
+        if change[j] > best[j]:
+            best[j] = change[j]
+        total[j] += change[j]
+        change[j] = 0.0
 
 
 @njit(cache=True)
@@ -86,22 +95,19 @@ def progress(p: np.ndarray, dq: np.ndarray, n_states: int, form: int,
     Per (s, a): ``c(s, a) = sum_s' |p(s'|s, a) dq_j(s, a, s')|``; then ``form`` 0 (max): the
     largest c; 1 (sum, Eq. 10): the sum of all c; 2 (mean): the sum over the supported (s, a).
     """
-    n, M, F = dq.shape
+    n, F, M = dq.shape
     S = n_states
     entries = np.empty(F, dtype=np.int64)
+    change, best, total = np.empty(M), np.empty(M), np.empty(M)
     for b in range(n):
         E = _supported(p, b, entries)
         tried = _rows(entries, E, S)
+        change[:], best[:], total[:] = 0.0, 0.0, 0.0
+        for e in range(E):
+            f = entries[e]
+            for j in range(M):
+                change[j] += abs(p[b, f] * dq[b, f, j])
+            if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
+                _end_row(change, best, total)
         for j in range(M):
-            best = 0.0
-            total = 0.0
-            change = 0.0
-            for e in range(E):
-                f = entries[e]
-                change += abs(p[b, f] * dq[b, j, f])
-                if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
-                    if change > best:
-                        best = change
-                    total += change
-                    change = 0.0
-            out[b, j] = _progress_form(form, best, total, tried)
+            out[b, j] = _progress_form(form, best[j], total[j], tried)

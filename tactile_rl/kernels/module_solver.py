@@ -65,8 +65,8 @@ def solve_agents(
     p: np.ndarray,  # [n, S, A, S]
     d: np.ndarray,  # [n, S, A, S]
     counts: np.ndarray,  # [n, S, A, S]
-    r: np.ndarray,  # [n, T, S, A, S] tracked rewards (inSkills, then exSkills)
-    z: np.ndarray,  # [n, T, S, A, S] tracked terminations
+    r: np.ndarray,  # [n, S, A, S, T] tracked rewards (inSkills, then exSkills)
+    z: np.ndarray,  # [n, S, A, S, T] tracked terminations
     progress: np.ndarray,  # [n, k] the inSkills' intrinsic rewards
     allowed: np.ndarray,  # [M, A] bool, each module's action set
     start_policy: np.ndarray,  # [n, M, S] int64 (read when use_start)
@@ -94,12 +94,12 @@ def solve_agents(
     M = allowed.shape[0]
     P = n_primitives
     explorer, progressor = k, k + 1
-    n_tracked = r.shape[1]
+    n_tracked = r.shape[-1]
     SA = S * A
     entry_next = np.empty(SA * S, dtype=np.int64)
     row_start = np.empty(SA + 1, dtype=np.int64)
-    continuation = np.empty((M, SA * S))
-    R = np.empty((M, SA))
+    continuation = np.empty((SA * S, M))  # entry-major: written per entry
+    R = np.empty((SA, M))
     per_call = np.zeros(A)
     novelty = np.empty(S)
     lhs = np.empty((S, S))
@@ -108,6 +108,9 @@ def solve_agents(
     V = np.empty(S)
     Q = np.empty(SA)
     policy = np.empty(S, dtype=np.int64)
+    log_gamma = np.log(gamma) if gamma > 0.0 else 0.0
+    inverse_gamma = 1.0 / gamma if gamma > 0.0 else 0.0
+    inverse_rest = 1.0 / (1.0 - gamma)  # gamma < 1 (AgentConfig checks it)
     for b in range(n):
         # The supported entries, row by row, and each module's terms on them.
         for s2 in range(S):
@@ -131,28 +134,31 @@ def solve_agents(
                     if pv <= 0.0:
                         continue
                     dv = d[b, s, a, s2]
-                    discount = gamma**dv
-                    delayed = gamma ** (dv - 1.0)
+                    if dv == 1.0:  # a primitive step: exact, and the commonest case
+                        discount, delayed = gamma, 1.0
+                    elif gamma > 0.0:  # one exp instead of two powers
+                        discount = np.exp(dv * log_gamma)
+                        delayed = discount * inverse_gamma
+                    else:
+                        discount, delayed = gamma**dv, gamma ** (dv - 1.0)
                     once = pv * delayed  # Eq. 9: gamma^(d - 1), paid at the end
                     step = pv * discount  # Eq. 8 without termination
                     for t in range(n_tracked):
                         m = t if t < k else t + 2
-                        R[m, sa] += once * r[b, t, s, a, s2]
-                        continuation[m, E] = step * (1.0 - z[b, t, s, a, s2])
-                    R[explorer, sa] += once * novelty[s2]
-                    continuation[explorer, E] = step
-                    if per_step:
-                        scale = dv if gamma == 1.0 else (1.0 - discount) / (1.0 - gamma)
-                    else:
-                        scale = delayed
-                    R[progressor, sa] += pv * scale * per_call[a]
-                    continuation[progressor, E] = step
+                        R[sa, m] += once * r[b, s, a, s2, t]
+                        continuation[E, m] = step * (1.0 - z[b, s, a, s2, t])
+                    R[sa, explorer] += once * novelty[s2]
+                    continuation[E, explorer] = step
+                    # The progressor's rate is paid per step: sum_{t<d} gamma^t.
+                    scale = (1.0 - discount) * inverse_rest if per_step else delayed
+                    R[sa, progressor] += pv * scale * per_call[a]
+                    continuation[E, progressor] = step
                     entry_next[E] = s2
                     E += 1
                 if optimism and a < P and row_start[sa] == E:
-                    R[explorer, sa] = 1.0  # an untried primitive: a step to a new state
+                    R[sa, explorer] = 1.0  # an untried primitive: a step to a new state
         row_start[SA] = E
-        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:, :E]))):
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:E]))):
             raise FloatingPointError("the module terms are not finite: the model's rewards, "
                                      "terminations or the progress hold non-finite values")
         # Policy iteration, module by module.
@@ -163,11 +169,11 @@ def solve_agents(
                 else:
                     best, choice = -np.inf, 0
                     for a in range(A):
-                        if allowed[m, a] and R[m, s * A + a] > best:
-                            best, choice = R[m, s * A + a], a
+                        if allowed[m, a] and R[s * A + a, m] > best:
+                            best, choice = R[s * A + a, m], a
                     policy[s] = choice
             for sa in range(SA):
-                Q[sa] = R[m, sa]
+                Q[sa] = R[sa, m]
             done = False
             count = 0
             while count < max_iterations:
@@ -175,14 +181,14 @@ def solve_agents(
                 for s in range(S):
                     lhs[s, s] = 1.0
                     sa = s * A + policy[s]
-                    rhs[s] = R[m, sa]
+                    rhs[s] = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
-                        lhs[s, entry_next[e]] -= continuation[m, e]
+                        lhs[s, entry_next[e]] -= continuation[e, m]
                 _solve_system(lhs, rhs, work, V)
                 for sa in range(SA):
-                    value = R[m, sa]
+                    value = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
-                        value += continuation[m, e] * V[entry_next[e]]
+                        value += continuation[e, m] * V[entry_next[e]]
                     Q[sa] = value
                 count += 1
                 stable = True

@@ -1,6 +1,7 @@
 """The model's per-sample updates (paper Eq. 1; DESIGN 2.3), in time order, one agent at a
 time. The arrays are the model's buffers as ``[n, S, A, S]`` (counts, p, d) and
-``[n, M, S, A, S]`` (r, z, dq); the samples are ``[n, N]`` (``[n, N, M]`` per module)."""
+``[n, S, A, S, M]`` (r, z, dq: transition-major); the samples are ``[n, N]`` (``[n, N, M]``
+per module)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ def apply_samples(
     """Apply every valid sample to the buffers, in place."""
     n, N = state.shape
     S = p.shape[1]
-    M = r.shape[1]
+    M = r.shape[-1]
     for b in range(n):
         for t in range(N):
             if not valid[b, t]:
@@ -45,13 +46,13 @@ def apply_samples(
                 d[b, s, a, s2] += w_d * (v_d - d[b, s, a, s2])
             for j in range(M):
                 # r_j, z_j: Eq. 1 from 0 for every observation, the first included.
-                r[b, j, s, a, s2] += w_r * (reward[b, t, j] - r[b, j, s, a, s2])
-                z[b, j, s, a, s2] += w_z * (termination[b, t, j] - z[b, j, s, a, s2])
+                r[b, s, a, s2, j] += w_r * (reward[b, t, j] - r[b, s, a, s2, j])
+                z[b, s, a, s2, j] += w_z * (termination[b, t, j] - z[b, s, a, s2, j])
                 # A tau_z ending: -w_f on r_j(s, a, s'') for every supported s''.
                 if failure[b, t, j]:
                     for x in range(S):
                         if row[x] > 0.0:
-                            r[b, j, s, a, x] -= w_f
+                            r[b, s, a, x, j] -= w_f
             # Pruning of the row that changed: entries with p < w_o leave the support.
             pruned = False
             for x in range(S):
@@ -63,9 +64,9 @@ def apply_samples(
                         row[x] = 0.0
                         d[b, s, a, x] = 0.0
                         for j in range(M):
-                            r[b, j, s, a, x] = 0.0
-                            z[b, j, s, a, x] = 0.0
-                            dq[b, j, s, a, x] = 0.0  # dq lives on the support only
+                            r[b, s, a, x, j] = 0.0
+                            z[b, s, a, x, j] = 0.0
+                            dq[b, s, a, x, j] = 0.0  # dq lives on the support only
                 total = row.sum()
                 for x in range(S):
                     row[x] /= total
