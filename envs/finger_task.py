@@ -10,9 +10,25 @@ The references come from the scripted movements (:mod:`envs.finger.scripted`), r
 every surface with the world's calibration repetitions and seed, so they are deterministic
 (and cacheable on disk): each recording's stream runs through its own streaming filter with the
 world's channels, and each class's reference is the mean spectrum of its movement windows.
-Free and tap pool all five surfaces (the mean of the five per-surface means, equal counts);
-slide has one reference per surface. Nearest means Euclidean distance in dB, as the inSkills
-are named by their nearest movement (:func:`envs.finger_world.nearest_movements`).
+Free and tap pool all five surfaces (the mean of the five per-surface means, equal counts) of
+the calibration recordings; slide has one reference per surface, from a separate recording
+of slides performed with the finger's own primitives (:func:`slide_recordings`: from the
+scripted slide's pad-contact start pose, one extend or extend+pull primitive). Nearest means
+Euclidean distance in dB, as the inSkills are named by their nearest movement
+(:func:`envs.finger_world.nearest_movements`).
+
+Why the slides are the primitives' own (measured with ``python -m
+trainers.experiments.reward_accuracy``, random primitives labelled by what the physics did,
+:mod:`envs.finger.contact_labels`): the scripted recorder's slide is a steady ~13 mm/s ramp,
+while a primitive's pad slide sticks, then speeds up to ~80 mm/s with contact chatter (its
+pad load's > 30 Hz content is ~200x the ramp's), a broadband spectrum nearer the tap. With
+the ramp slides as references (200 random episodes of 20 primitives per surface) 6 % of true
+pad slides, averaged over the surfaces, were classified as their surface's slide (72-90 % as
+tap), and the quiet paper slide took 9-14 % of free and ~43 % of press windows (a 24 % reward
+rate on paper by chance; 6 % of no-slide windows rewarded over the surfaces). With the
+primitive slides: 40 % of pad slides (22-53 %), 1 % of no-slide windows rewarded, and 76 % of
+the rewarded windows are slides of the pad or tip (36 % before). The calibration recordings
+(channels, Figs. 6, 7, 11, the skill sets) keep the ramp slide.
 
 :class:`SurfaceClassificationWorld` is the task's world: a :class:`~envs.finger_world.FingerWorld`
 whose steps carry that reward. When the exSkill ends on a correct classification, the engine
@@ -27,9 +43,9 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from envs.finger.scripted import Recording, record_scripted
+from envs.finger.scripted import MOVEMENTS, Recording, SlideKind, record_scripted
 from envs.finger.surfaces import SURFACES
-from envs.finger_observer import reference_spectra
+from envs.finger_observer import reference_spectra, stream_spectra
 from envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
 from tactile_rl.agent.world import Observation
 from tactile_rl.transforms.spectrum import SpectrumConfig
@@ -51,21 +67,43 @@ def scripted_recordings(repetitions: int = 20, seed: int = 0,
             for name in SURFACES}
 
 
-def surface_references(recordings: dict[str, Recording], config: SpectrumConfig) -> Tensor:
+def slide_recordings(repetitions: int = 20, seed: int = 0, cache_dir: Path | None = None,
+                     slide: SlideKind = "primitive") -> dict[str, Recording]:
+    """Slides alone on every surface, made by ``slide`` (:class:`~envs.finger.scripted.
+    ScriptedRecorder`; default: the finger's own extend primitives), cached in ``cache_dir``."""
+    return {name: record_scripted(name, repetitions, seed=seed, cache_dir=cache_dir,
+                                  movements=("slide",), slide=slide)
+            for name in SURFACES}
+
+
+def _check_surfaces(recordings: dict[str, Recording], what: str) -> None:
+    missing = [name for name in SURFACES if name not in recordings]
+    if missing:
+        raise ValueError(f"the references need {what} of every surface; missing "
+                         f"{', '.join(missing)}")
+
+
+def surface_references(recordings: dict[str, Recording], config: SpectrumConfig,
+                       slides: dict[str, Recording] | None = None) -> Tensor:
     """``[7, D]`` float64: the reference spectrum of each class in ``CLASSES``.
 
     Args:
         recordings: a scripted recording of every surface (:func:`scripted_recordings`).
         config: the spectrum the world computes (its channels, dB, flattened).
+        slides: recordings whose slide windows give the slide references instead
+            (:func:`slide_recordings`); None: the slides of ``recordings``.
     """
-    missing = [name for name in SURFACES if name not in recordings]
-    if missing:
-        raise ValueError(f"the references need a recording of every surface; missing "
-                         f"{', '.join(missing)}")
+    _check_surfaces(recordings, "a recording")
     per_surface = torch.stack([reference_spectra(recordings[name], config)
                                for name in SURFACES])  # [surfaces, movements, D]
     free, tap = per_surface[:, 0].mean(0), per_surface[:, 1].mean(0)
-    return torch.cat([free[None], tap[None], per_surface[:, 2]])
+    slide = per_surface[:, 2]
+    if slides is not None:
+        _check_surfaces(slides, "a slide recording")
+        label = MOVEMENTS.index("slide")
+        slide = torch.stack([stream_spectra(slides[name], config)[
+            torch.from_numpy(slides[name].label == label)].mean(0) for name in SURFACES])
+    return torch.cat([free[None], tap[None], slide])
 
 
 def nearest_class(spectra: Tensor, references: Tensor) -> Tensor:
@@ -84,11 +122,15 @@ class SurfaceClassificationWorld:
             from ``cache_dir``, with the config's calibration repetitions and seed); the one
             of the platform's surface also calibrates the world's channels.
         cache_dir: folder of cached recordings (None: record in memory).
+        slides: the recordings whose slides give the slide references (default:
+            :func:`slide_recordings` with the config's calibration repetitions and seed; pass
+            ``recordings`` itself for the ramp slides of the scripted recordings).
     """
 
     def __init__(self, config: FingerWorldConfig, seed: int = 0,
                  recordings: dict[str, Recording] | None = None,
-                 cache_dir: Path | None = None) -> None:
+                 cache_dir: Path | None = None,
+                 slides: dict[str, Recording] | None = None) -> None:
         if recordings is None:
             recordings = scripted_recordings(config.calibration_repetitions,
                                              config.calibration_seed, cache_dir)
@@ -98,7 +140,10 @@ class SurfaceClassificationWorld:
         self.n_primitives = self.world.n_primitives
         self.channels = self.world.channels
         self.num_features = self.world.num_features
-        self.references = surface_references(recordings, self.world.spectrum_config)
+        if slides is None:
+            slides = slide_recordings(config.calibration_repetitions, config.calibration_seed,
+                                      cache_dir)
+        self.references = surface_references(recordings, self.world.spectrum_config, slides)
         self.target = slide_class(config.surface)
 
     def reset(self) -> Observation:

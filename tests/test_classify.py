@@ -22,6 +22,7 @@ from envs.finger_task import (
     nearest_class,
     scripted_recordings,
     slide_class,
+    slide_recordings,
     surface_references,
 )
 from envs.finger_world import FingerWorldConfig
@@ -75,6 +76,32 @@ def test_a_new_slide_recording_is_that_surfaces_slide_and_free_and_tap_are_not(s
     for movement, expected in (("slide", slide_class(surface)), ("free", 0), ("tap", 1)):
         windows = held_out.label == MOVEMENTS.index(movement)
         assert (predicted[windows] == expected).all(), (movement, predicted[windows])
+
+
+@pytest.mark.parametrize("surface", list(SURFACES))
+def test_the_task_references_know_a_primitive_slide_from_the_ramp_slide(surface, cache):
+    # The task's slide references are slides made by the finger's own extend primitives: a
+    # new one (another seed) is that surface's slide; the scripted free and tap are still free
+    # and tap; the recorder's steady ramp slide, quieter than any primitive slide, is not a
+    # slide of any surface (and with the ramp references, a primitive slide is a tap).
+    recordings = scripted_recordings(REPETITIONS, 0, cache)
+    slides = slide_recordings(REPETITIONS, 0, cache)
+    config = SpectrumConfig(channels=(8, 9, 10), log=True, flatten=True)
+    references = surface_references(recordings, config, slides)
+    ramp = surface_references(recordings, config)
+    assert torch.equal(references[:2], ramp[:2]) and not torch.equal(references, ramp)
+    assert torch.equal(ramp, surface_references(recordings, config, recordings))
+    held_out = record_scripted(surface, 2, seed=11, slide="primitive")
+    steady = record_scripted(surface, 2, seed=11)
+    slide = MOVEMENTS.index("slide")
+    predicted = nearest_class(stream_spectra(held_out, config), references).numpy()
+    for movement, expected in (("slide", slide_class(surface)), ("free", 0), ("tap", 1)):
+        windows = held_out.label == MOVEMENTS.index(movement)
+        assert (predicted[windows] == expected).all(), (movement, predicted[windows])
+    on_ramp = nearest_class(stream_spectra(steady, config), references).numpy()
+    assert not np.isin(on_ramp[steady.label == slide], range(2, 7)).any()
+    with_ramp = nearest_class(stream_spectra(held_out, config), ramp).numpy()
+    assert (with_ramp[held_out.label == slide] == 1).all()
 
 
 def test_the_task_world_pays_for_the_target_slide_only(cache):

@@ -13,6 +13,14 @@ at a jittered start pose, a lead-in window, then the labelled movement window:
   (the finger's kinematics speed the pad up as it extends), giving a steady ~16 mm/s pad
   slide at ~1 N.
 
+The recorder can instead perform the slide with the finger's own primitives (``slide=
+"primitive"``): from the same pad-contact start pose and a still lead-in window, one extend or
+extend+pull primitive (:data:`envs.finger.simulation.PRIMITIVES`, with its anti-windup, ramps
+and window) is the movement window. That is a slide as the agent's steps make it: the pad
+sticks, then slides, speeding up (median ~19 mm/s, up to ~80 mm/s) with contact chatter,
+where the ramp slide is steady; the classification task takes its slide references from it
+(:mod:`envs.finger_task`).
+
 Every window of the stream is kept (labels: -1 for home/positioning/lead-in windows), so a
 streaming filter (the 0.5 Hz high-pass of ``SpectrumTransform``) sees the signal as it would
 on the platform. The recorder's output also serves as calibration for channel selection and
@@ -24,18 +32,31 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from envs.finger.physics import PhysicsTrace
-from envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerConfig, FingerSimulation
+from envs.finger.simulation import (
+    PRIMITIVE_NAMES,
+    STEPS_PER_SAMPLE,
+    WINDOW_SAMPLES,
+    FingerConfig,
+    FingerSimulation,
+)
 
 MOVEMENTS: tuple[str, ...] = ("free", "tap", "slide")
 """The scripted movement kinds; a movement window's label is its index here."""
 CACHE_VERSION = 1
 """Bump when the recorder or the simulation changes what it records."""
 _WINDOW_STEPS = WINDOW_SAMPLES * STEPS_PER_SAMPLE  # 375 physics steps
+SlideKind = Literal["ramp", "primitive"]
+"""How the recorder slides: its own decelerating ramp, or one of the finger's primitives."""
+SLIDE_PRIMITIVES: tuple[int, ...] = (PRIMITIVE_NAMES.index("extend"),
+                                     PRIMITIVE_NAMES.index("extend+pull"))
+"""The primitives a ``slide="primitive"`` repetition draws from (from the pad-contact start
+pose both slide the pad towards the palm)."""
 
 
 @dataclass(frozen=True)
@@ -125,9 +146,15 @@ class ScriptedRecorder:
     Args:
         config: the finger (its ``surface`` is the one recorded on).
         seed: seed of the pose jitter and of the sensor noise.
+        slide: ``"ramp"``, the recorder's steady slide, or ``"primitive"``, one extend or
+            extend+pull primitive of the finger.
     """
 
-    def __init__(self, config: FingerConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, config: FingerConfig | None = None, seed: int = 0,
+                 slide: SlideKind = "ramp") -> None:
+        if slide not in ("ramp", "primitive"):
+            raise ValueError(f"slide must be 'ramp' or 'primitive', got {slide!r}")
+        self.slide: SlideKind = slide
         self.config = config if config is not None else FingerConfig()
         self.sim = FingerSimulation(self.config, seed=seed)
         self.rng = np.random.default_rng([seed, 7])
@@ -151,6 +178,10 @@ class ScriptedRecorder:
         else:
             start = sim.position(rng.uniform(0.71, 0.73), rng.uniform(0.15, 0.25))
         lead += [start[:, :WINDOW_SAMPLES], start[:, WINDOW_SAMPLES:]]
+        if kind == "slide" and self.slide == "primitive":
+            lead.append(sim.run_segments([self._hold(_WINDOW_STEPS)]))
+            _, _, movement = sim.step(int(rng.choice(SLIDE_PRIMITIVES)))
+            return lead, movement
         target = sim.anti_windup()
         tension = sim.physics.tension_n
         if kind == "slide":
@@ -205,7 +236,8 @@ class ScriptedRecorder:
 
 
 def record_scripted(surface: str, repetitions: int = 50, seed: int = 0,
-                    cache_dir: Path | None = None) -> Recording:
+                    cache_dir: Path | None = None, movements: tuple[str, ...] = MOVEMENTS,
+                    slide: SlideKind = "ramp") -> Recording:
     """Record (or load from ``cache_dir``) the scripted movements on ``surface``.
 
     Args:
@@ -213,13 +245,18 @@ def record_scripted(surface: str, repetitions: int = 50, seed: int = 0,
         repetitions: repetitions of each movement.
         seed: seed of the recording.
         cache_dir: folder for cached recordings (``None``: no caching).
+        movements: the movements recorded (interleaved in this order).
+        slide: how the recorder slides (:class:`ScriptedRecorder`).
     """
     config = FingerConfig(surface=surface)
-    key = hashlib.sha1(repr((CACHE_VERSION, config, repetitions, seed)).encode()).hexdigest()
+    identity: tuple[object, ...] = (CACHE_VERSION, config, repetitions, seed)
+    if (movements, slide) != (MOVEMENTS, "ramp"):  # the default keeps its earlier key
+        identity += (movements, slide)
+    key = hashlib.sha1(repr(identity).encode()).hexdigest()
     path = None if cache_dir is None else Path(cache_dir) / f"{surface}-{key[:12]}.npz"
     if path is not None and path.exists():
         return Recording.load(path)
-    recording = ScriptedRecorder(config, seed=seed).record(repetitions)
+    recording = ScriptedRecorder(config, seed=seed, slide=slide).record(repetitions, movements)
     if path is not None:
         recording.save(path)
     return recording

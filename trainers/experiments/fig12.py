@@ -36,7 +36,7 @@ from typing import Any
 import torch
 
 from envs.finger.surfaces import SURFACES
-from envs.finger_task import CLASSES, nearest_class, scripted_recordings
+from envs.finger_task import CLASSES, nearest_class, scripted_recordings, slide_recordings
 from envs.finger_world import surface_name
 from tactile_rl.agent import TASK
 from trainers.checkpoint import load_checkpoint
@@ -184,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
     if cache is not None:  # record the references once, before the workers load them
         for n in sorted({s["calibration_repetitions"] for s in skills.values()}):
             scripted_recordings(n, 0, cache)
+            slide_recordings(n, 0, cache)
     # Every agent on a surface classifies against the same references: those of the skill
     # set's calibration (the released sets: 20 repetitions, the finger's default).
     jobs: list[Job] = [
