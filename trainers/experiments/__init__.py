@@ -35,4 +35,7 @@ def map_jobs(function: Callable[[Job], Result], jobs: Sequence[Job],
         return [function(job) for job in jobs]
     with multiprocessing.get_context("spawn").Pool(
             workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
-        return pool.map(function, jobs, chunksize=1)
+        results = pool.map(function, jobs, chunksize=1)
+        pool.close()  # let the workers exit on their own before the pool is torn down
+        pool.join()
+    return results
