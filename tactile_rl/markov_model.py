@@ -7,9 +7,9 @@ columns of the same action axis.
 
 All state lives in float64 buffers so that ``state_dict`` saves it. Every buffer may carry
 leading agent dimensions (``batch_shape``): N independent agents share one module and are
-updated together. The per-sample update runs on NumPy views of the buffers (the buffers are
-CPU tensors, so the views write through); it is sequential in time, as Eq. 1 requires, and
-vectorised over agents.
+updated together. The updates run as compiled loops (:mod:`tactile_rl.kernels`) on NumPy
+views of the buffers (the buffers are CPU tensors, so the views write through), one agent at
+a time and, as Eq. 1 requires, sequential in time.
 """
 
 from __future__ import annotations
@@ -243,10 +243,8 @@ class AugmentedMarkovModel(nn.Module):
         ``sum``: Eq. 10 as printed, the sum over all (s, a, s');
         ``mean``: the sum divided by the number of supported (s, a).
         """
-        return self._progress(form or self.config.progress)
-
-    def _progress(self, form: str) -> Tensor:
         p = self._flat("p")
         out = np.empty((p.shape[0], self.n_modules))
-        kernel.progress(p, self._flat("dq"), self.n_states, self._form_code(form), out)
+        kernel.progress(p, self._flat("dq"), self.n_states,
+                        self._form_code(form or self.config.progress), out)
         return torch.from_numpy(out).reshape(*self.batch_shape, self.n_modules)

@@ -32,15 +32,13 @@ def update_long_term_reward(p: np.ndarray, r: np.ndarray, q: np.ndarray, dq: np.
                             out: np.ndarray) -> None:  # pragma: no cover - compiled
     """On the support: ``q_j <- (1 - w_q) q_j + w_q r_j`` and ``dq_j = q_new - q_old``, in
     place (outside the support q and dq are left as they are: dq is 0 there); then each
-    module's progress into ``out`` as :func:`progress` computes it."""
+    module's progress into ``out`` as :func:`progress` computes it, agent by agent while its
+    entries are still in the cache."""
     n, F, M = r.shape
-    S = n_states
     entries = np.empty(F, dtype=np.int64)
     change, best, total = np.empty(M), np.empty(M), np.empty(M)
     for b in range(n):
         E = _supported(p, b, entries)
-        tried = _rows(entries, E, S)
-        change[:], best[:], total[:] = 0.0, 0.0, 0.0
         for e in range(E):
             f = entries[e]
             for j in range(M):
@@ -48,43 +46,7 @@ def update_long_term_reward(p: np.ndarray, r: np.ndarray, q: np.ndarray, dq: np.
                 new = (1.0 - w_q) * old + w_q * r[b, f, j]
                 q[b, f, j] = new
                 dq[b, f, j] = new - old
-                change[j] += abs(p[b, f] * (new - old))
-            if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
-                _end_row(change, best, total)
-        for j in range(M):
-            out[b, j] = _progress_form(form, best[j], total[j], tried)
-
-
-@njit(cache=True)
-def _end_row(change: np.ndarray, best: np.ndarray,
-             total: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Fold one (s, a) row's per-module change into the running max and sum; reset it."""
-    for j in range(change.shape[0]):
-        if change[j] > best[j]:
-            best[j] = change[j]
-        total[j] += change[j]
-        change[j] = 0.0
-
-
-@njit(cache=True)
-def _rows(entries: np.ndarray, E: int, S: int) -> int:  # pragma: no cover - compiled
-    """How many (s, a) rows the ``E`` sorted supported entries cover."""
-    tried, last = 0, -1
-    for e in range(E):
-        if entries[e] // S != last:
-            last = entries[e] // S
-            tried += 1
-    return tried
-
-
-@njit(cache=True)
-def _progress_form(form: int, best: float, total: float,
-                   tried: int) -> float:  # pragma: no cover - compiled
-    if form == 0:
-        return best
-    if form == 1:
-        return total
-    return total / max(tried, 1)
+        _agent_progress(p, dq, b, entries, E, n_states, form, change, best, total, out)
 
 
 @njit(cache=True)
@@ -96,18 +58,38 @@ def progress(p: np.ndarray, dq: np.ndarray, n_states: int, form: int,
     largest c; 1 (sum, Eq. 10): the sum of all c; 2 (mean): the sum over the supported (s, a).
     """
     n, F, M = dq.shape
-    S = n_states
     entries = np.empty(F, dtype=np.int64)
     change, best, total = np.empty(M), np.empty(M), np.empty(M)
     for b in range(n):
         E = _supported(p, b, entries)
-        tried = _rows(entries, E, S)
-        change[:], best[:], total[:] = 0.0, 0.0, 0.0
-        for e in range(E):
-            f = entries[e]
-            for j in range(M):
-                change[j] += abs(p[b, f] * dq[b, f, j])
-            if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
-                _end_row(change, best, total)
+        _agent_progress(p, dq, b, entries, E, n_states, form, change, best, total, out)
+
+
+@njit(cache=True)
+def _agent_progress(p: np.ndarray, dq: np.ndarray, b: int, entries: np.ndarray, E: int,
+                    S: int, form: int, change: np.ndarray, best: np.ndarray,
+                    total: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Agent ``b``'s progress of every module into ``out[b]``, from its ``E`` sorted supported
+    entries (``change``, ``best``, ``total``: scratch of one value per module)."""
+    M = dq.shape[-1]
+    change[:], best[:], total[:] = 0.0, 0.0, 0.0
+    tried, last = 0, -1  # supported (s, a) rows
+    for e in range(E):
+        f = entries[e]
+        if f // S != last:
+            last = f // S
+            tried += 1
         for j in range(M):
-            out[b, j] = _progress_form(form, best[j], total[j], tried)
+            change[j] += abs(p[b, f] * dq[b, f, j])
+        if e + 1 == E or entries[e + 1] // S != f // S:  # the row (s, a) ends
+            for j in range(M):
+                best[j] = max(best[j], change[j])
+                total[j] += change[j]
+                change[j] = 0.0
+    for j in range(M):
+        if form == 0:
+            out[b, j] = best[j]
+        elif form == 1:
+            out[b, j] = total[j]
+        else:
+            out[b, j] = total[j] / max(tried, 1)

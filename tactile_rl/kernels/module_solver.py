@@ -19,41 +19,38 @@ from numba import njit
 
 
 @njit(cache=True)
-def _solve_system(lhs: np.ndarray, rhs: np.ndarray, work: np.ndarray,
-                  x: np.ndarray) -> None:  # pragma: no cover - compiled
-    """``lhs x = rhs`` by Gaussian elimination with partial pivoting (``work`` is
-    overwritten).
+def _solve_system(system: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Solve the augmented system ``system = [lhs | rhs]`` (``[S, S + 1]``, overwritten) into
+    ``x`` by Gaussian elimination with partial pivoting.
 
     The systems are ``I - T_pi`` whose rows sum T to at most gamma < 1 (p sums to 1 per row,
     d >= 1, 0 <= z <= 1): strictly diagonally dominant, so never singular. A zero pivot or a
     non-finite solution therefore means non-finite values in the model, and is an error.
     """
-    S = rhs.shape[0]
-    work[:, :S] = lhs
-    work[:, S] = rhs
+    S = x.shape[0]
     singular = False
     for col in range(S):
         pivot = col
         for row in range(col + 1, S):
-            if abs(work[row, col]) > abs(work[pivot, col]):
+            if abs(system[row, col]) > abs(system[pivot, col]):
                 pivot = row
-        if work[pivot, col] == 0.0:
+        if system[pivot, col] == 0.0:
             singular = True
             break
         if pivot != col:
             for c in range(col, S + 1):
-                work[col, c], work[pivot, c] = work[pivot, c], work[col, c]
+                system[col, c], system[pivot, c] = system[pivot, c], system[col, c]
         for row in range(col + 1, S):
-            factor = work[row, col] / work[col, col]
+            factor = system[row, col] / system[col, col]
             if factor != 0.0:
                 for c in range(col, S + 1):
-                    work[row, c] -= factor * work[col, c]
+                    system[row, c] -= factor * system[col, c]
     if not singular:
         for row in range(S - 1, -1, -1):
-            value = work[row, S]
+            value = system[row, S]
             for c in range(row + 1, S):
-                value -= work[row, c] * x[c]
-            x[row] = value / work[row, row]
+                value -= system[row, c] * x[c]
+            x[row] = value / system[row, row]
         if np.all(np.isfinite(x)):
             return
     raise FloatingPointError("policy evaluation met a singular or non-finite system: the "
@@ -102,9 +99,7 @@ def solve_agents(
     R = np.empty((SA, M))
     per_call = np.zeros(A)
     novelty = np.empty(S)
-    lhs = np.empty((S, S))
-    rhs = np.empty(S)
-    work = np.empty((S, S + 1))
+    system = np.empty((S, S + 1))  # [I - T_pi | R_pi]
     V = np.empty(S)
     Q = np.empty(SA)
     policy = np.empty(S, dtype=np.int64)
@@ -177,14 +172,14 @@ def solve_agents(
             done = False
             count = 0
             while count < max_iterations:
-                lhs[:, :] = 0.0
+                system[:, :] = 0.0
                 for s in range(S):
-                    lhs[s, s] = 1.0
+                    system[s, s] = 1.0
                     sa = s * A + policy[s]
-                    rhs[s] = R[sa, m]
+                    system[s, S] = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
-                        lhs[s, entry_next[e]] -= continuation[e, m]
-                _solve_system(lhs, rhs, work, V)
+                        system[s, entry_next[e]] -= continuation[e, m]
+                _solve_system(system, V)
                 for sa in range(SA):
                     value = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
