@@ -6,10 +6,11 @@ reverse effect with probability ``p_reverse`` and no effect with probability ``p
 the ends reflect. The ``sensor`` reading (the abstractor's input) is the state, replaced
 with probability ``p_sensor_noise`` by a state drawn uniformly from all n.
 
-Two paths give the same trajectories for the same seed: :class:`ChainWalkEnv` (a TorchRL
-``EnvBase``, batched over N independent agents) and the plain-torch functions
-:func:`chain_walk_reset` and :func:`chain_walk_step`, which the agent's inner loop calls
-directly (a TorchRL ``step`` costs ~370 us whatever the batch; DESIGN 4).
+The dynamics are written once, :func:`chain_walk_step`, a pure function on batched arrays.
+:class:`ChainWalk` is B walks as the engine steps them (each walk draws from its own stream,
+so it follows the same trajectory whatever the batch around it), and :class:`ChainWalkEnv`,
+the TorchRL ``EnvBase``, steps a :class:`ChainWalk`: a TorchRL user sees exactly what the
+agent trains on.
 """
 
 from __future__ import annotations
@@ -18,12 +19,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from tactile_rl.agent.streams import UniformStreams, pick
+from tactile_rl.agent.world import WorldStep
 from tactile_rl.config import check_unit_interval
 
 LEFT, RIGHT = 0, 1
@@ -69,49 +73,84 @@ class ChainWalkConfig:
             raise ValueError(f"goal_states must lie in [0, {self.n_states}), got {bad}")
 
 
-def _sensor(state: Tensor, config: ChainWalkConfig, generator: torch.Generator) -> Tensor:
-    """The abstractor's input: the state, or with p_sensor_noise a uniform random state."""
-    noisy = torch.rand(state.shape, generator=generator) < config.p_sensor_noise
-    random_state = torch.randint(config.n_states, state.shape, generator=generator)
-    return torch.where(noisy, random_state, state)
-
-
-def chain_walk_reset(batch_shape: Sequence[int], config: ChainWalkConfig,
-                     generator: torch.Generator) -> tuple[Tensor, Tensor]:
-    """Plain-torch reset: ``(state, sensor)``, both long of shape ``batch_shape``."""
-    state = torch.full(tuple(batch_shape), config.start_state, dtype=torch.long)
-    return state, _sensor(state, config, generator)
-
-
-def chain_walk_step(state: Tensor, action: Tensor, config: ChainWalkConfig,
-                    generator: torch.Generator) -> tuple[Tensor, Tensor, Tensor]:
-    """Plain-torch batched step.
+def chain_walk_step(state: np.ndarray, action: np.ndarray, draws: np.ndarray,
+                    config: ChainWalkConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One primitive per walk: the chain's dynamics (section 3.1.1).
 
     Args:
-        state, action: long tensors of the same shape (action 0 = left, 1 = right).
+        state, action: int64 ``[B]`` (action 0 = left, 1 = right).
+        draws: ``[3, B]`` uniforms in [0, 1): the move, whether the sensor is noisy, and the
+            noisy reading.
 
     Returns:
-        ``(next_state, sensor, reward)``; reward is float, 1 on arriving in a goal state.
+        ``(next_state, sensor, reward)``, each ``[B]``; reward 1.0 on arriving in a goal state.
     """
-    draw = torch.rand(state.shape, generator=generator)
-    move = torch.where(action == RIGHT, 1, -1)
-    move = torch.where(draw < config.p_reverse, -move, move)
-    stay = (draw >= config.p_reverse) & (draw < config.p_reverse + config.p_stay)
-    move = torch.where(stay, 0, move)
-    next_state = (state + move).clamp(0, config.n_states - 1)
-    sensor = _sensor(next_state, config, generator)
-    goal = torch.tensor(config.goal_states, dtype=torch.long)
-    reward = torch.isin(next_state, goal).to(torch.float32)
-    return next_state, sensor, reward
+    move = np.where(action == RIGHT, 1, -1)
+    move = np.where(draws[0] < config.p_reverse, -move, move)
+    stay = (draws[0] >= config.p_reverse) & (draws[0] < config.p_reverse + config.p_stay)
+    move = np.where(stay, 0, move)
+    next_state = np.clip(state + move, 0, config.n_states - 1)
+    noisy = draws[1] < config.p_sensor_noise
+    sensor = np.where(noisy, pick(draws[2], np.full(state.shape, config.n_states)), next_state)
+    goal = np.zeros(config.n_states, dtype=bool)
+    goal[list(config.goal_states)] = True
+    return next_state, sensor, goal[next_state].astype(np.float64)
+
+
+class ChainWalk:
+    """``len(seeds)`` chain walks stepped together (the engine's world, DESIGN 2.10).
+
+    Observations: ``state`` (the true state) and ``sensor`` (the noisy reading), long
+    ``[B]``. A reset puts walks at the start state, where the reading is the state itself.
+    """
+
+    n_primitives = 2
+
+    def __init__(self, config: ChainWalkConfig | None = None, seeds: Sequence[int] = (0,)) -> None:
+        self.config = config if config is not None else ChainWalkConfig()
+        self.n_states = self.config.n_states
+        self.streams = UniformStreams(seeds)
+        self.batch_size = len(seeds)
+        self.state = np.full(self.batch_size, self.config.start_state, dtype=np.int64)
+        self._all = np.arange(self.batch_size)
+
+    def reset(self, rows: np.ndarray) -> WorldStep:
+        """Put walks ``rows`` back at the start state."""
+        self.state[rows] = self.config.start_state
+        state = self.state[rows].copy()
+        reading = torch.from_numpy(state)
+        return WorldStep(state, {"state": reading, "sensor": reading}, np.zeros(len(state)))
+
+    def step(self, action: np.ndarray) -> WorldStep:
+        """Apply one primitive per walk (``[B]``, 0 left, 1 right)."""
+        draws = np.stack([self.streams.take(self._all) for _ in range(3)])
+        self.state, sensor, reward = chain_walk_step(self.state, np.asarray(action), draws,
+                                                     self.config)
+        return WorldStep(self.state.copy(), {"state": torch.from_numpy(self.state.copy()),
+                                             "sensor": torch.from_numpy(sensor)}, reward)
+
+    def state_dict(self) -> dict[str, Any]:
+        streams = self.streams.state_dict()
+        return {"generators": streams["generators"],
+                "buffer": torch.from_numpy(streams["buffer"]),
+                "position": torch.from_numpy(streams["position"]),
+                "state": torch.from_numpy(self.state.copy())}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.streams.load_state_dict({"generators": state["generators"],
+                                      "buffer": state["buffer"].numpy(),
+                                      "position": state["position"].numpy()})
+        self.state[...] = state["state"].numpy()
 
 
 class ChainWalkEnv(EnvBase):
-    """The chain walk as a TorchRL environment with ``batch_size=[N]`` independent agents.
+    """The chain walk as a TorchRL environment with ``batch_size=[N]`` independent walks.
 
     Keys: ``state`` and ``sensor`` (long), ``reward`` ([*B, 1] float, the external reward),
     and ``done``/``terminated``/``truncated`` (always False: episodes are cut by the agent's
-    tau_e). The state travels in the tensordict; the env holds only its own
-    ``torch.Generator``, whose state ``state_dict`` saves.
+    tau_e). The state travels in the tensordict; each step calls :func:`chain_walk_step`
+    through a :class:`ChainWalk` whose walk i draws from a stream seeded ``seed + i``, whose
+    state ``state_dict`` saves.
 
     Examples:
         >>> env = ChainWalkEnv(batch_size=[2], seed=0)
@@ -131,7 +170,8 @@ class ChainWalkEnv(EnvBase):
     ) -> None:
         super().__init__(device=device, batch_size=torch.Size(batch_size))
         self.config = config if config is not None else ChainWalkConfig()
-        self.generator = torch.Generator()
+        self.n_walks = int(np.prod(tuple(self.batch_size), dtype=np.int64))
+        self.walks = ChainWalk(self.config, range(self.n_walks))
         self._make_spec()
         if seed is not None:
             self.set_seed(seed)
@@ -153,32 +193,33 @@ class ChainWalkEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         if seed is None:
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
-        self.generator.manual_seed(int(seed))
+        self.walks = ChainWalk(self.config, [int(seed) + i for i in range(self.n_walks)])
 
     def _done_flags(self) -> dict[str, Tensor]:
         flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool)
         return {"done": flag, "terminated": flag.clone(), "truncated": flag.clone()}
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
-        # Every agent draws its reset; on a partial reset (a `_reset` mask) TorchRL keeps the
-        # unmasked agents' entries of the input, so the draws stay the same either way.
-        state, sensor = chain_walk_reset(self.batch_size, self.config, self.generator)
-        return TensorDict({"state": state, "sensor": sensor, **self._done_flags()},
+        # On a partial reset (a `_reset` mask) TorchRL keeps the unmasked walks' entries.
+        self.walks.reset(np.arange(self.n_walks))
+        state = torch.from_numpy(self.walks.state.copy()).reshape(self.batch_size)
+        return TensorDict({"state": state, "sensor": state.clone(), **self._done_flags()},
                           batch_size=self.batch_size, device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        # The tensordict carries the state: the env itself holds only its generator.
-        state = tensordict.get("state").reshape(self.batch_size)
-        action = tensordict.get("action").reshape(self.batch_size)
-        next_state, sensor, reward = chain_walk_step(state, action, self.config, self.generator)
+        # The tensordict carries the state: the walks take it from there.
+        self.walks.state[...] = tensordict.get("state").reshape(-1).numpy()
+        step = self.walks.step(tensordict.get("action").reshape(-1).numpy())
+        reward = torch.from_numpy(step.reward).to(torch.float32)
         return TensorDict(
-            {"state": next_state, "sensor": sensor, "reward": reward.unsqueeze(-1),
-             **self._done_flags()},
+            {"state": step.observation["state"].reshape(self.batch_size),
+             "sensor": step.observation["sensor"].reshape(self.batch_size),
+             "reward": reward.reshape(*self.batch_size, 1), **self._done_flags()},
             batch_size=self.batch_size, device=self.device)
 
-    # The generator's state is in no state_dict by itself (DESIGN 5): carry it as extra state.
+    # The streams' state is in no state_dict by itself (DESIGN 5): carry it as extra state.
     def get_extra_state(self) -> dict[str, Any]:
-        return {"generator": self.generator.get_state()}
+        return self.walks.state_dict()
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
-        self.generator.set_state(state["generator"])
+        self.walks.load_state_dict(state)

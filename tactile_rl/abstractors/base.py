@@ -55,6 +55,11 @@ class Abstractor(nn.Module, ABC):
     def centres(self) -> Tensor:
         """A description of each cluster for plots: its centre, or the region's bounds."""
 
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """The agent dimensions of the learned state: ``()`` for one agent's abstractor."""
+        return ()
+
     def get_extra_state(self) -> dict[str, Any]:
         return {"kind": self.kind, "num_clusters": self.num_clusters}
 

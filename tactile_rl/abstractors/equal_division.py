@@ -39,6 +39,10 @@ class EqualDivision(Abstractor):
         self.register_buffer("high", torch.zeros(shape, dtype=torch.float64))
         self.register_buffer("seen", torch.zeros(shape, dtype=torch.bool))
 
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(self.low.shape)
+
     def forward(self, x: Tensor) -> Tensor:
         """``x`` of shape ``[*B]`` or ``[*B, N]`` (then the range broadcasts over N)."""
         if x.dim() == 0 and self.low.dim() == 0:  # one reading in the agent's inner loop

@@ -1,13 +1,17 @@
 """The curious agent: abstractor, augmented Markov model and modules (paper section 2.1).
 
-At every episode end it updates, in order, the model (with the episode's samples), the
-abstractor (with the episode's observations) and then LSPI for every module on the model.
-All learned state lives in buffers (and the decision generator's state in extra state), so a
-``state_dict`` continues a run bit-exactly.
+One agent class over a batch axis: ``B = len(seeds)`` independent agents with one layout, a
+single agent being B = 1. Agent b's model, abstractor state, Q-values and policies are row b
+of batched buffers and its decisions come from its own random stream, so its episodes do not
+depend on the batch around it (tested). At every episode end it updates, in order, the model
+(with the episode's samples, Eq. 1), the abstractor (with the episode's observations) and then
+LSPI for every module of every agent. All learned state lives in buffers and the streams'
+state in extra state, so a ``state_dict`` continues a run bit-exactly.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +24,7 @@ from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.engine import EpisodeRecord, EpisodeRunner
 from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.agent.solve import solve_modules
+from tactile_rl.agent.streams import UniformStreams
 from tactile_rl.agent.world import World
 from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
@@ -41,114 +46,134 @@ def top_module(layout: ModuleLayout, config: AgentConfig, mode: str) -> tuple[in
 
 @dataclass
 class EpisodeResult:
-    """One episode and the updates that followed it."""
+    """One episode of every agent and the updates that followed it."""
 
     record: EpisodeRecord
-    progress: Tensor  # [k] each inSkill's intrinsic reward (its progress, DESIGN 2.3)
+    progress: Tensor  # [B, k] each inSkill's intrinsic reward (its progress, DESIGN 2.3)
     lspi: LspiResult
 
 
+def abstractor_batch_shape(abstractor: Abstractor) -> tuple[int, ...]:
+    """The batch dimensions of an abstractor's state (``()`` for one agent's)."""
+    return tuple(getattr(abstractor, "batch_shape", ()))
+
+
 class CuriousAgent(nn.Module):
-    """Explorer, k inSkills, the progressor and optional exSkills on one model.
+    """Explorer, k inSkills, the progressor and optional exSkills on one model, for each of
+    ``B = len(seeds)`` agents.
 
     Args:
         n_states: |S| of the world.
         n_primitives: P.
         config: learning parameters and execution choices.
-        abstractor: one cluster per inSkill (``abstractor.num_clusters == config.k``); None
-            for an agent without inSkills (k = 0).
+        abstractor: one cluster per inSkill (``abstractor.num_clusters == config.k``), with
+            batch shape ``[B]`` (one state per agent) or, for B = 1, unbatched; None for an
+            agent without inSkills (k = 0).
         n_ex_skills: externally rewarded modules (task mode).
-        seed: seeds the agent's decision generator.
+        seeds: one per agent, for its decision stream (an int: one agent).
+        sensor_key: the world observation the abstractor classifies at every step.
+        learn_key: the observation the abstractor's update learns from (default: the
+            sensor; the chain walk's equal division learns the range of the true ``state``).
     """
 
-    q: Tensor  # [modules, S, A] the last solve's Q-values
-    policy: Tensor  # [modules, S] its greedy actions
-    progress: Tensor  # [k] the last episode's inSkill progress
+    q: Tensor  # [B, modules, S, A] the last solve's Q-values
+    policy: Tensor  # [B, modules, S] its greedy actions
+    progress: Tensor  # [B, k] the last episode's inSkill progress
     episode: Tensor  # () episodes completed
 
     def __init__(self, n_states: int, n_primitives: int, config: AgentConfig,
-                 abstractor: Abstractor | None, n_ex_skills: int = 0, seed: int = 0) -> None:
+                 abstractor: Abstractor | None, n_ex_skills: int = 0,
+                 seeds: int | Sequence[int] = 0, sensor_key: str = "sensor",
+                 learn_key: str | None = None) -> None:
         super().__init__()
+        seed_list = [int(seeds)] if isinstance(seeds, int) else [int(s) for s in seeds]
+        B = len(seed_list)
+        if B < 1:
+            raise ValueError("CuriousAgent needs at least one seed (one agent)")
         clusters = 0 if abstractor is None else abstractor.num_clusters
         if clusters != config.k:
             raise ValueError(f"the abstractor has {clusters} clusters but k = {config.k}: "
                              f"one inSkill per cluster")
-        self.config = config
-        self.n_states = n_states
+        if abstractor is not None and abstractor_batch_shape(abstractor) not in ((B,), ()):
+            raise ValueError(f"the abstractor's batch shape {abstractor_batch_shape(abstractor)}"
+                             f" does not fit {B} agents (give it batch_shape=[{B}])")
+        if abstractor is not None and abstractor_batch_shape(abstractor) == () and B > 1:
+            raise ValueError(f"{B} agents need an abstractor with batch_shape=[{B}] (one "
+                             f"state per agent); an unbatched one serves one agent")
+        self.size, self.n_states, self.config = B, n_states, config
+        self.sensor_key = sensor_key
+        self.learn_key = sensor_key if learn_key is None else learn_key
         self.layout = ModuleLayout(n_primitives, config.k, n_ex_skills, config.ex_skill_actions)
         layout = self.layout
         self.model = AugmentedMarkovModel(n_states, layout.n_actions, layout.n_tracked,
-                                          config.model)
+                                          config.model, batch_shape=(B,))
         self.abstractor = abstractor
-        self.register_buffer("q", torch.zeros(layout.n_modules, n_states, layout.n_actions,
+        self.register_buffer("q", torch.zeros(B, layout.n_modules, n_states, layout.n_actions,
                                               dtype=torch.float64))
-        allowed = layout.static_actions()
-        self.register_buffer("policy", allowed.long().argmax(-1)[:, None].expand(
-            layout.n_modules, n_states).clone())
-        self.register_buffer("progress", torch.zeros(config.k, dtype=torch.float64))
+        first_allowed = layout.static_actions().long().argmax(-1)  # [modules]
+        self.register_buffer("policy", first_allowed[None, :, None].expand(
+            B, layout.n_modules, n_states).clone())
+        self.register_buffer("progress", torch.zeros(B, config.k, dtype=torch.float64))
         self.register_buffer("episode", torch.zeros((), dtype=torch.long))
-        self.rng = np.random.default_rng(seed)
-        self.runner = EpisodeRunner(layout, config, abstractor, self.rng)
+        self.streams = UniformStreams(seed_list)
+        self.runner = EpisodeRunner(layout, config, B)
 
     # ------------------------------------------------------------- acting
     def run_episode(self, world: World, mode: str = CURIOUS) -> EpisodeResult:
-        """One episode (started by the progressor, or by exSkill 0 in task mode), then the
-        end-of-episode updates."""
-        top, epsilon = self._top_module(mode)
-        record = self.runner.run(world, top, self.q.numpy(), self._tried(), epsilon)
+        """One episode of every agent (from a reset of every world member, started by the
+        progressor, or by exSkill 0 in task mode), then the end-of-episode updates."""
+        top, epsilon = top_module(self.layout, self.config, mode)
+        tried = (self.model.counts.sum(dim=-1) > 0).numpy().copy()  # [B, S, A]
+        record = self.runner.run(world, top, self.q.numpy(), tried, epsilon, self.streams,
+                                 self.abstractor, self.sensor_key, self.learn_key)
         return self.end_episode(record)
 
-    def begin_episode(self, state: int, mode: str = CURIOUS) -> None:
-        """Start an episode step by step (``self.runner.next_action`` / ``observe``), for
-        loops the agent does not own; :class:`CuriousPolicy` uses it."""
-        top, epsilon = self._top_module(mode)
-        self.runner.begin(top, self.q.numpy(), self._tried(), epsilon, state)
-
-    def _top_module(self, mode: str) -> tuple[int, float]:
-        return top_module(self.layout, self.config, mode)
-
-    def _tried(self) -> np.ndarray:
-        return (self.model.counts.sum(dim=-1) > 0).numpy().copy()  # [S, A]
-
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
-        """Model, then abstractor, then LSPI for every module (section 3.1.1)."""
-        progress = self.model.update_episode(record.samples())[: self.config.k]
-        if record.truths and self.abstractor is not None:
-            self.abstractor.update(torch.stack([torch.as_tensor(x) for x in record.truths]))
-        result = self.solve()
+        """Model, then abstractor, then LSPI for every module of every agent (3.1.1)."""
+        progress = self.model.update_episode(record.samples())[:, : self.config.k]
+        if self.abstractor is not None and record.learn is not None:
+            self._update_abstractor(record.learn, record.valid)
+        result = self.solve(progress)
         self.q.copy_(result.q)
         self.policy.copy_(result.policy)
         self.progress.copy_(progress)
         self.episode += 1
         return EpisodeResult(record=record, progress=progress, lspi=result)
 
-    # ------------------------------------------------------------ solving
-    def module_rewards(self) -> tuple[Tensor, Tensor]:
-        """Every module's r and z on the model, ``[modules, S, A, S]`` each (DESIGN 2.1)."""
-        layout, model = self.layout, self.model
-        S, A, k = self.n_states, layout.n_actions, layout.k
-        shape = (S, A, S)
-        arrivals = model.arrivals(slice(0, layout.n_primitives))  # [S']
-        explorer = torch.exp(-arrivals).expand(shape)  # r = exp(-c(., ., s'))
-        per_call = torch.zeros(A, dtype=torch.float64)
-        per_call[layout.n_primitives:layout.n_primitives + k] = self.model.progress()[:k]
-        per_call[layout.explorer_action] = self.config.r_x
-        progressor = per_call[None, :, None].expand(shape)
-        zero = torch.zeros(shape, dtype=torch.float64)
-        rewards = [*model.r[:k], explorer, progressor, *model.r[k:]]
-        terminations = [*model.z[:k], zero, zero, *model.z[k:]]
-        return torch.stack(rewards), torch.stack(terminations)
+    def _update_abstractor(self, learn: Tensor, valid: np.ndarray) -> None:
+        """Give the abstractor the episode's usable observations (``learn`` ``[B, T, ...]``)."""
+        assert self.abstractor is not None
+        if abstractor_batch_shape(self.abstractor) == ():  # one agent's abstractor
+            self.abstractor.update(learn[0][torch.from_numpy(valid[0])])
+        elif valid.all():
+            self.abstractor.update(learn)
+        else:
+            raise ValueError("lost sensor windows in a batch of agents: a batched abstractor "
+                             "cannot leave out one agent's observations; run B = 1")
 
-    def solve(self, primitives_only: bool = False) -> LspiResult:
-        """LSPI's fast path for every module at once (:func:`solve_modules`)."""
+    # ------------------------------------------------------------ solving
+    def solve(self, progress: Tensor | None = None, primitives_only: bool = False) -> LspiResult:
+        """LSPI's fast path for every module of every agent (:func:`solve_modules`).
+
+        Args:
+            progress: ``[B, k]`` the inSkills' progress, if already computed.
+            primitives_only: every module that may use primitives uses nothing else (no warm
+                start then: the action sets differ).
+        """
+        if progress is None:
+            progress = self.model.progress()[:, : self.config.k]
         start = None if primitives_only else self.policy
-        return solve_modules(self.model, self.layout, self.config,
-                             self.model.progress()[: self.config.k], start_policy=start,
-                             primitives_only=primitives_only)
+        return solve_modules(self.model, self.layout, self.config, progress,
+                             start_policy=start, primitives_only=primitives_only)
 
     # ---------------------------------------------------------- state dict
     def get_extra_state(self) -> dict[str, Any]:
-        return {"rng": self.rng.bit_generator.state}
+        state = self.streams.state_dict()
+        return {"generators": state["generators"],
+                "buffer": torch.from_numpy(state["buffer"]),
+                "position": torch.from_numpy(state["position"])}
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
-        self.rng.bit_generator.state = state["rng"]
+        self.streams.load_state_dict({"generators": state["generators"],
+                                      "buffer": state["buffer"].numpy(),
+                                      "position": state["position"].numpy()})

@@ -15,6 +15,8 @@ from tactile_rl.config import ModelConfig, check_choice, check_unit_interval
 ExSkillActions = Literal["primitives", "primitives+explorer", "primitives+explorer+inskills"]
 EX_SKILL_ACTIONS: tuple[str, ...] = ("primitives", "primitives+explorer",
                                      "primitives+explorer+inskills")
+EpsilonActions = Literal["all", "primitives"]
+EPSILON_ACTIONS: tuple[str, ...] = ("all", "primitives")
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,11 @@ class AgentConfig:
     (its own primitive steps and its calls of other modules), so the inSkills that were on the
     call stack when the reward came are adjusted to the task. Off: inSkills see only their
     clusters (the chain walk's goal task, Fig. 5). Termination is unchanged either way."""
+    epsilon_actions: EpsilonActions = "all"
+    """What an epsilon draw picks from (section 2.1.3): ``all``, the module's whole available
+    action set (the paper's literal reading: a draw may call a module); ``primitives``, only
+    its available primitives, so every module explores by "a fixed amount" of primitive steps
+    (a module without primitives, the progressor, still draws among its calls)."""
     max_policy_iterations: int = 50
     """Cap on LSPI's policy-iteration steps per solve."""
 
@@ -71,6 +78,7 @@ class AgentConfig:
             if int(value) != value or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         check_choice("ex_skill_actions", self.ex_skill_actions, EX_SKILL_ACTIONS)
+        check_choice("epsilon_actions", self.epsilon_actions, EPSILON_ACTIONS)
 
     @classmethod
     def finger(cls, **overrides: object) -> AgentConfig:

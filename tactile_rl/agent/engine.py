@@ -1,4 +1,6 @@
-"""The execution engine: modules calling modules through a call stack (DESIGN 2.1-2.2).
+"""The execution engine: B agents' modules calling modules through call stacks, in lockstep.
+
+The rules (DESIGN 2.1-2.2) are written once, compiled, in :mod:`tactile_rl.kernels.call_stack`:
 
 * A module on the call stack is never available (no direct or indirect recursion).
 * Calls are atomic: after each primitive step only the module on top checks its own
@@ -11,270 +13,277 @@
   calls cut by the episode end included (without a failure penalty).
 * A sample's maker is the module that chose its action: the top of the stack for a primitive
   step, the caller for a call. With ``share_external_reward`` (the task phase, section 3.2.3)
-  a maker that is an inSkill gets the sample's external reward (the step's, or the sum over
-  the call) added to its own reward column; its termination column is unchanged. The makers
-  of the samples that contain a step are exactly the modules on the stack at that step, so
-  every inSkill active when the reward came is paid, each on its own transition.
+  a maker that is an inSkill gets the sample's external reward added to its reward column.
+* epsilon-greedy with untried actions first; ``epsilon_actions`` says what epsilon draws from.
+
+This module owns the arrays and the loop over time steps: every agent takes one primitive per
+step, the B worlds are stepped together (:class:`tactile_rl.agent.world.World`), and each
+step's sensor observation is classified online by the abstractor. A single agent is B = 1.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import torch
+from torch import Tensor
 
-from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
-from tactile_rl.agent.world import Observation, World
+from tactile_rl.agent.streams import UniformStreams
+from tactile_rl.agent.world import World, WorldStep
+from tactile_rl.kernels import call_stack as kernel
 
-OWN, TAU_Z = "own", "tau_z"
+TIE = 1e-12
+"""Q-values this close to the best count as equal (ties broken by a uniform draw)."""
+
+HOW = {kernel.OWN: "own", kernel.TAU_Z: "tau_z", kernel.CUT: "cut"}
+"""Names of the ways a call ends, as the call log records them."""
 
 
 @dataclass
-class Frame:
-    """A module running on the call stack."""
+class AgentEpisode:
+    """One agent's episode in plain Python values (metrics, figures)."""
 
-    module: int
-    action: int | None  # the action that called it; None for the top-level module
-    start_state: int
-    steps: int = 0
-    clusters: set[int] = field(default_factory=set)
-    external_reward: float = 0.0
-    goal: bool = False
-    last_sample: int = -1  # index of the sample of its last (s, a)
+    visited: list[int]  # the state after every primitive step
+    actions: list[int]  # the primitive taken at every step
+    clusters: list[int]  # the abstractor's output at every step (-1: none)
+    calls: list[tuple[int, int, int, str]]
+    """(caller module, called module, duration, how it ended) for every call."""
+    external_reward: float
+    goals: int
+    lost_windows: int  # steps whose sensor observation was unusable
+    steps_in_drawn_calls: int  # steps taken inside a module call that epsilon drew
 
 
 @dataclass
 class EpisodeRecord:
-    """What one episode produced, in time order."""
+    """One episode of every agent. Samples are ``[B, N]`` with ``count[b]`` valid each."""
 
-    state: list[int] = field(default_factory=list)
-    action: list[int] = field(default_factory=list)
-    next_state: list[int] = field(default_factory=list)
-    duration: list[int] = field(default_factory=list)
-    reward: list[np.ndarray] = field(default_factory=list)  # [tracked] per sample
-    termination: list[np.ndarray] = field(default_factory=list)
-    failure: list[np.ndarray] = field(default_factory=list)
-    truths: list[torch.Tensor] = field(default_factory=list)  # abstractor update inputs
-    visited: list[int] = field(default_factory=list)  # states after every primitive step
-    clusters: list[int] = field(default_factory=list)
-    calls: list[tuple[int, int, int, str]] = field(default_factory=list)
-    """(caller module, called module, duration, how it ended) for every call."""
-    external_reward: float = 0.0
-    goals: int = 0
+    state: np.ndarray
+    action: np.ndarray
+    next_state: np.ndarray
+    duration: np.ndarray
+    reward: np.ndarray  # [B, N, tracked]
+    termination: np.ndarray
+    failure: np.ndarray
+    count: np.ndarray  # [B]
+    visited: np.ndarray  # [B, tau_e]
+    actions: np.ndarray  # [B, tau_e]
+    clusters: np.ndarray  # [B, tau_e]
+    valid: np.ndarray  # [B, tau_e] the step's sensor observation was usable
+    in_drawn_call: np.ndarray  # [B, tau_e] the step ran inside an epsilon-drawn call
+    calls: np.ndarray  # [B, C, 4]
+    n_calls: np.ndarray  # [B]
+    external_reward: np.ndarray  # [B]
+    goals: np.ndarray  # [B] steps with external reward
+    learn: Tensor | None  # [B, tau_e, ...] what the abstractor learns from
 
-    def samples(self) -> dict[str, torch.Tensor]:
-        n_tracked = self.reward[0].shape[0] if self.reward else 0
+    @property
+    def size(self) -> int:
+        return int(self.count.shape[0])
 
-        def stack(rows: list[np.ndarray]) -> torch.Tensor:
-            if not rows:
-                return torch.zeros(0, n_tracked, dtype=torch.float64)
-            return torch.from_numpy(np.stack(rows))
+    def samples(self) -> dict[str, Tensor]:
+        """The model's input (``valid`` marks each agent's samples)."""
+        n = int(self.count.max(initial=0))
+        valid = np.arange(n)[None, :] < self.count[:, None]
+        return {"state": torch.from_numpy(self.state[:, :n]),
+                "action": torch.from_numpy(self.action[:, :n]),
+                "next_state": torch.from_numpy(self.next_state[:, :n]),
+                "duration": torch.from_numpy(self.duration[:, :n]),
+                "reward": torch.from_numpy(self.reward[:, :n]),
+                "termination": torch.from_numpy(self.termination[:, :n]),
+                "failure": torch.from_numpy(self.failure[:, :n]),
+                "valid": torch.from_numpy(valid)}
 
-        return {
-            "state": torch.tensor(self.state, dtype=torch.long),
-            "action": torch.tensor(self.action, dtype=torch.long),
-            "next_state": torch.tensor(self.next_state, dtype=torch.long),
-            "duration": torch.tensor(self.duration, dtype=torch.float64),
-            "reward": stack(self.reward), "termination": stack(self.termination),
-            "failure": stack(self.failure).bool(),
-        }
+    def agent(self, b: int) -> AgentEpisode:
+        """Agent ``b``'s episode as plain values."""
+        calls = [(int(c[0]), int(c[1]), int(c[2]), HOW[int(c[3])])
+                 for c in self.calls[b, : self.n_calls[b]]]
+        return AgentEpisode(
+            visited=self.visited[b].tolist(), actions=self.actions[b].tolist(),
+            clusters=self.clusters[b].tolist(), calls=calls,
+            external_reward=float(self.external_reward[b]), goals=int(self.goals[b]),
+            lost_windows=int((~self.valid[b]).sum()),
+            steps_in_drawn_calls=int(self.in_drawn_call[b].sum()))
+
+
+Classifier = Callable[[Tensor], Tensor]
+"""Sensor observations ``[B, ...]`` -> cluster indices ``[B]`` (the abstractor's forward)."""
 
 
 class EpisodeRunner:
-    """Runs one episode of a single agent against a :class:`World`.
+    """Runs episodes of B agents against a :class:`World` of B members.
 
     Args:
         layout: module and action indices.
-        config: the agent's parameters.
-        abstractor: classifies each step's sensor reading online.
-        rng: the agent's own generator (decisions and tie-breaking).
+        config: the agent's parameters (every field is honoured; see the module docstring).
+        size: B.
     """
 
-    def __init__(self, layout: ModuleLayout, config: AgentConfig, abstractor: Abstractor | None,
-                 rng: np.random.Generator) -> None:
-        self.layout = layout
-        self.config = config
-        self.abstractor = abstractor
-        self.rng = rng
-        self.allowed = layout.static_actions().numpy()  # [modules, actions]
-        self._tried = np.zeros((0, layout.n_actions), dtype=bool)
+    def __init__(self, layout: ModuleLayout, config: AgentConfig, size: int) -> None:
+        if size < 1:
+            raise ValueError(f"the engine needs at least one agent, got {size}")
+        self.layout, self.config, self.size = layout, config, size
+        self.allowed = np.ascontiguousarray(layout.static_actions().numpy())  # [M, A]
+        self.depth_limit = layout.k + 2  # the top module, the explorer and every inSkill
+        self.tracked = np.array([-1 if (c := layout.tracked_column(m)) is None else c
+                                 for m in range(layout.n_modules)], dtype=np.int64)
+        self.rules = np.zeros(7, dtype=np.int64)
+        self.rules[kernel.R_PRIMITIVES] = layout.n_primitives
+        self.rules[kernel.R_K] = layout.k
+        self.rules[kernel.R_TAU_Z] = config.tau_z
+        self.rules[kernel.R_CUTS] = int(config.caller_cuts_callee)
+        self.rules[kernel.R_SHARE] = int(config.share_external_reward)
+        self.rules[kernel.R_EPS_PRIMITIVES] = int(config.epsilon_actions == "primitives")
+        self.rules[kernel.R_PROGRESSOR] = layout.progressor
+        self.draws_per_decision = 2 * self.depth_limit  # at most two uniforms per decision
 
-    # -------------------------------------------------------------- decisions
-    def choose(self, module: int, state: int, on_stack: list[int], q: np.ndarray,
-               tried: np.ndarray, epsilon: float) -> int:
-        """epsilon-greedy over the module's available actions (section 2.1.3)."""
-        available = self.allowed[module].copy()
-        for m in on_stack:
-            action = self.layout.action_of_module(m)
-            if action is not None:
-                available[action] = False
-        candidates = np.flatnonzero(available)
-        if self.rng.random() < epsilon:
-            untried = candidates[~tried[state, candidates]]
-            pool = untried if untried.size else candidates
-            return int(pool[self.rng.integers(pool.size)])
-        values = q[module, state, candidates]
-        best = candidates[values >= values.max() - 1e-12]
-        return int(best[self.rng.integers(best.size)] if best.size > 1 else best[0])
+    def _stacks(self) -> None:
+        B, D, k = self.size, self.depth_limit, self.layout.k
+        self.module = np.zeros((B, D), dtype=np.int64)
+        self.calling = np.full((B, D), -1, dtype=np.int64)
+        self.start = np.zeros((B, D), dtype=np.int64)
+        self.steps = np.zeros((B, D), dtype=np.int64)
+        self.last = np.full((B, D), -1, dtype=np.int64)
+        self.goal = np.zeros((B, D), dtype=np.bool_)
+        self.external = np.zeros((B, D))
+        self.clusters = np.zeros((B, D, max(k, 1)), dtype=np.bool_)
+        self.random_call = np.zeros((B, D), dtype=np.bool_)
+        self.depth = np.zeros(B, dtype=np.int64)
+        self.blocked = np.zeros((B, self.layout.n_actions), dtype=np.bool_)
+        self.hit = np.zeros(max(k, 1), dtype=np.bool_)
 
-    def _termination(self, frame: Frame) -> str | None:
-        layout = self.layout
-        if frame.module == layout.progressor:
-            return None
-        if frame.module < layout.k and frame.module in frame.clusters:
-            return OWN
-        if frame.module >= layout.k + 2 and frame.goal:
-            return OWN
-        return TAU_Z if frame.steps >= self.config.tau_z else None
+    def _frames(self) -> tuple[np.ndarray, ...]:
+        return (self.module, self.calling, self.start, self.steps, self.last, self.goal,
+                self.external, self.clusters, self.random_call, self.depth, self.blocked)
 
-    def _fails(self, module: int) -> bool:
-        return self.layout.tracked_column(module) is not None
-
-    # --------------------------------------------------------------- samples
-    def _event_vectors(self, clusters: set[int], external_reward: float, goal: bool,
-                       maker: int) -> tuple[np.ndarray, np.ndarray]:
-        k, n_ex = self.layout.k, self.layout.n_ex_skills
-        hit = np.zeros(k + n_ex)
-        for c in clusters:
-            if c >= 0:  # -1: no abstractor (k = 0)
-                hit[c] = 1.0
-        reward, termination = hit.copy(), hit
-        reward[k:] = external_reward
-        termination[k:] = float(goal)
-        if self.config.share_external_reward and maker < k:
-            reward[maker] += external_reward  # section 3.2.3: the active inSkill is paid too
-        return reward, termination
-
-    def _add_sample(self, record: EpisodeRecord, s: int, a: int, s2: int, d: int,
-                    clusters: set[int], external_reward: float, goal: bool,
-                    maker: int) -> int:
-        """Append a sample whose action ``maker`` chose; returns its index."""
-        reward, termination = self._event_vectors(clusters, external_reward, goal, maker)
-        record.state.append(s)
-        record.action.append(a)
-        record.next_state.append(s2)
-        record.duration.append(d)
-        record.reward.append(reward)
-        record.termination.append(termination)
-        record.failure.append(np.zeros(self.layout.n_tracked))
-        return len(record.state) - 1
-
-    def _end_call(self, record: EpisodeRecord, stack: list[Frame], state: int,
-                  how: str) -> None:
-        """Pop the top frame and record its call sample (and a tau_z failure)."""
-        frame = stack.pop()
-        if how == TAU_Z and self._fails(frame.module) and frame.last_sample >= 0:
-            column = self.layout.tracked_column(frame.module)
-            record.failure[frame.last_sample][column] = 1.0
-        if frame.action is None:  # the top-level module has no caller
-            return
-        caller = stack[-1]
-        index = self._add_sample(record, frame.start_state, frame.action, state, frame.steps,
-                                 frame.clusters, frame.external_reward, frame.goal,
-                                 caller.module)
-        caller.last_sample = index
-        self._tried[frame.start_state, frame.action] = True
-        record.calls.append((caller.module, frame.module, frame.steps, how))
-
-    def _unwind(self, record: EpisodeRecord, stack: list[Frame], state: int) -> None:
-        """After a primitive step: terminate frames from the top down (DESIGN 2.1)."""
-        if self.config.caller_cuts_callee:
-            # Literal reading: the lowest frame whose condition holds ends, cutting those above.
-            for depth, frame in enumerate(stack):
-                how = self._termination(frame)
-                if how is not None:
-                    while len(stack) > depth + 1:
-                        self._end_call(record, stack, state, "cut")
-                    self._end_call(record, stack, state, how)
-                    break
-        while stack:
-            how = self._termination(stack[-1])
-            if how is None:
-                return
-            self._end_call(record, stack, state, how)
-
-    # ---------------------------------------------------------------- episode
     def run(self, world: World, top_module: int, q: np.ndarray, tried: np.ndarray,
-            epsilon: float) -> EpisodeRecord:
-        """One episode of tau_e primitive steps started by ``top_module``.
+            epsilon: float, streams: UniformStreams, classify: Classifier | None,
+            sensor_key: str = "sensor", learn_key: str | None = None) -> EpisodeRecord:
+        """tau_e primitive steps of every agent, started by ``top_module`` from a reset.
 
         Args:
-            q: ``[modules, S, A]`` the current Q-values.
-            tried: ``[S, A]`` bool, pairs with a recorded transition; updated in place with
-                this episode's tries.
+            q: ``[B, M, S, A]`` the current Q-values.
+            tried: ``[B, S, A]`` bool; updated in place with this episode's tries.
+            streams: the agents' decision streams (one member per agent).
+            classify: the abstractor (None without inSkills: every cluster is -1).
+            sensor_key: the world observation the abstractor classifies at every step.
+            learn_key: the observation the abstractor's update learns from (default: the
+                sensor).
         """
-        self.begin(top_module, q, tried, epsilon, world.reset().state)
+        if world.batch_size != self.size:
+            raise ValueError(f"the world steps {world.batch_size} members, the engine "
+                             f"{self.size}")
+        everyone = np.arange(self.size)
+        self.begin(top_module, q, tried, epsilon, streams, classify, world.reset(everyone).state,
+                   sensor_key, learn_key)
         while not self.done:
-            top_ended = self.observe(world.step(self.next_action()))
-            if top_ended and not self.done:  # the top module ended: start it again
-                self.restart(world.reset().state)
+            ended = self.observe(world.step(self.next_action()))
+            if ended.size and not self.done:  # the top module ended: start it again
+                self.restart(ended, world.reset(ended).state)
         return self.finish()
 
     # The same episode step by step, for loops the runner does not own (a TorchRL rollout).
     def begin(self, top_module: int, q: np.ndarray, tried: np.ndarray, epsilon: float,
-              state: int) -> None:
-        """Start an episode in ``state``."""
-        self._record = EpisodeRecord()
-        self._tried, self._q, self._epsilon = tried, q, epsilon
-        self._top = top_module
-        self._stack = [Frame(top_module, None, state)]
-        self._state, self._t = state, 0
-        self._action: int | None = None
+              streams: UniformStreams, classify: Classifier | None, state: np.ndarray,
+              sensor_key: str = "sensor", learn_key: str | None = None) -> None:
+        """Start an episode of every agent in ``state`` ``[B]`` (see :meth:`run`)."""
+        B, layout, config = self.size, self.layout, self.config
+        if len(streams) != B:
+            raise ValueError(f"{len(streams)} decision streams for {B} agents")
+        k, tau_e = layout.k, config.tau_e
+        self._stacks()
+        capacity = tau_e * (k + 3) + 4
+        n_tracked = layout.n_tracked
+        self.record = EpisodeRecord(
+            state=np.zeros((B, capacity), dtype=np.int64),
+            action=np.zeros((B, capacity), dtype=np.int64),
+            next_state=np.zeros((B, capacity), dtype=np.int64),
+            duration=np.zeros((B, capacity)),
+            reward=np.zeros((B, capacity, n_tracked)),
+            termination=np.zeros((B, capacity, n_tracked)),
+            failure=np.zeros((B, capacity, n_tracked), dtype=np.bool_),
+            count=np.zeros(B, dtype=np.int64),
+            visited=np.zeros((B, tau_e), dtype=np.int64),
+            actions=np.zeros((B, tau_e), dtype=np.int64),
+            clusters=np.full((B, tau_e), -1, dtype=np.int64),
+            valid=np.ones((B, tau_e), dtype=np.bool_),
+            in_drawn_call=np.zeros((B, tau_e), dtype=np.bool_),
+            calls=np.zeros((B, capacity, 4), dtype=np.int64),
+            n_calls=np.zeros(B, dtype=np.int64),
+            external_reward=np.zeros(B), goals=np.zeros(B, dtype=np.int64), learn=None)
+        self.q, self.tried, self.epsilon, self.streams = np.ascontiguousarray(q), tried, \
+            float(epsilon), streams
+        self.classify, self.sensor_key = classify, sensor_key
+        self.learn_key = sensor_key if learn_key is None else learn_key
+        self.learned: list[Tensor] = []
+        self.top, self.t = top_module, 0
+        self.primitive = np.zeros(B, dtype=np.int64)
+        self.pending = False
+        self.state = np.ascontiguousarray(state, dtype=np.int64).copy()
+        kernel.push_top(np.arange(B), top_module, *self._frames(), self.state)
 
     @property
     def done(self) -> bool:
         """Whether tau_e primitive steps have been taken."""
-        return self._t >= self.config.tau_e
+        return self.t >= self.config.tau_e
 
-    def next_action(self) -> int:
-        """Decide (calling modules as needed, in the same time step) until a primitive."""
-        while True:
-            stack = self._stack
-            action = self.choose(stack[-1].module, self._state, [f.module for f in stack],
-                                 self._q, self._tried, self._epsilon)
-            if self.layout.is_primitive(action):
-                self._action = action
-                return action
-            stack.append(Frame(self.layout.module_of_action(action), action, self._state))
+    def next_action(self) -> np.ndarray:
+        """Every agent decides (calling modules in the same time step) until a primitive;
+        returns the primitives ``[B]``."""
+        if self.done:
+            raise RuntimeError("the episode has had its tau_e steps")
+        self.streams.reserve(self.draws_per_decision)
+        kernel.decide(self.rules, self.epsilon, TIE, self.q, self.tried, self.allowed,
+                      self.streams.buffer, self.streams.position, *self._frames(), self.state,
+                      self.primitive)
+        self.pending = True
+        return self.primitive.copy()
 
-    def observe(self, observation: Observation) -> bool:
-        """Record the outcome of :meth:`next_action`'s primitive; True if the top module
-        ended (the caller then resets the world and calls :meth:`restart`)."""
-        if self._action is None:
-            raise RuntimeError("observe() needs a primitive from next_action() first")
-        record, stack, state, action = self._record, self._stack, self._state, self._action
-        self._action = None
-        self._t += 1
-        cluster = -1 if self.abstractor is None else int(self.abstractor(observation.sensor))
-        reward = observation.external_reward
-        goal = reward > 0.0
-        self._tried[state, action] = True
-        stack[-1].last_sample = self._add_sample(record, state, action, observation.state, 1,
-                                                 {cluster}, reward, goal, stack[-1].module)
-        for f in stack:
-            f.steps += 1
-            f.clusters.add(cluster)
-            f.external_reward += reward
-            f.goal |= goal
-        self._state = observation.state
-        record.truths.append(observation.truth)
-        record.visited.append(self._state)
-        record.clusters.append(cluster)
+    def observe(self, step: WorldStep) -> np.ndarray:
+        """Record the outcome of :meth:`next_action`'s primitives; returns the agents whose
+        top module ended (the caller resets their worlds and calls :meth:`restart`)."""
+        if not self.pending:
+            raise RuntimeError("observe() needs the primitives of next_action() first")
+        B, record, t = self.size, self.record, self.t
+        valid = np.ones(B, dtype=np.bool_) if step.valid is None else np.asarray(step.valid)
+        if self.classify is None:
+            cluster = np.full(B, -1, dtype=np.int64)
+        else:
+            cluster = self.classify(step.observation[self.sensor_key]).numpy().astype(np.int64)
+            self.learned.append(step.observation[self.learn_key])
+        reward = np.asarray(step.reward, dtype=np.float64).reshape(B)
+        next_state = np.asarray(step.state, dtype=np.int64).reshape(B)
+        kernel.observe(self.rules, self.tracked, t, self.primitive, next_state,
+                       cluster.reshape(B), reward, valid, self.tried, *self._frames(),
+                       self.state, record.state, record.action, record.next_state,
+                       record.duration, record.reward, record.termination, record.failure,
+                       record.count, record.calls, record.n_calls, record.visited,
+                       record.actions, record.clusters, record.in_drawn_call, self.hit)
+        record.valid[:, t] = valid
         record.external_reward += reward
-        record.goals += int(goal)
-        self._unwind(record, stack, self._state)
-        return not stack
+        record.goals += reward > 0.0
+        self.pending = False
+        self.t += 1
+        return np.flatnonzero(self.depth == 0)
 
-    def restart(self, state: int) -> None:
-        """Start the top module again after it ended (the world was reset to ``state``)."""
-        self._stack = [Frame(self._top, None, state)]
-        self._state = state
+    def restart(self, rows: np.ndarray, state: np.ndarray) -> None:
+        """Start the top module again for agents ``rows`` (their worlds reset to ``state``)."""
+        self.state[rows] = state
+        kernel.push_top(rows, self.top, *self._frames(), self.state)
 
     def finish(self) -> EpisodeRecord:
         """Cut the calls still running (no failure penalty) and return the record."""
-        while len(self._stack) > 1:
-            self._end_call(self._record, self._stack, self._state, "cut")
-        return self._record
+        record = self.record
+        kernel.finish(self.rules, self.tracked, self.tried, self.module, self.calling,
+                      self.start, self.steps, self.last, self.goal, self.external,
+                      self.clusters, self.depth, self.blocked, self.state, record.state,
+                      record.action, record.next_state, record.duration, record.reward,
+                      record.termination, record.failure, record.count, record.calls,
+                      record.n_calls)
+        if self.learned:
+            record.learn = torch.stack([torch.as_tensor(x) for x in self.learned], dim=1)
+        return record

@@ -3,8 +3,7 @@
 Each member draws uniforms in [0, 1) from its own ``numpy`` generator, served from a block
 that is refilled when used up, so a member's sequence does not depend on how many others
 there are or on how many draws they make: the batched engine gives every agent the
-decisions it would make alone with the same seed (tested against the single-agent engine
-through :class:`StreamView`).
+decisions it would make alone with the same seed (tested).
 """
 
 from __future__ import annotations
@@ -19,7 +18,13 @@ BLOCK = 1024
 
 
 class UniformStreams:
-    """One stream of uniforms per member, seeded by ``seeds``."""
+    """One stream of uniforms per member, seeded by ``seeds``.
+
+    Each member's uniforms are its generator's doubles in order, served from a buffer row
+    that is topped up (:meth:`reserve`) before it can run out, so the sequence a member sees
+    does not depend on the block size, on the other members or on when it is topped up. The
+    compiled engine reads ``buffer[row, position[row]]`` and advances ``position`` itself.
+    """
 
     def __init__(self, seeds: Sequence[int], block: int = BLOCK) -> None:
         if len(seeds) == 0:
@@ -29,16 +34,32 @@ class UniformStreams:
         self.generators = [np.random.default_rng(int(seed)) for seed in seeds]
         self.block = block
         self.buffer = np.zeros((len(seeds), block))
-        self.position = np.full(len(seeds), block)  # every block starts used up
+        self.position = np.full(len(seeds), block, dtype=np.int64)  # every row starts used up
 
     def __len__(self) -> int:
         return len(self.generators)
 
+    def reserve(self, n: int) -> None:
+        """Make sure every member has at least ``n`` unread uniforms."""
+        width = self.buffer.shape[1]
+        if width < n:  # widen the buffer, keeping every member's unread values
+            wider = np.zeros((len(self), n))
+            for row in range(len(self)):
+                rest = width - self.position[row]
+                wider[row, n - rest:] = self.buffer[row, self.position[row]:]
+                self.position[row] = n - rest
+            self.buffer, width = wider, n
+        for row in np.flatnonzero(width - self.position < n):
+            rest = width - self.position[row]
+            self.buffer[row, :rest] = self.buffer[row, self.position[row]:]
+            self.buffer[row, rest:] = self.generators[row].random(width - rest)
+            self.position[row] = 0
+
     def take(self, rows: np.ndarray) -> np.ndarray:
         """The next uniform of each member in ``rows`` (distinct indices), ``[len(rows)]``."""
-        used_up = rows[self.position[rows] >= self.block]
-        for row in used_up:
-            self.buffer[row] = self.generators[row].random(self.block)
+        width = self.buffer.shape[1]
+        for row in rows[self.position[rows] >= width]:
+            self.buffer[row] = self.generators[row].random(width)
             self.position[row] = 0
         values = self.buffer[rows, self.position[rows]]
         self.position[rows] += 1
@@ -54,26 +75,10 @@ class UniformStreams:
                              f"these {len(self.generators)}")
         for generator, saved in zip(self.generators, state["generators"], strict=True):
             generator.bit_generator.state = saved
-        self.buffer[...] = state["buffer"]
-        self.position[...] = state["position"]
+        self.buffer = np.array(state["buffer"], dtype=np.float64)
+        self.position = np.array(state["position"], dtype=np.int64)
 
 
 def pick(u: np.ndarray, n: np.ndarray) -> np.ndarray:
     """A uniform draw from ``range(n)`` for each ``u`` in [0, 1): ``floor(u n)``."""
     return np.minimum((u * n).astype(np.int64), n - 1)
-
-
-class StreamView:
-    """Member ``row`` of :class:`UniformStreams` with the two calls the single-agent engine
-    makes of its generator (``random()`` and ``integers(n)``), drawing as the batched engine
-    does."""
-
-    def __init__(self, streams: UniformStreams, row: int) -> None:
-        self.streams = streams
-        self.rows = np.array([row])
-
-    def random(self) -> float:
-        return float(self.streams.take(self.rows)[0])
-
-    def integers(self, n: int) -> int:
-        return int(pick(self.streams.take(self.rows), np.array([n]))[0])

@@ -1,47 +1,56 @@
-"""What the agent needs of an environment in its inner loop: a plain, unbatched step.
+"""What the engine needs of B environments stepped in lockstep: the batched function form.
 
-The trainers adapt each TorchRL env to this (the env's own plain-torch step function, tested to
-give the same trajectories as its ``EnvBase``), since a TorchRL ``step`` call costs more than
-the whole decision (DESIGN 4).
+A world resets a subset of its members and steps all of them with one primitive each. Each
+call returns a :class:`WorldStep`: the RL states, the observations (tensors with a leading
+``[B]`` dimension, keyed by name: the abstractor classifies one key and learns from another),
+the external rewards and, where a sensor can lose a window, which observations are usable.
+
+The project's own worlds write their dynamics once as such functions and their TorchRL
+``EnvBase`` calls the same functions (DESIGN 2.10); :class:`tactile_rl.agent.torchrl_world.
+TorchRLWorld` makes any discrete-action TorchRL env a world.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import numpy as np
 from torch import Tensor
 
 
 @dataclass
-class Observation:
-    """One step's outcome.
+class WorldStep:
+    """The outcome of a reset (for the reset members) or a step (for all members).
 
     Attributes:
-        state: the RL state s' (an index into the model).
-        sensor: the abstractor's input for this step.
-        truth: what the abstractor's ``update`` learns from (the chain walk's true state;
-            the sensor itself elsewhere).
-        external_reward: the task's reward for this step (0 in curious mode).
+        state: ``[rows]`` int64, the RL states s' (indices into the model).
+        observation: tensors ``[rows, ...]`` by key (``sensor``, ``spectrum``, ``state``...).
+        reward: ``[rows]`` float64, the task's reward (0 in curious mode; 0 after a reset).
+        valid: ``[rows]`` bool, whether each observation is usable (a lost sensor window is
+            not); None: all are.
     """
 
-    state: int
-    sensor: Tensor
-    truth: Tensor
-    external_reward: float = 0.0
+    state: np.ndarray
+    observation: Mapping[str, Tensor]
+    reward: np.ndarray
+    valid: np.ndarray | None = None
 
 
 class World(Protocol):
-    """A single environment as the agent's inner loop sees it."""
+    """B environments as the engine steps them."""
 
     n_states: int
     n_primitives: int
+    batch_size: int
 
-    def reset(self) -> Observation:
-        """Start an episode (or restart after the top module ended)."""
+    def reset(self, rows: np.ndarray) -> WorldStep:
+        """Start members ``rows`` (an episode start, or a restart after the top module
+        ended); the other members are untouched."""
 
-    def step(self, action: int) -> Observation:
-        """Apply primitive ``action``."""
+    def step(self, action: np.ndarray) -> WorldStep:
+        """Apply one primitive per member (``action`` ``[B]`` int64)."""
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue bit-exactly (RNG states)."""

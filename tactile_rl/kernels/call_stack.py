@@ -1,0 +1,310 @@
+"""The call-stack rules of DESIGN 2.1-2.2, compiled, for B agents in lockstep.
+
+Every rule of the modules' execution is written here once; :mod:`tactile_rl.agent.engine`
+owns the arrays and the loop over time steps and calls these kernels, one agent at a time
+inside each (a single agent is B = 1):
+
+* :func:`decide`: each agent's top module decides, epsilon-greedy (section 2.1.3), calling
+  modules in the same time step, until every agent has chosen a primitive;
+* :func:`observe`: record each agent's primitive step (a sample, the events of every frame
+  on the stack), then end the frames whose condition holds (:func:`_unwind`);
+* :func:`finish`: cut the calls still running at the episode end (no failure penalty);
+* :func:`push_top`: start the top module (episode start, or a restart after it ended).
+
+Frames live in arrays ``[B, D]`` (D = k + 2: the top module, the explorer and every inSkill
+can be on a stack at once, since a module on the stack is never available). Samples go to
+arrays ``[B, N]`` in time order, as the model's update reads them.
+
+Random draws: each agent reads uniforms in [0, 1) from its own row of ``uniforms``, starting
+at ``position``; the engine makes sure enough are there before each :func:`decide`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+OWN, TAU_Z, CUT = 0, 1, 2
+"""How a call ended (the call log's last column)."""
+
+# Columns of the integer parameter vector ``rules``.
+R_PRIMITIVES, R_K, R_TAU_Z, R_CUTS, R_SHARE, R_EPS_PRIMITIVES, R_PROGRESSOR = range(7)
+
+
+@njit(cache=True)
+def _pick(u: float, n: int) -> int:  # pragma: no cover - compiled
+    """A uniform draw from ``range(n)`` given ``u`` in [0, 1): ``floor(u n)``."""
+    value = int(u * n)
+    return n - 1 if value > n - 1 else value
+
+
+@njit(cache=True)
+def _push(b, new_module, action, drawn, module, calling, start, steps, last, goal, external,
+          clusters, random_call, depth, blocked, state):  # pragma: no cover - compiled
+    d = depth[b]
+    if d >= module.shape[1]:
+        raise RuntimeError("call stack deeper than k + 2: a module was called twice")
+    module[b, d] = new_module
+    calling[b, d] = action
+    start[b, d] = state[b]
+    steps[b, d] = 0
+    last[b, d] = -1
+    goal[b, d] = False
+    external[b, d] = 0.0
+    clusters[b, d, :] = False
+    random_call[b, d] = drawn
+    depth[b] = d + 1
+    if action >= 0:
+        blocked[b, action] = True
+
+
+@njit(cache=True)
+def push_top(rows, top_module, module, calling, start, steps, last, goal, external, clusters,
+             random_call, depth, blocked, state):  # pragma: no cover - compiled
+    """Start ``top_module`` on the (empty) stacks of agents ``rows``."""
+    for i in range(rows.shape[0]):
+        b = rows[i]
+        if depth[b] != 0:
+            raise RuntimeError("the top module starts on an empty call stack only")
+        _push(b, top_module, -1, False, module, calling, start, steps, last, goal, external,
+              clusters, random_call, depth, blocked, state)
+
+
+@njit(cache=True)
+def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, calling, start,
+           steps, last, goal, external, clusters, random_call, depth, blocked, state,
+           primitive_out):  # pragma: no cover - compiled
+    """Every agent decides until it has a primitive (section 2.1.3, DESIGN 2.1).
+
+    With probability epsilon an action untried in s (no recorded transition from (s, a)) among
+    the available ones, or uniformly among the available ones when none is untried; with
+    ``epsilon_actions = primitives`` only the available primitives are drawn from (a module
+    without primitives, the progressor, draws among its calls). Otherwise argmax Q over the
+    available actions, ties broken by a uniform draw. A drawn or chosen module is called: it
+    is pushed, marked as drawn by epsilon or not, and decides in turn in the same time step.
+    """
+    P = rules[R_PRIMITIVES]
+    eps_primitives = rules[R_EPS_PRIMITIVES] != 0
+    B, A = blocked.shape
+    for b in range(B):
+        while True:
+            top = depth[b] - 1
+            m = module[b, top]
+            s = state[b]
+            u = uniforms[b, position[b]]
+            position[b] += 1
+            choice = -1
+            drawn = u < epsilon
+            if drawn:
+                only_primitives = False
+                if eps_primitives:
+                    for a in range(P):
+                        if allowed[m, a] and not blocked[b, a]:
+                            only_primitives = True
+                            break
+                n_pool, n_untried = 0, 0
+                for a in range(A):
+                    if allowed[m, a] and not blocked[b, a] and (a < P or not only_primitives):
+                        n_pool += 1
+                        if not tried[b, s, a]:
+                            n_untried += 1
+                use_untried = n_untried > 0
+                n = n_untried if use_untried else n_pool
+                target = _pick(uniforms[b, position[b]], n)
+                position[b] += 1
+                for a in range(A):
+                    if allowed[m, a] and not blocked[b, a] and (a < P or not only_primitives):
+                        if use_untried and tried[b, s, a]:
+                            continue
+                        if target == 0:
+                            choice = a
+                            break
+                        target -= 1
+            else:
+                best = -np.inf
+                for a in range(A):
+                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] > best:
+                        best = q[b, m, s, a]
+                n = 0
+                for a in range(A):
+                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] >= best - tie:
+                        n += 1
+                target = 0
+                if n > 1:
+                    target = _pick(uniforms[b, position[b]], n)
+                    position[b] += 1
+                for a in range(A):
+                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] >= best - tie:
+                        if target == 0:
+                            choice = a
+                            break
+                        target -= 1
+            if choice < 0:
+                raise RuntimeError("a module had no available action")
+            if choice < P:
+                primitive_out[b] = choice
+                break
+            _push(b, choice - P, choice, drawn, module, calling, start, steps, last, goal,
+                  external, clusters, random_call, depth, blocked, state)
+
+
+@njit(cache=True)
+def _add_sample(b, s, a, s2, duration, hit, external_reward, reached, maker, rules, sample_s,
+                sample_a, sample_s2, sample_d, sample_r, sample_z, count):  # pragma: no cover
+    """Append one sample (DESIGN 2.2) that module ``maker`` chose; returns its index.
+
+    Tracked columns: the k inSkills (reward and termination 1 if the transition produced
+    their cluster), then the exSkills (the external reward collected; termination 1 if the
+    goal was reached). With ``share_external_reward`` (section 3.2.3) a maker that is an
+    inSkill also earns the external reward in its own reward column.
+    """
+    k = rules[R_K]
+    i = count[b]
+    if i >= sample_s.shape[1]:
+        raise RuntimeError("more samples in an episode than the engine's bound")
+    sample_s[b, i], sample_a[b, i], sample_s2[b, i] = s, a, s2
+    sample_d[b, i] = duration
+    for j in range(k):
+        value = 1.0 if hit[j] else 0.0
+        sample_r[b, i, j] = value
+        sample_z[b, i, j] = value
+    for j in range(k, sample_r.shape[2]):
+        sample_r[b, i, j] = external_reward
+        sample_z[b, i, j] = 1.0 if reached else 0.0
+    if rules[R_SHARE] != 0 and maker < k:
+        sample_r[b, i, maker] += external_reward
+    count[b] = i + 1
+    return i
+
+
+@njit(cache=True)
+def _termination(b, f, rules, module, steps, goal, clusters):  # pragma: no cover - compiled
+    """How frame f of agent b ends now (OWN, TAU_Z), or -1 if it goes on."""
+    k = rules[R_K]
+    m = module[b, f]
+    if m == rules[R_PROGRESSOR]:
+        return -1  # the progressor runs until the episode ends
+    if m < k and clusters[b, f, m]:
+        return OWN  # an inSkill's cluster occurred
+    if m >= k + 2 and goal[b, f]:
+        return OWN  # an exSkill's goal was reached
+    if steps[b, f] >= rules[R_TAU_Z]:
+        return TAU_Z
+    return -1
+
+
+@njit(cache=True)
+def _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last, goal, external,
+              clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d,
+              sample_r, sample_z, sample_fail, count, calls, n_calls):  # pragma: no cover
+    """Pop agent b's top frame: a tau_z failure on its last (s, a), then its call sample."""
+    top = depth[b] - 1
+    m = module[b, top]
+    column = tracked[m]
+    if how == TAU_Z and column >= 0 and last[b, top] >= 0:
+        sample_fail[b, last[b, top], column] = True  # -w_f on the module's last (s, a)
+    depth[b] = top
+    if top == 0:
+        return  # the top module has no caller
+    action = calling[b, top]
+    blocked[b, action] = False
+    caller = module[b, top - 1]
+    index = _add_sample(b, start[b, top], action, state[b], float(steps[b, top]),
+                        clusters[b, top], external[b, top], goal[b, top], caller, rules,
+                        sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z, count)
+    last[b, top - 1] = index
+    tried[b, start[b, top], action] = True
+    c = n_calls[b]
+    if c < calls.shape[1]:
+        calls[b, c, 0] = caller
+        calls[b, c, 1] = m
+        calls[b, c, 2] = steps[b, top]
+        calls[b, c, 3] = how
+        n_calls[b] = c + 1
+
+
+@njit(cache=True)
+def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried, module,
+            calling, start, steps, last, goal, external, clusters, random_call, depth, blocked,
+            state, sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z, sample_fail,
+            count, calls, n_calls, visited, actions, cluster_log, in_drawn_call,
+            hit):  # pragma: no cover - compiled
+    """Record every agent's primitive step ``t``, then end the frames whose condition holds.
+
+    A step whose sensor window was lost (``valid`` False) still takes its time on every
+    frame and moves the state, but produces no cluster and no sample of its own.
+    """
+    k = rules[R_K]
+    B = depth.shape[0]
+    for b in range(B):
+        s, a, s2 = state[b], action[b], next_state[b]
+        top = depth[b] - 1
+        c = cluster[b] if valid[b] else -1
+        r = reward[b]
+        reached = r > 0.0
+        if valid[b]:
+            hit[:] = False
+            if c >= 0:
+                hit[c] = True
+            tried[b, s, a] = True
+            last[b, top] = _add_sample(b, s, a, s2, 1.0, hit, r, reached, module[b, top], rules,
+                                       sample_s, sample_a, sample_s2, sample_d, sample_r,
+                                       sample_z, count)
+        drawn = False
+        for f in range(depth[b]):
+            steps[b, f] += 1
+            if 0 <= c < k:
+                clusters[b, f, c] = True
+            external[b, f] += r
+            goal[b, f] = goal[b, f] or reached
+            drawn = drawn or random_call[b, f]
+        in_drawn_call[b, t] = drawn
+        state[b] = s2
+        visited[b, t] = s2
+        actions[b, t] = a
+        cluster_log[b, t] = c
+        _unwind(b, rules, tracked, tried, module, calling, start, steps, last, goal, external,
+                clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d,
+                sample_r, sample_z, sample_fail, count, calls, n_calls)
+
+
+@njit(cache=True)
+def _unwind(b, rules, tracked, tried, module, calling, start, steps, last, goal, external,
+            clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d, sample_r,
+            sample_z, sample_fail, count, calls, n_calls):  # pragma: no cover - compiled
+    """End frames from the top down while their condition holds (DESIGN 2.1). In the literal
+    reading (``caller_cuts_callee``) the lowest frame whose condition holds ends first,
+    cutting every frame above it."""
+    if rules[R_CUTS] != 0:
+        for f in range(depth[b]):
+            how = _termination(b, f, rules, module, steps, goal, clusters)
+            if how >= 0:
+                while depth[b] > f + 1:
+                    _end_call(b, CUT, rules, tracked, tried, module, calling, start, steps, last,
+                              goal, external, clusters, depth, blocked, state, sample_s,
+                              sample_a, sample_s2, sample_d, sample_r, sample_z, sample_fail,
+                              count, calls, n_calls)
+                _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last,
+                          goal, external, clusters, depth, blocked, state, sample_s, sample_a,
+                          sample_s2, sample_d, sample_r, sample_z, sample_fail, count, calls,
+                          n_calls)
+                break
+    while depth[b] > 0:
+        how = _termination(b, depth[b] - 1, rules, module, steps, goal, clusters)
+        if how < 0:
+            return
+        _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last, goal,
+                  external, clusters, depth, blocked, state, sample_s, sample_a, sample_s2,
+                  sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls)
+
+
+@njit(cache=True)
+def finish(rules, tracked, tried, module, calling, start, steps, last, goal, external, clusters,
+           depth, blocked, state, sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z,
+           sample_fail, count, calls, n_calls):  # pragma: no cover - compiled
+    """Cut every call still running at the episode end: each gets its sample, no penalty."""
+    for b in range(depth.shape[0]):
+        while depth[b] > 1:
+            _end_call(b, CUT, rules, tracked, tried, module, calling, start, steps, last, goal,
+                      external, clusters, depth, blocked, state, sample_s, sample_a, sample_s2,
+                      sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls)
