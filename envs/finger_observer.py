@@ -23,7 +23,7 @@ import torch
 from torch import Tensor
 
 from envs.finger.scripted import MOVEMENTS, Recording
-from tactile_rl.agent.world import Observation
+from tactile_rl.agent.world import WorldStep, one_step
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
@@ -72,7 +72,8 @@ def nearest_movements(centres: Tensor, references: Tensor) -> tuple[list[str], T
 
 
 class FingerObserver:
-    """MEMS windows -> :class:`~tactile_rl.agent.world.Observation` (a streaming spectrum).
+    """MEMS windows -> a one-member :class:`~tactile_rl.agent.world.WorldStep` whose
+    ``spectrum`` observation is the streaming spectrum.
 
     Args:
         recording: the scripted calibration recording (channels and reference spectra).
@@ -95,10 +96,10 @@ class FingerObserver:
         of a positioning)."""
         self.transform.filter(mems)
 
-    def observe(self, state: int, mems: Tensor) -> Observation:
-        """The observation of one window ``mems`` [16, 125] (mV) reached in RL ``state``."""
+    def observe(self, state: int, mems: Tensor) -> WorldStep:
+        """The outcome of one window ``mems`` [16, 125] (mV) reached in RL ``state``."""
         spectrum = self.transform.spectrum(mems)  # [D] float32
-        return Observation(int(state), spectrum, spectrum, 0.0)
+        return one_step(state, {"spectrum": spectrum})
 
     def check_channels(self, channels: Any) -> None:
         """Refuse a checkpoint whose world used other channels."""

@@ -40,6 +40,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -47,7 +48,7 @@ from envs.finger.scripted import MOVEMENTS, Recording, SlideKind, record_scripte
 from envs.finger.surfaces import SURFACES
 from envs.finger_observer import reference_spectra, stream_spectra
 from envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
-from tactile_rl.agent.world import Observation
+from tactile_rl.agent.world import WorldStep
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
 CLASSES: tuple[str, ...] = ("free", "tap",
@@ -146,16 +147,18 @@ class SurfaceClassificationWorld:
         self.references = surface_references(recordings, self.world.spectrum_config, slides)
         self.target = slide_class(config.surface)
 
-    def reset(self) -> Observation:
-        """Position the finger at random encoders (an episode start, or after a success)."""
-        return self.world.reset()
+    batch_size = 1  # one finger: the engine's B = 1
 
-    def step(self, action: int) -> Observation:
-        """Run primitive ``action``; reward 1 if its spectrum is nearest the target slide."""
-        observation = self.world.step(action)
-        hit = int(nearest_class(observation.sensor, self.references)) == self.target
-        observation.external_reward = 1.0 if hit else 0.0
-        return observation
+    def reset(self, rows: np.ndarray) -> WorldStep:
+        """Position the finger at random encoders (an episode start, or after a success)."""
+        return self.world.reset(rows)
+
+    def step(self, action: np.ndarray) -> WorldStep:
+        """Run primitive ``action[0]``; reward 1 if its spectrum is nearest the target slide."""
+        step = self.world.step(action)
+        hit = int(nearest_class(step.observation["spectrum"][0], self.references)) == self.target
+        step.reward = np.array([1.0 if hit else 0.0])
+        return step
 
     def state_dict(self) -> dict[str, Any]:
         return self.world.state_dict()

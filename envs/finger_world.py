@@ -26,7 +26,7 @@ from envs.finger.scripted import Recording, record_scripted
 from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
 from envs.finger.surfaces import SURFACES
 from envs.finger_observer import FingerObserver
-from tactile_rl.agent.world import Observation
+from tactile_rl.agent.world import WorldStep, check_one_member
 
 SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
 """The issue's hyphenated surface names (``coarse-textile``) -> the simulation's names."""
@@ -148,6 +148,7 @@ class FingerWorld:
     """
 
     n_primitives = len(PRIMITIVES)
+    batch_size = 1  # one finger: the engine's B = 1
 
     def __init__(self, config: FingerWorldConfig | None = None, seed: int = 0,
                  calibration: Recording | None = None) -> None:
@@ -161,17 +162,19 @@ class FingerWorld:
         self.references = self.observer.references  # [movements, D]
         self.num_features = self.observer.num_features
 
-    def reset(self) -> Observation:
+    def reset(self, rows: np.ndarray) -> WorldStep:
         """Position the finger at random encoders; the positioning runs through the filter."""
+        check_one_member(rows)
         _, state, mems = self.sim.reset()
         positioning = self.sim.last_positioning
         assert positioning is not None
         self.observer.advance(torch.from_numpy(positioning[:, :WINDOW_SAMPLES]))
         return self.observer.observe(state, torch.from_numpy(mems))
 
-    def step(self, action: int) -> Observation:
-        """Run primitive ``action`` (0..7) for one MEMS window."""
-        _, state, mems = self.sim.step(action)
+    def step(self, action: np.ndarray) -> WorldStep:
+        """Run primitive ``action[0]`` (0..7) for one MEMS window."""
+        check_one_member([0], action)
+        _, state, mems = self.sim.step(int(np.asarray(action).reshape(-1)[0]))
         return self.observer.observe(state, torch.from_numpy(mems))
 
     def state_dict(self) -> dict[str, Any]:

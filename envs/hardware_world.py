@@ -21,6 +21,7 @@ import logging
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -36,7 +37,7 @@ from envs.hardware.transport import (
     DEFAULT_UDP_PORT,
     parse_host_port,
 )
-from tactile_rl.agent.world import Observation
+from tactile_rl.agent.world import WorldStep, check_one_member
 
 LOG = logging.getLogger(__name__)
 
@@ -89,6 +90,7 @@ class HardwareFingerWorld:
     """
 
     n_primitives = len(PRIMITIVES)
+    batch_size = 1  # one finger: the engine's B = 1
 
     def __init__(self, env: FingerHardwareEnv, config: FingerWorldConfig | None = None,
                  calibration: Recording | None = None) -> None:
@@ -113,8 +115,9 @@ class HardwareFingerWorld:
             env.close()
             raise
 
-    def reset(self) -> Observation:
+    def reset(self, rows: np.ndarray) -> WorldStep:
         """Position the finger at random encoders; the positioning runs through the filter."""
+        check_one_member(rows)
         td = self.env.reset()
         positioning = self.env.last_positioning  # [16, positioning_samples] mV
         assert positioning is not None
@@ -122,9 +125,10 @@ class HardwareFingerWorld:
         self.observer.advance(torch.from_numpy(positioning[:, :-window.shape[-1]]))
         return self.observer.observe(int(td["state"]), window)
 
-    def step(self, action: int) -> Observation:
-        """Run primitive ``action`` (0..7) for one MEMS window."""
-        td = TensorDict({"action": torch.tensor(int(action))}, batch_size=())
+    def step(self, action: np.ndarray) -> WorldStep:
+        """Run primitive ``action[0]`` (0..7) for one MEMS window."""
+        check_one_member([0], action)
+        td = TensorDict({"action": torch.tensor(int(np.asarray(action).reshape(-1)[0]))}, batch_size=())
         out = self.env.step(td)["next"]
         return self.observer.observe(int(out["state"]), out["mems"])
 

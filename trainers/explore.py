@@ -33,8 +33,7 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
-from envs.chain_walk import ChainWalkConfig
-from envs.chain_world import ChainWalkWorld
+from envs.chain_walk import ChainWalk, ChainWalkConfig
 from envs.finger_observer import nearest_movements
 from envs.finger_world import FingerWorld, FingerWorldConfig
 from envs.hardware_world import HardwareFingerWorld, HardwareLink
@@ -136,11 +135,12 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
     connects to it (its encoder calibration: :func:`trainers.hardware_run.calibration_for`,
     which may keep it in ``run_dir``); close it with ``world.close()``.
     """
-    world: ChainWalkWorld | FingerWorld | HardwareFingerWorld
+    world: ChainWalk | FingerWorld | HardwareFingerWorld
     abstractor: Abstractor
     if config.env == "chain-walk":
-        world = ChainWalkWorld(config.chain_walk, seed=config.seed)
+        world = ChainWalk(config.chain_walk, seeds=[config.seed])
         abstractor = EqualDivision(config.agent.k)
+        keys = {"sensor_key": "sensor", "learn_key": "state"}  # it learns the true range
     else:
         if config.env == "finger-hw":
             encoders = calibration_for(config.hardware, run_dir)
@@ -151,8 +151,9 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
         abstractor = make_abstractor(config.abstractor_kind, config.agent.k,
                                      num_features=world.num_features,
                                      seed=config.seed + 2_000_003)
+        keys = {"sensor_key": "spectrum"}
     agent = CuriousAgent(world.n_states, world.n_primitives, config.agent, abstractor,
-                         seed=config.seed + 1_000_003)
+                         seeds=config.seed + 1_000_003, **keys)
     return agent, world
 
 
@@ -187,20 +188,19 @@ def module_name(agent: CuriousAgent, module: int) -> str:
 def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int,
                 env: str = "chain-walk", names: list[str] | None = None) -> dict:
     """One episode's metrics; ``names``: each inSkill's nearest movement class (finger)."""
-    record = result.record
+    record = result.record.agent(0)
     layout = agent.layout
     from_progressor = [(called, steps) for caller, called, steps, _ in record.calls
                        if caller == layout.progressor]
     progressor_calls = [module_name(agent, called) for called, _ in from_progressor]
     row: dict[str, Any] = {"episode": int(agent.episode)}
-    for j, value in enumerate(result.progress.tolist()):
+    for j, value in enumerate(result.progress[0].tolist()):
         row[f"intrinsic_reward_{j}"] = repr(value)
     row["progressor_calls"] = ";".join(progressor_calls)
     row["explorer_calls"] = progressor_calls.count("X")
     row["explorer_steps"] = sum(steps for called, steps in from_progressor
                                 if called == layout.explorer)
-    start = record.state[0] if record.state else 0  # the episode's start state
-    greedy = int(agent.policy[agent.layout.progressor, start])
+    greedy = int(agent.policy[0, agent.layout.progressor, record.start_state])
     row["progressor_greedy"] = module_name(agent, agent.layout.module_of_action(greedy))
     row["states_visited"] = len(set(record.visited))
     row["furthest_state"] = max(record.visited) if record.visited else -1
@@ -214,7 +214,7 @@ def metrics_row(agent: CuriousAgent, result: EpisodeResult, furthest_so_far: int
         counts = [record.clusters.count(j) for j in range(agent.config.k)]
         row["cluster_counts"] = ";".join(str(c) for c in counts)
         row["inskill_names"] = ";".join(names or [])
-    for m, iterations in enumerate(result.lspi.iterations.tolist()):
+    for m, iterations in enumerate(result.lspi.iterations[0].tolist()):
         row[f"lspi_iterations_{m}"] = iterations
     return row
 
@@ -294,7 +294,7 @@ def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, run_dir:
                      else contextlib.nullcontext())
             with guard:
                 result = agent.run_episode(world)
-            furthest = max(furthest, max(result.record.visited, default=-1))
+            furthest = max(furthest, int(result.record.visited[0].max()))
             row = metrics_row(agent, result, furthest, config.env,
                               inskill_classes(agent, world))
             if monitor is not None:

@@ -47,6 +47,7 @@ HOW = {kernel.OWN: "own", kernel.TAU_Z: "tau_z", kernel.CUT: "cut"}
 class AgentEpisode:
     """One agent's episode in plain Python values (metrics, figures)."""
 
+    start_state: int  # the state the episode started in
     visited: list[int]  # the state after every primitive step
     actions: list[int]  # the primitive taken at every step
     clusters: list[int]  # the abstractor's output at every step (-1: none)
@@ -80,6 +81,7 @@ class EpisodeRecord:
     external_reward: np.ndarray  # [B]
     goals: np.ndarray  # [B] steps with external reward
     learn: Tensor | None  # [B, tau_e, ...] what the abstractor learns from
+    start_state: np.ndarray  # [B] the state each agent's episode started in
 
     @property
     def size(self) -> int:
@@ -103,7 +105,7 @@ class EpisodeRecord:
         calls = [(int(c[0]), int(c[1]), int(c[2]), HOW[int(c[3])])
                  for c in self.calls[b, : self.n_calls[b]]]
         return AgentEpisode(
-            visited=self.visited[b].tolist(), actions=self.actions[b].tolist(),
+            start_state=int(self.start_state[b]), visited=self.visited[b].tolist(), actions=self.actions[b].tolist(),
             clusters=self.clusters[b].tolist(), calls=calls,
             external_reward=float(self.external_reward[b]), goals=int(self.goals[b]),
             lost_windows=int((~self.valid[b]).sum()),
@@ -214,7 +216,8 @@ class EpisodeRunner:
             in_drawn_call=np.zeros((B, tau_e), dtype=np.bool_),
             calls=np.zeros((B, capacity, 4), dtype=np.int64),
             n_calls=np.zeros(B, dtype=np.int64),
-            external_reward=np.zeros(B), goals=np.zeros(B, dtype=np.int64), learn=None)
+            external_reward=np.zeros(B), goals=np.zeros(B, dtype=np.int64), learn=None,
+            start_state=np.asarray(state, dtype=np.int64).copy())
         self.q, self.tried, self.epsilon, self.streams = np.ascontiguousarray(q), tried, \
             float(epsilon), streams
         self.classify, self.sensor_key = classify, sensor_key

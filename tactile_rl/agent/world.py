@@ -38,6 +38,22 @@ class WorldStep:
     valid: np.ndarray | None = None
 
 
+def one_step(state: int, observation: Mapping[str, Tensor], reward: float = 0.0,
+             valid: bool = True) -> WorldStep:
+    """A :class:`WorldStep` of one member (a world of B = 1, such as the physical finger):
+    every observation gains the leading member dimension."""
+    return WorldStep(np.array([int(state)], dtype=np.int64),
+                     {key: value.unsqueeze(0) for key, value in observation.items()},
+                     np.array([float(reward)]), None if valid else np.array([False]))
+
+
+def check_one_member(rows: np.ndarray, action: np.ndarray | None = None) -> None:
+    """Refuse a reset or step of anything but member 0 of a one-member world."""
+    if list(np.asarray(rows).reshape(-1)) != [0] or (
+            action is not None and np.asarray(action).size != 1):
+        raise ValueError("this world has one member (B = 1): reset rows [0], step one action")
+
+
 class World(Protocol):
     """B environments as the engine steps them."""
 

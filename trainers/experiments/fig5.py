@@ -26,11 +26,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from envs.chain_walk import ChainWalkConfig
-from envs.chain_walk_batch import ChainWalkBatch
+from envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.abstractors import EqualDivision
-from tactile_rl.agent import TASK, AgentConfig
-from tactile_rl.agent.batched_agent import CuriousAgentBatch
+from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
+from tactile_rl.agent.skills import load_skills
 from trainers.experiments import map_jobs, run_as_script
 
 AGENTS: dict[str, tuple[int, str]] = {
@@ -46,24 +45,24 @@ CHAIN = ChainWalkConfig()
 """The paper's chain walk (20 states)."""
 
 
-def agent_batch(config: AgentConfig, seeds: list[int], n_ex_skills: int) -> CuriousAgentBatch:
+def agent_batch(config: AgentConfig, seeds: list[int], n_ex_skills: int) -> CuriousAgent:
     abstractor = EqualDivision(config.k, batch_shape=(len(seeds),)) if config.k else None
-    return CuriousAgentBatch(CHAIN.n_states, ChainWalkBatch.n_primitives, config, seeds,
-                             abstractor, n_ex_skills=n_ex_skills)
+    return CuriousAgent(CHAIN.n_states, ChainWalk.n_primitives, config, abstractor,
+                        n_ex_skills=n_ex_skills, seeds=seeds, learn_key="state")
 
 
-def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgentBatch, int]:
+def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgent, int]:
     """Every repeat's curious agent with k inSkills after ``episodes`` episodes, each with
     its own seeds; returns the batch and the agent-steps taken."""
     seeds = [10_000 + 97 * r + k for r in range(repeats)]
     agents = agent_batch(AgentConfig(k=k), seeds, n_ex_skills=0)
-    world = ChainWalkBatch(CHAIN, seeds=[s + 1_000_003 for s in seeds])
+    world = ChainWalk(CHAIN, seeds=[s + 1_000_003 for s in seeds])
     for _ in range(episodes):
         agents.run_episode(world)
     return agents, repeats * episodes * agents.config.tau_e
 
 
-def task(name: str, repeats: int, pretrained: CuriousAgentBatch | None, episodes: int,
+def task(name: str, repeats: int, pretrained: CuriousAgent | None, episodes: int,
          epsilon: float) -> tuple[list[list[int]], int]:
     """The goal task for every repeat of one agent: 1 per episode in which the goal was
     reached; and the agent-steps taken."""
@@ -73,11 +72,11 @@ def task(name: str, repeats: int, pretrained: CuriousAgentBatch | None, episodes
     seeds = [20_000 + r for r in range(repeats)]
     agents = agent_batch(config, seeds, n_ex_skills=1)
     if pretrained is not None:
-        agents.load_skills(pretrained)
-    world = ChainWalkBatch(CHAIN, seeds=[s + 7919 for s in seeds])
+        load_skills(agents, pretrained.state_dict())
+    world = ChainWalk(CHAIN, seeds=[s + 7919 for s in seeds])
     hits = np.zeros((repeats, episodes), dtype=np.int64)
     for e in range(episodes):
-        hits[:, e] = agents.run_episode(world, mode=TASK).goals > 0
+        hits[:, e] = agents.run_episode(world, mode=TASK).record.goals > 0
     return hits.tolist(), repeats * episodes * config.tau_e
 
 
