@@ -52,7 +52,8 @@ def measure(episodes: int, warmup: int, surface: str, abstractor: str,
     for _ in range(episodes):
         tried = (agent.model.counts.sum(dim=-1) > 0).numpy().copy()
         record = agent.runner.run(world, agent.layout.progressor, agent.q.numpy(), tried,
-                                  agent.config.epsilon)
+                                  agent.config.epsilon, agent.streams, agent.abstractor,
+                                  agent.sensor_key, agent.learn_key)
         start = time.perf_counter()
         agent.end_episode(record)
         total.append(time.perf_counter() - start)

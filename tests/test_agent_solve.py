@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from envs.chain_world import ChainWalkWorld
+from envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.solve import solve_modules
@@ -14,8 +14,9 @@ from tactile_rl.markov_model import AugmentedMarkovModel
 
 
 def trained_agent(config, seed, episodes=6, task_episodes=3):
-    agent = CuriousAgent(20, 2, config, EqualDivision(config.k), n_ex_skills=1, seed=seed)
-    world = ChainWalkWorld(seed=seed)
+    agent = CuriousAgent(20, 2, config, EqualDivision(config.k), n_ex_skills=1, seeds=seed,
+                         learn_key="state")
+    world = ChainWalk(seeds=[seed])
     for _ in range(episodes):
         agent.run_episode(world)
     for _ in range(task_episodes):
@@ -23,14 +24,33 @@ def trained_agent(config, seed, episodes=6, task_episodes=3):
     return agent
 
 
+def module_rewards(agent):
+    """Every module's r and z, ``[modules, S, A, S]`` each, written from DESIGN 2.1 for the
+    test (agent 0): the inSkills' and exSkills' from the model, the explorer's exp(-c(s'))
+    over the primitives' arrivals, the progressor's per call (progress, or r_x)."""
+    layout, model = agent.layout, agent.model
+    S, A, k = agent.n_states, layout.n_actions, layout.k
+    shape = (S, A, S)
+    arrivals = model.counts[0, :, : layout.n_primitives].sum(dim=(0, 1))  # [S']
+    explorer = torch.exp(-arrivals).expand(shape)
+    per_call = torch.zeros(A, dtype=torch.float64)
+    per_call[layout.n_primitives:layout.n_primitives + k] = model.progress()[0, :k]
+    per_call[layout.explorer_action] = agent.config.r_x
+    progressor = per_call[None, :, None].expand(shape)
+    zero = torch.zeros(shape, dtype=torch.float64)
+    rewards = [*model.r[0, :k], explorer, progressor, *model.r[0, k:]]
+    terminations = [*model.z[0, :k], zero, zero, *model.z[0, k:]]
+    return torch.stack(rewards), torch.stack(terminations)
+
+
 def generic_terms(agent):
     config, layout = agent.config, agent.layout
-    reward, termination = agent.module_rewards()
+    reward, termination = module_rewards(agent)
     rate = [m == layout.progressor and config.progressor_reward_per_step
             for m in range(layout.n_modules)]
     optimistic = [m == layout.explorer and config.explorer_optimism
                   for m in range(layout.n_modules)]
-    return model_terms(agent.model.p, agent.model.d, reward, termination, gamma=config.gamma,
+    return model_terms(agent.model.p[0], agent.model.d[0], reward, termination, gamma=config.gamma,
                        rate=rate, optimistic=optimistic, primitive=layout.primitive_mask())
 
 
@@ -41,27 +61,27 @@ def test_the_module_solver_equals_the_generic_fast_path(literal):
     config, layout = agent.config, agent.layout
     expected = generic_terms(agent)
     assert expected.R_sa.abs().sum() > 0 and (expected.dense_T() > 0).sum() > 100
-    progress = agent.model.progress()[: config.k]
+    progress = agent.model.progress()[:, : config.k]
     allowed = layout.static_actions().unsqueeze(1)
     reference = policy_iteration(expected, allowed, max_iterations=200)
     solved = solve_modules(agent.model, layout, config, progress)
     assert bool(reference.converged.all()) and bool(solved.converged.all())
-    torch.testing.assert_close(solved.q, reference.q, rtol=0, atol=1e-9)
-    assert torch.equal(solved.policy, reference.policy)
+    torch.testing.assert_close(solved.q[0], reference.q, rtol=0, atol=1e-9)
+    assert torch.equal(solved.policy[0], reference.policy)
     warm = solve_modules(agent.model, layout, config, progress, start_policy=solved.policy)
     assert int(warm.iterations.max()) == 1  # a converged policy is stable at once
-    torch.testing.assert_close(warm.q, reference.q, rtol=0, atol=1e-9)
+    torch.testing.assert_close(warm.q[0], reference.q, rtol=0, atol=1e-9)
 
 
 def test_the_module_solver_checks_its_inputs():
     config = AgentConfig(k=4)
     agent = trained_agent(config, seed=1, episodes=2, task_episodes=0)
-    progress = agent.model.progress()[: config.k]
+    progress = agent.model.progress()[:, : config.k]
     with pytest.raises(ValueError, match="progress has shape"):
-        solve_modules(agent.model, agent.layout, config, progress[:2])
+        solve_modules(agent.model, agent.layout, config, progress[:, :2])
     with pytest.raises(ValueError, match="start_policy has shape"):
         solve_modules(agent.model, agent.layout, config, progress,
-                      start_policy=agent.policy[:2])
+                      start_policy=agent.policy[:, :2])
 
 
 def test_a_batch_of_models_solves_as_each_model_alone():
@@ -71,21 +91,21 @@ def test_a_batch_of_models_solves_as_each_model_alone():
     batch = AugmentedMarkovModel(20, layout.n_actions, layout.n_tracked, config.model,
                                  batch_shape=(3,))
     for name, _ in batch.named_buffers():
-        getattr(batch, name).copy_(torch.stack([getattr(a.model, name) for a in agents]))
-    start = torch.stack([a.policy for a in agents])
+        getattr(batch, name).copy_(torch.cat([getattr(a.model, name) for a in agents]))
+    start = torch.cat([a.policy for a in agents])
     together = solve_modules(batch, layout, config, batch.progress()[:, :3], start_policy=start)
     for i, agent in enumerate(agents):
-        alone = solve_modules(agent.model, layout, config, agent.model.progress()[:3],
+        alone = solve_modules(agent.model, layout, config, agent.model.progress()[:, :3],
                               start_policy=agent.policy)
-        assert torch.equal(together.q[i], alone.q)
-        assert torch.equal(together.policy[i], alone.policy)
-        assert torch.equal(together.iterations[i], alone.iterations)
+        assert torch.equal(together.q[i], alone.q[0])
+        assert torch.equal(together.policy[i], alone.policy[0])
+        assert torch.equal(together.iterations[i], alone.iterations[0])
 
 
 def test_a_non_finite_model_is_an_error_not_a_silent_solution():
     config = AgentConfig(k=4)
     agent = trained_agent(config, seed=1, episodes=3, task_episodes=0)
-    s, a, s_next = torch.nonzero(agent.model.p > 0)[0].tolist()
-    agent.model.z[0, s, a, s_next] = float("nan")
+    s, a, s_next = torch.nonzero(agent.model.p[0] > 0)[0].tolist()
+    agent.model.z[0, 0, s, a, s_next] = float("nan")
     with pytest.raises(FloatingPointError, match="non-finite"):
         agent.solve()

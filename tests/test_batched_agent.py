@@ -1,4 +1,4 @@
-"""The batched engine gives every agent the episodes the single-agent engine gives it."""
+"""One engine over a batch axis: an agent's episodes do not depend on the batch around it."""
 
 from __future__ import annotations
 
@@ -6,73 +6,70 @@ import numpy as np
 import pytest
 import torch
 
-from envs.chain_walk_batch import ChainWalkBatch, OneChainWalk
+from envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
-from tactile_rl.agent.batched_agent import CuriousAgentBatch
 from tactile_rl.agent.skills import load_skills
-from tactile_rl.agent.streams import StreamView, UniformStreams, pick
+from tactile_rl.agent.streams import UniformStreams, pick
 
 SEEDS = [11, 12, 13, 14]
 
 
-def single_agent(config, seed, n_ex_skills=0, skills=None):
-    abstractor = EqualDivision(config.k) if config.k else None
-    agent = CuriousAgent(20, 2, config, abstractor, n_ex_skills=n_ex_skills)
-    if skills is not None:
-        load_skills(agent, dict(skills.named_buffers()))
-    view = StreamView(UniformStreams([seed]), 0)  # the batched engine's draws
-    agent.rng = agent.runner.rng = view  # type: ignore[assignment]
-    return agent
-
-
-def batch_of_agents(config, seeds, n_ex_skills=0):
-    abstractor = EqualDivision(config.k, batch_shape=(len(seeds),)) if config.k else None
-    return CuriousAgentBatch(20, 2, config, seeds, abstractor, n_ex_skills=n_ex_skills)
+def agents(config: AgentConfig, seeds: list[int], n_ex_skills: int = 0) -> CuriousAgent:
+    shape = [len(seeds)] if len(seeds) > 1 else []
+    abstractor = EqualDivision(config.k, batch_shape=shape) if config.k else None
+    return CuriousAgent(20, 2, config, abstractor, n_ex_skills=n_ex_skills, seeds=seeds,
+                        learn_key="state")
 
 
 def assert_same_episode(batch_record, b, record):
+    assert batch_record.agent(b) == record.agent(0)
     n = int(batch_record.count[b])
-    samples = record.samples()
-    assert n == len(record.state)
+    assert n == int(record.count[0])
     for key, value in batch_record.samples().items():
         if key != "valid":
-            np.testing.assert_array_equal(value[b, :n].numpy(), samples[key].numpy(), key)
-    assert batch_record.visited[b].tolist() == record.visited
-    assert int(batch_record.goals[b]) == record.goals
+            np.testing.assert_array_equal(value[b, :n].numpy(), record.samples()[key][0, :n],
+                                          key)
 
 
 def assert_same_learner(batch, b, agent):
     for name, value in agent.model.named_buffers():
-        torch.testing.assert_close(getattr(batch.model, name)[b], value, rtol=0, atol=1e-12)
-    torch.testing.assert_close(batch.q[b], agent.q, rtol=0, atol=1e-12)
-    assert torch.equal(batch.policy[b], agent.policy)
+        torch.testing.assert_close(getattr(batch.model, name)[b], value[0], rtol=0, atol=1e-12)
+    torch.testing.assert_close(batch.q[b], agent.q[0], rtol=0, atol=1e-12)
+    assert torch.equal(batch.policy[b], agent.policy[0])
 
 
-def test_curious_then_task_episodes_equal_single_agents_with_the_same_streams():
+@pytest.mark.parametrize("literal", [False, True])
+def test_curious_then_task_episodes_equal_single_agents_with_the_same_seeds(literal):
     config = AgentConfig(k=4, ex_skill_actions="primitives+explorer+inskills")
-    singles = [single_agent(config, s) for s in SEEDS]
-    worlds = [OneChainWalk(seed=100 + s) for s in SEEDS]
-    batch = batch_of_agents(config, SEEDS)
-    batch_world = ChainWalkBatch(seeds=[100 + s for s in SEEDS])
+    if literal:
+        config = config.literal()
+    singles = [agents(config, [s]) for s in SEEDS]
+    worlds = [ChainWalk(seeds=[100 + s]) for s in SEEDS]
+    batch = agents(config, SEEDS)
+    batch_world = ChainWalk(seeds=[100 + s for s in SEEDS])
+    calls = 0
     for _ in range(25):
-        record = batch.run_episode(batch_world)
+        record = batch.run_episode(batch_world).record
+        calls += int(record.n_calls.sum())
         for b, (agent, world) in enumerate(zip(singles, worlds, strict=True)):
             assert_same_episode(record, b, agent.run_episode(world).record)
     for b, agent in enumerate(singles):
         assert_same_learner(batch, b, agent)
-    assert batch.runner.calls_made > 0  # modules were called, not only primitives
+    assert calls > 0  # modules were called, not only primitives
     # The task with the saved skills: new decision streams and worlds.
     tasks = []
     for s, agent in zip(SEEDS, singles, strict=True):
-        tasks.append(single_agent(config, 50 + s, n_ex_skills=1, skills=agent))
-    task_batch = batch_of_agents(config, [50 + s for s in SEEDS], n_ex_skills=1)
-    task_batch.load_skills(batch)
-    worlds = [OneChainWalk(seed=200 + s) for s in SEEDS]
-    batch_world = ChainWalkBatch(seeds=[200 + s for s in SEEDS])
+        task_agent = agents(config, [50 + s], n_ex_skills=1)
+        load_skills(task_agent, agent.state_dict())
+        tasks.append(task_agent)
+    task_batch = agents(config, [50 + s for s in SEEDS], n_ex_skills=1)
+    load_skills(task_batch, batch.state_dict())
+    worlds = [ChainWalk(seeds=[200 + s]) for s in SEEDS]
+    batch_world = ChainWalk(seeds=[200 + s for s in SEEDS])
     goals = 0
     for _ in range(12):
-        record = task_batch.run_episode(batch_world, mode=TASK)
+        record = task_batch.run_episode(batch_world, mode=TASK).record
         goals += int(record.goals.sum())
         for b, (agent, world) in enumerate(zip(tasks, worlds, strict=True)):
             assert_same_episode(record, b, agent.run_episode(world, mode=TASK).record)
@@ -84,48 +81,38 @@ def test_curious_then_task_episodes_equal_single_agents_with_the_same_streams():
 @pytest.mark.parametrize("actions", ["primitives", "primitives+explorer"])
 def test_agents_without_inskills_equal_single_agents(actions):
     config = AgentConfig(k=0, ex_skill_actions=actions)
-    singles = [single_agent(config, s, n_ex_skills=1) for s in SEEDS]
-    worlds = [OneChainWalk(seed=300 + s) for s in SEEDS]
-    batch = batch_of_agents(config, SEEDS, n_ex_skills=1)
-    batch_world = ChainWalkBatch(seeds=[300 + s for s in SEEDS])
+    singles = [agents(config, [s], n_ex_skills=1) for s in SEEDS]
+    worlds = [ChainWalk(seeds=[300 + s]) for s in SEEDS]
+    batch = agents(config, SEEDS, n_ex_skills=1)
+    batch_world = ChainWalk(seeds=[300 + s for s in SEEDS])
     for _ in range(10):
-        record = batch.run_episode(batch_world, mode=TASK)
+        record = batch.run_episode(batch_world, mode=TASK).record
         for b, (agent, world) in enumerate(zip(singles, worlds, strict=True)):
             assert_same_episode(record, b, agent.run_episode(world, mode=TASK).record)
     for b, agent in enumerate(singles):
         assert_same_learner(batch, b, agent)
 
 
-def test_an_agent_does_not_depend_on_its_batch():
-    config = AgentConfig(k=3)
-    big = batch_of_agents(config, [5, 6, 7])
-    alone = batch_of_agents(config, [6])
-    big_world, alone_world = ChainWalkBatch(seeds=[1, 2, 3]), ChainWalkBatch(seeds=[2])
-    for _ in range(8):
-        a, b = big.run_episode(big_world), alone.run_episode(alone_world)
-        assert a.visited[1].tolist() == b.visited[0].tolist()
-    torch.testing.assert_close(big.q[1], alone.q[0], rtol=0, atol=1e-12)
+def test_a_skill_set_of_another_batch_size_is_refused():
+    saved = agents(AgentConfig(k=3), [1, 2])
+    task = agents(AgentConfig(k=3), [1], n_ex_skills=1)
+    with pytest.raises(ValueError, match="holds 2 agents; the task has 1"):
+        load_skills(task, saved.state_dict())
 
 
 def test_streams_serve_each_member_its_own_sequence_across_refills():
     streams = UniformStreams([3, 4], block=5)
-    first = [float(streams.take(np.array([0]))[0]) for _ in range(12)]
-    both = [streams.take(np.array([0, 1])) for _ in range(3)]
+    first = [float(streams.take(np.array([0]))[0]) for _ in range(7)]
+    streams.reserve(4)  # tops member 0 up (3 unread) and fills member 1
+    rest = [float(streams.take(np.array([0, 1]))[0]) for _ in range(8)]
     expected = np.random.default_rng(3).random(20)
-    np.testing.assert_array_equal(first + [float(x[0]) for x in both], expected[:15])
+    np.testing.assert_array_equal(first + rest, expected[:15])
+    assert streams.take(np.array([1]))[0] == np.random.default_rng(4).random(10)[8]
+    streams.reserve(12)  # wider than the block: the buffer grows, the sequence goes on
+    np.testing.assert_array_equal(streams.buffer[0, streams.position[0]:][:5], expected[15:])
     assert pick(np.array([0.0, 0.999, 0.5]), np.array([3, 3, 2])).tolist() == [0, 2, 1]
 
 
-def test_the_chain_walk_batch_follows_the_chain_walk_rules():
-    walk = ChainWalkBatch(seeds=list(range(2000)))
-    walk.reset(np.arange(2000))
-    state, sensor, reward = walk.step(np.ones(2000, dtype=np.int64))  # right from state 0
-    share = {s: float((state == s).mean()) for s in (0, 1)}
-    assert abs(share[1] - 0.8) < 0.03 and abs(share[0] - 0.2) < 0.03  # reverse reflects
-    assert abs(float((sensor != state).mean()) - 0.1 * 19 / 20) < 0.02
-    assert not reward.any()
-
-
-def test_the_batched_engine_refuses_the_literal_reading():
-    with pytest.raises(ValueError, match="literal"):
-        batch_of_agents(AgentConfig(k=2).literal(), [0])
+def test_an_abstractor_that_does_not_fit_the_batch_is_refused():
+    with pytest.raises(ValueError, match="batch_shape"):
+        CuriousAgent(20, 2, AgentConfig(k=3), EqualDivision(3), seeds=[1, 2])

@@ -1,12 +1,14 @@
-"""ChainWalkEnv: specs, seeded determinism, the plain-torch path, validation."""
+"""The chain walk: its dynamics by hand and in statistics, the batched walks, ChainWalkEnv's
+specs and seeded determinism, validation."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from envs.chain_walk import ChainWalkConfig, ChainWalkEnv, chain_walk_reset, chain_walk_step
+from envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_step
 
 
 @pytest.mark.parametrize("n_agents", [1, 4])
@@ -14,52 +16,53 @@ def test_check_env_specs(n_agents):
     check_env_specs(ChainWalkEnv(batch_size=[n_agents], seed=0))
 
 
-def test_plain_step_and_env_base_give_identical_trajectories():
-    config = ChainWalkConfig()
-    actions = torch.randint(2, (60, 4), generator=torch.Generator().manual_seed(5))
-    env = ChainWalkEnv(config, batch_size=[4], seed=11)
-    td = env.reset()
-    env_states, env_sensors, env_rewards = [td["state"]], [td["sensor"]], []
-    for action in actions:
-        td = env.step(td.set("action", action))["next"]
-        env_states.append(td["state"])
-        env_sensors.append(td["sensor"])
-        env_rewards.append(td["reward"].squeeze(-1))
-
-    generator = torch.Generator().manual_seed(11)
-    state, sensor = chain_walk_reset([4], config, generator)
-    states, sensors, rewards = [state], [sensor], []
-    for action in actions:
-        state, sensor, reward = chain_walk_step(state, action, config, generator)
-        states.append(state)
-        sensors.append(sensor)
-        rewards.append(reward)
-    assert torch.equal(torch.stack(env_states), torch.stack(states))
-    assert torch.equal(torch.stack(env_sensors), torch.stack(sensors))
-    assert torch.equal(torch.stack(env_rewards), torch.stack(rewards))
+def test_one_step_by_hand():
+    config = ChainWalkConfig()  # p_reverse 0.1, p_stay 0.1, noise 0.1, 20 states
+    state = np.array([5, 5, 5, 0, 15])
+    action = np.array([1, 1, 1, 0, 1])
+    draws = np.array([[0.05, 0.15, 0.5, 0.5, 0.9],  # reverse, stay, move, move (reflect), move
+                      [0.5, 0.5, 0.05, 0.5, 0.5],  # the third reading is noisy ...
+                      [0.0, 0.0, 0.52, 0.0, 0.0]])  # ... and reads floor(0.52 * 20) = 10
+    next_state, sensor, reward = chain_walk_step(state, action, draws, config)
+    assert next_state.tolist() == [4, 5, 6, 0, 16]
+    assert sensor.tolist() == [4, 5, 10, 0, 16]
+    assert reward.tolist() == [0.0, 0.0, 0.0, 0.0, 1.0]
 
 
 def test_dynamics_statistics_match_the_noise_probabilities():
     config = ChainWalkConfig(n_states=50, start_state=25)
-    generator = torch.Generator().manual_seed(0)
-    state = torch.full((200_000,), 25)
-    nxt, sensor, _ = chain_walk_step(state, torch.ones_like(state), config, generator)
+    state = np.full(200_000, 25)
+    draws = np.random.default_rng(0).random((3, state.size))
+    nxt, sensor, _ = chain_walk_step(state, np.ones_like(state), draws, config)
     moves = nxt - state
-    assert abs((moves == 1).float().mean() - 0.8) < 0.005
-    assert abs((moves == -1).float().mean() - 0.1) < 0.005
-    assert abs((moves == 0).float().mean() - 0.1) < 0.005
+    assert abs((moves == 1).mean() - 0.8) < 0.005
+    assert abs((moves == -1).mean() - 0.1) < 0.005
+    assert abs((moves == 0).mean() - 0.1) < 0.005
     # The sensor is the true state except with probability 0.1 (then uniform, which hits
     # the true state 1/50 of the time).
-    assert abs((sensor != nxt).float().mean() - 0.1 * (1 - 1 / 50)) < 0.005
+    assert abs((sensor != nxt).mean() - 0.1 * (1 - 1 / 50)) < 0.005
 
 
-def test_ends_reflect_and_goal_pays():
-    config = ChainWalkConfig(p_reverse=0.0, p_stay=0.0)
-    generator = torch.Generator().manual_seed(0)
-    nxt, _, reward = chain_walk_step(torch.tensor([0, 19, 14]), torch.tensor([0, 1, 1]),
-                                     config, generator)
-    assert nxt.tolist() == [0, 19, 15]
-    assert reward.tolist() == [0.0, 1.0, 1.0]
+def test_the_walks_of_a_batch_follow_the_rules():
+    walk = ChainWalk(seeds=list(range(2000)))
+    walk.reset(np.arange(2000))
+    step = walk.step(np.ones(2000, dtype=np.int64))  # right from state 0
+    share = {s: float((step.state == s).mean()) for s in (0, 1)}
+    assert abs(share[1] - 0.8) < 0.03 and abs(share[0] - 0.2) < 0.03  # reverse reflects
+    sensor = step.observation["sensor"].numpy()
+    assert abs(float((sensor != step.state).mean()) - 0.1 * 19 / 20) < 0.02
+    assert not step.reward.any()
+
+
+def test_a_walk_does_not_depend_on_its_batch():
+    alone, together = ChainWalk(seeds=[7]), ChainWalk(seeds=[3, 7, 9])
+    actions = np.random.default_rng(1).integers(0, 2, (50, 3))
+    alone.reset(np.array([0]))
+    together.reset(np.arange(3))
+    for action in actions:
+        a, b = alone.step(action[1:2]), together.step(action)
+        assert a.state[0] == b.state[1]
+        assert a.observation["sensor"][0] == b.observation["sensor"][1]
 
 
 def test_seed_determinism_and_state_dict_round_trip():
@@ -109,17 +112,16 @@ def test_noise_probabilities_summing_above_one_are_rejected():
         ChainWalkConfig(p_reverse=0.6, p_stay=0.5)
 
 
-def test_the_agent_world_gives_the_env_base_trajectory():
-    from envs.chain_world import ChainWalkWorld
-
-    actions = torch.randint(2, (300,), generator=torch.Generator().manual_seed(2))
-    env = ChainWalkEnv(batch_size=[], seed=8)
+def test_the_env_base_steps_the_same_walks_as_the_engine():
+    actions = torch.randint(2, (300, 2), generator=torch.Generator().manual_seed(2))
+    env = ChainWalkEnv(batch_size=[2], seed=8)
     td = env.reset()
-    world = ChainWalkWorld(seed=8)
-    first = world.reset()
-    assert first.state == int(td["state"]) and int(first.sensor) == int(td["sensor"])
+    world = ChainWalk(seeds=[8, 9])
+    first = world.reset(np.arange(2))
+    assert first.state.tolist() == td["state"].tolist() == td["sensor"].tolist()
     for action in actions:
         td = env.step(td.set("action", action))["next"]
-        obs = world.step(int(action))
-        assert (obs.state, int(obs.sensor), obs.external_reward) == (
-            int(td["state"]), int(td["sensor"]), float(td["reward"]))
+        step = world.step(action.numpy())
+        assert step.state.tolist() == td["state"].tolist()
+        assert step.observation["sensor"].tolist() == td["sensor"].tolist()
+        assert step.reward.tolist() == td["reward"].squeeze(-1).tolist()

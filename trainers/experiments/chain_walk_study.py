@@ -34,7 +34,7 @@ def toward_share(agent: CuriousAgent) -> list[float]:
     """Per inSkill: share of outside states whose greedy action moves toward the region."""
     assert isinstance(agent.abstractor, EqualDivision)
     edges = agent.abstractor.boundaries().tolist()
-    p = agent.model.p  # [S, A, S]
+    p = agent.model.p[0]  # [S, A, S] (the run's one agent)
     states = torch.arange(agent.n_states, dtype=torch.float64)
     shares = []
     for j in range(agent.config.k):
@@ -44,7 +44,7 @@ def toward_share(agent: CuriousAgent) -> list[float]:
             if low <= s < high:
                 continue
             outside += 1
-            a = int(agent.policy[j, s])
+            a = int(agent.policy[0, j, s])
             row = p[s, a]
             if row.sum() == 0:
                 continue  # never tried: no direction

@@ -56,11 +56,11 @@ def figure_data(run: FingerRun) -> dict[str, Any]:
     centres = agent.abstractor.centres().double().reshape(k, len(world.channels), -1)
     references = world.references.reshape(len(MOVEMENTS), len(world.channels), -1)
     allowed = agent.layout.static_actions()
-    q = agent.q.clone()
+    q = agent.q[0].clone()  # the run's one agent
     inskills = []
     for j in range(k):
         values = q[j].masked_fill(~allowed[j][None], -np.inf).amax(-1)  # [S]
-        greedy = agent.policy[j].tolist()
+        greedy = agent.policy[0, j].tolist()
         inskills.append({
             "inskill": j + 1, "name": names[j],
             "distances": dict(zip(MOVEMENTS, distances[j].tolist(), strict=True)),

@@ -92,7 +92,7 @@ def one_run(job: Job) -> dict[str, Any]:
     for episode in range(1, episodes + 1):
         record = agent.run_episode(world, mode=TASK).record
         rows.append(metrics_row(episode, agent, world, record))
-        calls.update(module_name(agent, called) for caller, called, _, _ in record.calls
+        calls.update(module_name(agent, called) for caller, called, _, _ in record.agent(0).calls
                      if caller == agent.layout.ex_skill(0))
     return {"agent": name, "surface": surface, "repeat": repeat,
             "rewards": [float(r["external_reward"]) for r in rows],

@@ -33,10 +33,11 @@ def action_name(agent: CuriousAgent, action: int) -> str:
 def reward_regions(agent: CuriousAgent) -> list[list[float]]:
     """Per module (inSkills, explorer): the mean reward of transitions arriving in each s'."""
     model, k = agent.model, agent.config.k
-    support = model.support.double()  # [S, A, S]
+    support = model.support[0].double()  # [S, A, S] (the run's one agent)
     arrivals = support.sum(dim=(0, 1)).clamp(min=1)
-    regions = [((model.r[j] * support).sum(dim=(0, 1)) / arrivals).tolist() for j in range(k)]
-    regions.append(torch.exp(-model.arrivals(slice(0, agent.layout.n_primitives))).tolist())
+    regions = [((model.r[0, j] * support).sum(dim=(0, 1)) / arrivals).tolist()
+               for j in range(k)]
+    regions.append(torch.exp(-model.arrivals(slice(0, agent.layout.n_primitives))[0]).tolist())
     return regions
 
 
@@ -49,8 +50,8 @@ def figure_data(agent: CuriousAgent) -> dict:
         allowed = agent.layout.static_actions(primitives_only)
         rows = []
         for m in modules:
-            q = result.q[m].masked_fill(~allowed[m], float("-inf"))
-            rows.append({"greedy": [action_name(agent, int(a)) for a in result.policy[m]],
+            q = result.q[0, m].masked_fill(~allowed[m], float("-inf"))
+            rows.append({"greedy": [action_name(agent, int(a)) for a in result.policy[0, m]],
                          "max_q": q.max(dim=-1).values.tolist()})
         data[label] = rows
     return data
