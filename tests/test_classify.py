@@ -107,13 +107,14 @@ def test_the_task_references_know_a_primitive_slide_from_the_ramp_slide(surface,
 def test_the_task_world_pays_for_the_target_slide_only(cache):
     world = SurfaceClassificationWorld(WORLD, seed=3, cache_dir=cache)
     assert world.target == slide_class("coarse_textile") and len(world.channels) == 3
-    world.reset()
+    world.reset(np.array([0]))
     for action in range(8):
-        observation = world.step(action)
-        hit = int(nearest_class(observation.sensor, world.references)) == world.target
-        assert observation.external_reward == float(hit)
+        step = world.step(np.array([action]))
+        hit = int(nearest_class(step.observation["spectrum"][0], world.references)) == \
+            world.target
+        assert step.reward.tolist() == [float(hit)]
     before = world.world.sim.true_encoders().copy()
-    world.reset()  # repositions the finger, as at an episode start
+    world.reset(np.array([0]))  # repositions the finger, as at an episode start
     assert not np.allclose(before, world.world.sim.true_encoders())
 
 

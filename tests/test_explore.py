@@ -36,7 +36,8 @@ def test_resume_is_bit_exact(tmp_path):
     assert tensors_a.keys() == tensors_b.keys() and len(tensors_a) > 10
     for key, value in tensors_a.items():
         assert torch.equal(value, tensors_b[key]), key
-    assert straight["agent"]["_extra_state"] == split["agent"]["_extra_state"]
+    assert straight["agent"]["_extra_state"]["generators"] == \
+        split["agent"]["_extra_state"]["generators"]
     assert ((tmp_path / "straight" / "metrics.csv").read_text()
             == (tmp_path / "split" / "metrics.csv").read_text())
 

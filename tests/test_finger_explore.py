@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -65,17 +66,21 @@ def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_pa
     assert world.references.shape == (3, world.num_features)
     names, _ = nearest_movements(world.references, world.references)
     assert names == ["free", "tap", "slide"]
-    first = world.reset()
-    assert 0 <= first.state < 36 and first.sensor.shape == (189,)
+    one = np.array([0])
+    first = world.reset(one)
+    assert 0 <= first.state[0] < 36 and first.observation["spectrum"].shape == (1, 189)
     for action in range(5):
-        world.step(action)
+        world.step(np.array([action]))
     save_checkpoint(tmp_path / "w.pt", {"world": world.state_dict()})  # weights_only-safe
-    ahead = [world.step(a % 8) for a in range(4)] + [world.reset(), world.step(2)]
+    ahead = ([world.step(np.array([a % 8])) for a in range(4)]
+             + [world.reset(one), world.step(np.array([2]))])
     other = FingerWorld(QUICK_WORLD, seed=99)
     other.load_state_dict(load_checkpoint(tmp_path / "w.pt")["world"])
-    again = [other.step(a % 8) for a in range(4)] + [other.reset(), other.step(2)]
+    again = ([other.step(np.array([a % 8])) for a in range(4)]
+             + [other.reset(one), other.step(np.array([2]))])
     for a, b in zip(ahead, again, strict=True):
-        assert a.state == b.state and torch.equal(a.sensor, b.sensor)
+        assert a.state.tolist() == b.state.tolist()
+        assert torch.equal(a.observation["spectrum"], b.observation["spectrum"])
 
 
 def test_resume_equals_an_uninterrupted_finger_run(tmp_path):

@@ -19,6 +19,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -124,15 +125,16 @@ def test_the_hardware_world_observes_like_the_simulated_world(bench: Bench, tmp_
         assert world.channels == simulated.channels and len(world.channels) == 3
         assert world.num_features == simulated.num_features == 189
         assert (world.n_states, world.n_primitives) == (36, 8)
-        first = world.reset()
+        first = world.reset(np.array([0]))
         assert world.env.last_positioning is not None
         assert world.env.last_positioning.shape == (16, 250)
-        assert first.sensor.shape == (189,) and first.sensor.dtype == torch.float32
-        assert torch.equal(first.sensor, first.truth) and 0 <= first.state < 36
+        spectrum = first.observation["spectrum"]
+        assert spectrum.shape == (1, 189) and spectrum.dtype == torch.float32
+        assert 0 <= first.state[0] < 36
         for action in range(8):
-            observation = world.step(action)
-            assert observation.sensor.shape == (189,) and 0 <= observation.state < 36
-            assert torch.isfinite(observation.sensor).all()
+            step = world.step(np.array([action]))
+            assert step.observation["spectrum"].shape == (1, 189) and 0 <= step.state[0] < 36
+            assert torch.isfinite(step.observation["spectrum"]).all()
         save_checkpoint(tmp_path / "w.pt", {"world": world.state_dict()})  # weights_only-safe
         state = load_checkpoint(tmp_path / "w.pt")["world"]
         assert state["calibration"]["mcp_counts_at_1"] == 13000

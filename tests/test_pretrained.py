@@ -71,7 +71,7 @@ def test_a_released_finger_skill_set_loads_into_a_task_agent():
     load_skills(agent, checkpoint["agent"])
     saved = checkpoint["agent"]
     assert torch.equal(agent.model.p, saved["model.p"])
-    assert torch.equal(agent.policy[:7], saved["policy"])
+    assert torch.equal(agent.policy[:, :7], saved["policy"])
     assert torch.equal(agent.abstractor.centres(), saved["abstractor.means"])
     assert len(agent.abstractor.buffer) == 500  # the k-means keeps learning from its buffer
 

@@ -57,10 +57,13 @@ from trainers.stabilisation import stabilisation
 
 ENVS = ("chain-walk", "finger-sim", "finger-hw")
 FINGER_ENVS = ("finger-sim", "finger-hw")
+GYM_PREFIX = "gym:"
+"""``--env gym:<ID>``: any gymnasium env with discrete observations and actions, through
+TorchRL's ``GymEnv`` (the optional extra ``pip install tactile-rl[gym]``)."""
 RUNS_ROOT = Path("checkpoints/runs")
 ENV_ABSTRACTORS: dict[str, tuple[str, ...]] = {
     "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder"),
-    "finger-hw": ("kmeans", "autoencoder")}
+    "finger-hw": ("kmeans", "autoencoder"), "gym": ("equal-division",)}
 """The abstractors each env can use; the first is its default."""
 QUICK_EPISODES = 5
 QUICK_CALIBRATION_REPETITIONS = 4
@@ -84,8 +87,10 @@ class RunConfig:
     """The abstractor (``ENV_ABSTRACTORS``); empty: the env's default."""
 
     def __post_init__(self) -> None:
-        if self.env not in ENVS:
-            raise ValueError(f"env must be one of {', '.join(ENVS)}; got {self.env!r}")
+        if self.env not in ENVS and not (self.env.startswith(GYM_PREFIX)
+                                         and len(self.env) > len(GYM_PREFIX)):
+            raise ValueError(f"env must be one of {', '.join(ENVS)} or gym:<ID> (a gymnasium "
+                             f"env with discrete observations and actions); got {self.env!r}")
         for name in ("episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
@@ -93,21 +98,27 @@ class RunConfig:
             raise ValueError("--env finger-hw needs --serial PATH: the motion controllers' "
                              "port (e.g. /dev/ttyUSB0), or the emulator's (`tactile-rl "
                              "emulate --serial-link PATH`)")
-        if self.abstractor and self.abstractor not in ENV_ABSTRACTORS[self.env]:
-            raise ValueError(f"abstractor must be one of {', '.join(ENV_ABSTRACTORS[self.env])} "
+        choices = ENV_ABSTRACTORS[self.family]
+        if self.abstractor and self.abstractor not in choices:
+            raise ValueError(f"abstractor must be one of {', '.join(choices)} "
                              f"for env {self.env}; got {self.abstractor!r}")
+
+    @property
+    def family(self) -> str:
+        """The env's kind: chain-walk, finger-sim, finger-hw or gym."""
+        return "gym" if self.env.startswith(GYM_PREFIX) else self.env
 
     @property
     def abstractor_kind(self) -> str:
         """The abstractor actually used (the env's default when ``abstractor`` is empty)."""
-        return self.abstractor or ENV_ABSTRACTORS[self.env][0]
+        return self.abstractor or ENV_ABSTRACTORS[self.family][0]
 
     def default_name(self) -> str:
         if self.env in FINGER_ENVS:
             surface = self.finger.surface.replace("_", "-")
             suffix = "" if self.abstractor_kind == "kmeans" else f"-{self.abstractor_kind}"
             return f"{self.env}-{surface}-k{self.agent.k}{suffix}-seed{self.seed}"
-        return f"{self.env}-k{self.agent.k}-seed{self.seed}"
+        return f"{self.env.replace(':', '-')}-k{self.agent.k}-seed{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -127,6 +138,27 @@ class RunConfig:
                       "finger": FingerWorldConfig(**finger), "hardware": hardware})
 
 
+def gym_world(env_id: str, seed: int) -> World:
+    """A gymnasium env through TorchRL's ``GymEnv``, as the engine's world."""
+    try:
+        from torchrl.envs import GymEnv
+    except ImportError as error:  # pragma: no cover - torchrl is a dependency
+        raise ValueError(f"--env gym:{env_id} needs TorchRL's GymEnv: {error}") from error
+    try:
+        import gymnasium  # noqa: F401
+    except ImportError as error:
+        raise ValueError(f"--env gym:{env_id} needs gymnasium: pip install "
+                         f"'tactile-rl[gym]'") from error
+    from tactile_rl.agent.torchrl_world import TorchRLWorld
+
+    try:
+        env = GymEnv(env_id)
+    except Exception as error:  # gymnasium's own errors name the problem
+        raise ValueError(f"--env gym:{env_id}: gymnasium could not make it: {error}") from error
+    env.set_seed(seed)
+    return TorchRLWorld(env)
+
+
 def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent, World]:
     """The agent and its world for a run (seeded from ``config.seed``).
 
@@ -135,9 +167,13 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
     connects to it (its encoder calibration: :func:`trainers.hardware_run.calibration_for`,
     which may keep it in ``run_dir``); close it with ``world.close()``.
     """
-    world: ChainWalk | FingerWorld | HardwareFingerWorld
+    world: World
     abstractor: Abstractor
-    if config.env == "chain-walk":
+    if config.family == "gym":
+        world = gym_world(config.env[len(GYM_PREFIX):], config.seed)
+        abstractor = EqualDivision(config.agent.k)  # over the state index, as on the chain
+        keys = {"sensor_key": "state", "learn_key": "state"}
+    elif config.env == "chain-walk":
         world = ChainWalk(config.chain_walk, seeds=[config.seed])
         abstractor = EqualDivision(config.agent.k)
         keys = {"sensor_key": "sensor", "learn_key": "state"}  # it learns the true range
@@ -315,7 +351,10 @@ def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, run_dir:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--env", default="chain-walk", choices=ENVS)
+    parser.add_argument("--env", default="chain-walk", metavar="ENV",
+                        help=f"{', '.join(ENVS)}, or gym:<ID> for a gymnasium env with "
+                             f"discrete observations and actions (pip install "
+                             f"tactile-rl[gym]), e.g. gym:FrozenLake-v1")
     parser.add_argument("--inskills", type=int, default=None,
                         help="k, the number of inSkills (default: 4 chain walk, 5 finger)")
     parser.add_argument("--episodes", type=int, default=None,

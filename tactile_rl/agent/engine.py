@@ -266,6 +266,8 @@ class EpisodeRunner:
                        record.duration, record.reward, record.termination, record.failure,
                        record.count, record.calls, record.n_calls, record.visited,
                        record.actions, record.clusters, record.in_drawn_call, self.hit)
+        if step.next_start is not None:  # members whose own episode ended were reset
+            self.state[:] = np.asarray(step.next_start, dtype=np.int64).reshape(B)
         record.valid[:, t] = valid
         record.external_reward += reward
         record.goals += reward > 0.0

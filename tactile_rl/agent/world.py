@@ -30,12 +30,16 @@ class WorldStep:
         reward: ``[rows]`` float64, the task's reward (0 in curious mode; 0 after a reset).
         valid: ``[rows]`` bool, whether each observation is usable (a lost sensor window is
             not); None: all are.
+        next_start: after a step, ``[B]`` the states the next decisions start from when some
+            members' own episodes ended and they were reset (a TorchRL env's ``done``); the
+            transition into ``state`` is recorded first. None: they go on from ``state``.
     """
 
     state: np.ndarray
     observation: Mapping[str, Tensor]
     reward: np.ndarray
     valid: np.ndarray | None = None
+    next_start: np.ndarray | None = None
 
 
 def one_step(state: int, observation: Mapping[str, Tensor], reward: float = 0.0,

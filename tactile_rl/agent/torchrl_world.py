@@ -1,0 +1,129 @@
+"""Any discrete-action TorchRL environment as the engine's world (DESIGN 2.10).
+
+:class:`TorchRLWorld` wraps an ``EnvBase`` with ``batch_size=[B]`` (or ``[]`` for one member)
+whose action spec is discrete (``Categorical`` or ``OneHot``) and which has a discrete state
+observation (a ``Categorical`` index or a ``OneHot`` vector, e.g. gymnasium's ``Discrete``
+spaces through TorchRL's ``GymEnv``). It costs one ``env.step`` per lockstep step, whatever B.
+
+Observations handed to the agent: ``state`` (the state index, long ``[B]``) and every other
+observation key of the env, as it comes. An env episode that ends (``done``) inside the
+agent's episode is reset by TorchRL's ``step_and_maybe_reset``: the transition into the final
+state is recorded, and the agent goes on from the reset state.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor
+from torchrl.data import Categorical, OneHot
+from torchrl.envs import EnvBase
+
+from tactile_rl.agent.world import WorldStep
+
+
+def _discrete_size(spec: Any, what: str) -> int:
+    if not isinstance(spec, (Categorical, OneHot)):
+        raise ValueError(f"the env's {what} spec must be discrete (Categorical or OneHot), got "
+                         f"{type(spec).__name__}: the curious agent needs a finite set")
+    return int(spec.space.n)
+
+
+class TorchRLWorld:
+    """B members of a TorchRL env stepped together.
+
+    Args:
+        env: the env (``batch_size`` ``[B]`` or ``[]``).
+        state_key: the observation that holds the discrete state.
+    """
+
+    def __init__(self, env: EnvBase, state_key: str = "observation") -> None:
+        if env.batch_size.numel() != len(env.batch_size) and len(env.batch_size) > 1:
+            raise ValueError(f"the env's batch_size must be [B] or [], got {list(env.batch_size)}")
+        self.env = env
+        self.batch_size = int(env.batch_size.numel())
+        self.unbatched = len(env.batch_size) == 0
+        observation_spec = env.observation_spec
+        if state_key not in observation_spec.keys():
+            raise ValueError(f"the env has no observation {state_key!r}; its observations: "
+                             f"{', '.join(map(str, observation_spec.keys()))}")
+        self.state_key = state_key
+        self.state_spec = observation_spec[state_key]
+        self.n_states = _discrete_size(self.state_spec, f"{state_key!r} observation")
+        self.action_spec = env.full_action_spec[env.action_key]
+        self.n_primitives = _discrete_size(self.action_spec, "action")
+        self.one_hot_actions = isinstance(self.action_spec, OneHot)
+        self.observation_keys = [key for key in observation_spec.keys() if key != state_key]
+        self._root: TensorDictBase | None = None
+
+    # --------------------------------------------------------------- helpers
+    def _states(self, value: Tensor) -> np.ndarray:
+        if isinstance(self.state_spec, OneHot):
+            value = value.argmax(dim=-1)
+        return value.reshape(self.batch_size).numpy().astype(np.int64)
+
+    def _outcome(self, td: TensorDictBase, rows: np.ndarray | None = None) -> WorldStep:
+        state = self._states(td.get(self.state_key))
+        observation = {"state": torch.from_numpy(state)}
+        for key in self.observation_keys:
+            value = td.get(key)
+            observation[str(key)] = value.reshape(self.batch_size, *value.shape[
+                len(self.env.batch_size):])
+        reward = np.zeros(self.batch_size)
+        if "reward" in td.keys():
+            reward = td.get("reward").reshape(self.batch_size).double().numpy()
+        if rows is not None:
+            return WorldStep(state[rows], {k: v[rows] for k, v in observation.items()},
+                             reward[rows])
+        return WorldStep(state, observation, reward)
+
+    # ----------------------------------------------------------------- world
+    def reset(self, rows: np.ndarray) -> WorldStep:
+        """Reset members ``rows`` (TorchRL's partial reset with a ``_reset`` mask)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if self._root is None or len(rows) == self.batch_size or self.unbatched:
+            self._root = self.env.reset()
+        else:
+            mask = torch.zeros(self.batch_size, dtype=torch.bool)
+            mask[torch.from_numpy(rows)] = True
+            request = self._root.clone()
+            request.set("_reset", mask.reshape(*self.env.batch_size, 1))
+            self._root = self.env.reset(request)
+        return self._outcome(self._root, rows)
+
+    def step(self, action: np.ndarray) -> WorldStep:
+        """One primitive per member; members whose env episode ended are reset by TorchRL."""
+        if self._root is None:
+            raise RuntimeError("reset the world before stepping it")
+        index = torch.from_numpy(np.asarray(action, dtype=np.int64)).reshape(self.env.batch_size)
+        value = (torch.nn.functional.one_hot(index, self.n_primitives).to(self.action_spec.dtype)
+                 if self.one_hot_actions else index.to(self.action_spec.dtype))
+        request = self._root.clone()
+        request.set(self.env.action_key, value)
+        out, self._root = self.env.step_and_maybe_reset(request)
+        step = self._outcome(out.get("next"))
+        done = out.get(("next", "done")).reshape(self.batch_size).numpy()
+        if done.any():
+            step.next_start = self._states(self._root.get(self.state_key))
+        return step
+
+    # ------------------------------------------------------------ state dict
+    def _generator(self) -> np.random.Generator | None:
+        """The numpy generator of a wrapped gymnasium env (its dynamics' randomness)."""
+        inner = getattr(self.env, "_env", None)
+        generator = getattr(getattr(inner, "unwrapped", None), "np_random", None)
+        return generator if isinstance(generator, np.random.Generator) else None
+
+    def state_dict(self) -> dict[str, Any]:
+        """The env's random state, where it can be read (a gymnasium env's ``np_random``);
+        episodes start from a reset, so that is all a bit-exact resume needs."""
+        generator = self._generator()
+        return {"np_random": None if generator is None else generator.bit_generator.state}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        generator = self._generator()
+        if state.get("np_random") is not None and generator is not None:
+            generator.bit_generator.state = state["np_random"]
