@@ -29,6 +29,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from envs.finger.simulation import FingerConfig
@@ -110,7 +111,7 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
         for k in range(steps):
             start = time.perf_counter()
             if adapter is not None:
-                adapter.step(k % 8)
+                adapter.step(np.array([k % 8]))
             else:
                 td = env.step(td.set("action", torch.tensor(k % 8)))["next"]
             times.append(time.perf_counter() - start)

@@ -128,7 +128,8 @@ class HardwareFingerWorld:
     def step(self, action: np.ndarray) -> WorldStep:
         """Run primitive ``action[0]`` (0..7) for one MEMS window."""
         check_one_member([0], action)
-        td = TensorDict({"action": torch.tensor(int(np.asarray(action).reshape(-1)[0]))}, batch_size=())
+        primitive = int(np.asarray(action).reshape(-1)[0])
+        td = TensorDict({"action": torch.tensor(primitive)}, batch_size=())
         out = self.env.step(td)["next"]
         return self.observer.observe(int(out["state"]), out["mems"])
 

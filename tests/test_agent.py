@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+
 import numpy as np
 import pytest
 import torch
+from scripted_world import ScriptedWorld
 
 from envs.chain_walk import ChainWalk
-from scripted_world import ScriptedWorld
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.kernels import call_stack

@@ -26,8 +26,9 @@ import torch
 
 FORMAT_VERSION = 3
 """3: one batch-first agent (every agent tensor has a leading agent dimension, the decision
-streams are the agent's extra state); 2: the Markov model keeps its per-module tensors transition-major (``model.r_by_entry``
-``[S, A, S, M]`` and so on); 1 kept them module-first (``model.r`` ``[M, S, A, S]``)."""
+streams are the agent's extra state); 2: the Markov model keeps its per-module tensors
+transition-major (``model.r_by_entry`` ``[S, A, S, M]`` and so on); 1 kept them module-first
+(``model.r`` ``[M, S, A, S]``)."""
 
 
 class CheckpointError(ValueError):

@@ -172,11 +172,11 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
     if config.family == "gym":
         world = gym_world(config.env[len(GYM_PREFIX):], config.seed)
         abstractor = EqualDivision(config.agent.k)  # over the state index, as on the chain
-        keys = {"sensor_key": "state", "learn_key": "state"}
+        sensor_key, learn_key = "state", "state"
     elif config.env == "chain-walk":
         world = ChainWalk(config.chain_walk, seeds=[config.seed])
         abstractor = EqualDivision(config.agent.k)
-        keys = {"sensor_key": "sensor", "learn_key": "state"}  # it learns the true range
+        sensor_key, learn_key = "sensor", "state"  # it learns the true states' range
     else:
         if config.env == "finger-hw":
             encoders = calibration_for(config.hardware, run_dir)
@@ -187,9 +187,10 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
         abstractor = make_abstractor(config.abstractor_kind, config.agent.k,
                                      num_features=world.num_features,
                                      seed=config.seed + 2_000_003)
-        keys = {"sensor_key": "spectrum"}
+        sensor_key, learn_key = "spectrum", "spectrum"
     agent = CuriousAgent(world.n_states, world.n_primitives, config.agent, abstractor,
-                         seeds=config.seed + 1_000_003, **keys)
+                         seeds=config.seed + 1_000_003, sensor_key=sensor_key,
+                         learn_key=learn_key)
     return agent, world
 
 

@@ -105,7 +105,8 @@ class EpisodeRecord:
         calls = [(int(c[0]), int(c[1]), int(c[2]), HOW[int(c[3])])
                  for c in self.calls[b, : self.n_calls[b]]]
         return AgentEpisode(
-            start_state=int(self.start_state[b]), visited=self.visited[b].tolist(), actions=self.actions[b].tolist(),
+            start_state=int(self.start_state[b]), visited=self.visited[b].tolist(),
+            actions=self.actions[b].tolist(),
             clusters=self.clusters[b].tolist(), calls=calls,
             external_reward=float(self.external_reward[b]), goals=int(self.goals[b]),
             lost_windows=int((~self.valid[b]).sum()),
@@ -158,7 +159,10 @@ class EpisodeRunner:
         self.blocked = np.zeros((B, self.layout.n_actions), dtype=np.bool_)
         self.hit = np.zeros(max(k, 1), dtype=np.bool_)
 
-    def _frames(self) -> tuple[np.ndarray, ...]:
+    def _frames(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                               np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                               np.ndarray]:
+        """The call stacks' arrays, in the kernels' argument order."""
         return (self.module, self.calling, self.start, self.steps, self.last, self.goal,
                 self.external, self.clusters, self.random_call, self.depth, self.blocked)
 

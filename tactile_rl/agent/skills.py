@@ -1,9 +1,9 @@
 """Saved skills: carry a curious agent's learned state into an agent that adds exSkills.
 
-A skill set is an exploration checkpoint's agent ``state_dict`` (one row per agent). The task agent has the same
-states, primitives and inSkills, plus exSkills: its model tracks more modules and it solves
-more of them, so the saved tensors fill the leading part of its own (section 3.1.3: the
-inSkills, the model and the abstractor then keep learning in the task).
+A skill set is an exploration checkpoint's agent ``state_dict`` (one row per agent). The task
+agent has the same states, primitives and inSkills, plus exSkills: its model tracks more
+modules and it solves more of them, so the saved tensors fill the leading part of its own
+(section 3.1.3: the inSkills, the model and the abstractor then keep learning in the task).
 """
 
 from __future__ import annotations

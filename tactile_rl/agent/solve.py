@@ -1,12 +1,7 @@
 """LSPI's fast path for every module of an agent (or a batch of agents) on its model.
 
-Each module's problem (DESIGN 2.1, 2.4) is built from the model's tensors directly:
-
-* inSkills and exSkills: the model's r_j and z_j;
-* the explorer: reward exp(-c(s')) from the primitives' arrival counts, no termination, and
-  with optimism an untried primitive worth 1;
-* the progressor: a reward per called module (the inSkill's progress, r_x for the explorer),
-  paid per primitive step of the call (or once, the literal reading), no termination.
+Each module's problem (DESIGN 2.1, 2.4) is defined once, in :mod:`tactile_rl.agent.problems`;
+the solver takes it as arrays.
 
 All modules share the model's supported transitions, so the terms of Eqs. 8-9 are kept per
 supported entry and module (``R_sa = sum_s' p scale(d) r``, ``T = p gamma^d (1 - z)``), and
@@ -27,6 +22,7 @@ from torch import Tensor
 
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.problems import ModuleProblems, novelty, per_call_rewards
 from tactile_rl.kernels.module_solver import solve_agents
 from tactile_rl.lspi import LspiResult
 from tactile_rl.lspi.common import TIE_TOLERANCE
@@ -64,14 +60,16 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     policy = np.empty((n, M, S), dtype=np.int64)
     iterations = np.empty((n, M), dtype=np.int64)
     converged = np.empty((n, M), dtype=np.bool_)
+    problems = ModuleProblems.of(layout, config)
+    counts = model.counts.numpy().reshape(n, S, A, S)
+    gains = np.ascontiguousarray(progress.detach().numpy(), dtype=np.float64).reshape(n, k)
     solve_agents(model.p.numpy().reshape(n, S, A, S), model.d.numpy().reshape(n, S, A, S),
-                 model.counts.numpy().reshape(n, S, A, S),
                  model.r_by_entry.numpy().reshape(n, S, A, S, T),
                  model.z_by_entry.numpy().reshape(n, S, A, S, T),
-                 np.ascontiguousarray(progress.detach().numpy(), dtype=np.float64).reshape(n, k),
-                 layout.static_actions(primitives_only).numpy(), start, use_start,
-                 layout.n_primitives, k, float(config.gamma), float(config.r_x),
-                 bool(config.progressor_reward_per_step), bool(config.explorer_optimism),
+                 novelty(counts, layout.n_primitives), per_call_rewards(layout, config, gains),
+                 problems.reward_source, problems.termination_source, problems.rate,
+                 problems.optimistic, layout.static_actions(primitives_only).numpy(), start,
+                 use_start, layout.n_primitives, float(config.gamma),
                  int(config.max_policy_iterations), TIE_TOLERANCE,
                  q, policy, iterations, converged)
     if not converged.all():

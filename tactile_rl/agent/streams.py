@@ -45,15 +45,15 @@ class UniformStreams:
         if width < n:  # widen the buffer, keeping every member's unread values
             wider = np.zeros((len(self), n))
             for row in range(len(self)):
-                rest = width - self.position[row]
+                rest = int(width - self.position[row])
                 wider[row, n - rest:] = self.buffer[row, self.position[row]:]
                 self.position[row] = n - rest
-            self.buffer, width = wider, n
-        for row in np.flatnonzero(width - self.position < n):
-            rest = width - self.position[row]
-            self.buffer[row, :rest] = self.buffer[row, self.position[row]:]
-            self.buffer[row, rest:] = self.generators[row].random(width - rest)
-            self.position[row] = 0
+            self.buffer, width = wider, int(n)
+        for member in np.flatnonzero(width - self.position < n):
+            rest = int(width - self.position[member])
+            self.buffer[member, :rest] = self.buffer[member, self.position[member]:]
+            self.buffer[member, rest:] = self.generators[member].random(width - rest)
+            self.position[member] = 0
 
     def take(self, rows: np.ndarray) -> np.ndarray:
         """The next uniform of each member in ``rows`` (distinct indices), ``[len(rows)]``."""

@@ -47,7 +47,7 @@ class TorchRLWorld:
         self.batch_size = int(env.batch_size.numel())
         self.unbatched = len(env.batch_size) == 0
         observation_spec = env.observation_spec
-        if state_key not in observation_spec.keys():
+        if state_key not in observation_spec:
             raise ValueError(f"the env has no observation {state_key!r}; its observations: "
                              f"{', '.join(map(str, observation_spec.keys()))}")
         self.state_key = state_key
@@ -56,7 +56,7 @@ class TorchRLWorld:
         self.action_spec = env.full_action_spec[env.action_key]
         self.n_primitives = _discrete_size(self.action_spec, "action")
         self.one_hot_actions = isinstance(self.action_spec, OneHot)
-        self.observation_keys = [key for key in observation_spec.keys() if key != state_key]
+        self.observation_keys = [key for key in observation_spec if key != state_key]
         self._root: TensorDictBase | None = None
 
     # --------------------------------------------------------------- helpers
@@ -73,7 +73,7 @@ class TorchRLWorld:
             observation[str(key)] = value.reshape(self.batch_size, *value.shape[
                 len(self.env.batch_size):])
         reward = np.zeros(self.batch_size)
-        if "reward" in td.keys():
+        if "reward" in td:
             reward = td.get("reward").reshape(self.batch_size).double().numpy()
         if rows is not None:
             return WorldStep(state[rows], {k: v[rows] for k, v in observation.items()},

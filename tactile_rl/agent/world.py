@@ -51,7 +51,7 @@ def one_step(state: int, observation: Mapping[str, Tensor], reward: float = 0.0,
                      np.array([float(reward)]), None if valid else np.array([False]))
 
 
-def check_one_member(rows: np.ndarray, action: np.ndarray | None = None) -> None:
+def check_one_member(rows: np.ndarray | list[int], action: np.ndarray | None = None) -> None:
     """Refuse a reset or step of anything but member 0 of a one-member world."""
     if list(np.asarray(rows).reshape(-1)) != [0] or (
             action is not None and np.asarray(action).size != 1):

@@ -8,8 +8,9 @@ module's terms of Eqs. 8-9 are kept on them:
 * ``T(s, a, s') = p gamma^d (1 - z(s, a, s'))`` (Eq. 8),
 
 and each module's policy iteration evaluates ``(I - T_pi) V = R_pi`` by an LU solve of |S|
-unknowns and improves greedily, keeping the current action on ties. The modules' rewards are
-those of DESIGN 2.1 (see :mod:`tactile_rl.agent.solve`).
+unknowns and improves greedily, keeping the current action on ties. The kernel knows nothing
+of module kinds: each module's reward and termination sources, rate and optimism come in as
+arrays, defined once in :mod:`tactile_rl.agent.problems`.
 """
 
 from __future__ import annotations
@@ -58,22 +59,38 @@ def _solve_system(system: np.ndarray, x: np.ndarray) -> None:  # pragma: no cove
 
 
 @njit(cache=True)
+def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:  # pragma: no cover
+    """exp(-c(s')) per agent and s', c = recorded primitive transitions into s' (``counts``
+    ``[n, S, A, S]``); returns ``[n, S]``."""
+    n, S = counts.shape[0], counts.shape[1]
+    out = np.empty((n, S))
+    for b in range(n):
+        for s2 in range(S):
+            arrivals = 0.0
+            for s in range(S):
+                for a in range(n_primitives):
+                    arrivals += counts[b, s, a, s2]
+            out[b, s2] = np.exp(-arrivals)
+    return out
+
+
+@njit(cache=True)
 def solve_agents(
     p: np.ndarray,  # [n, S, A, S]
     d: np.ndarray,  # [n, S, A, S]
-    counts: np.ndarray,  # [n, S, A, S]
-    r: np.ndarray,  # [n, S, A, S, T] tracked rewards (inSkills, then exSkills)
+    r: np.ndarray,  # [n, S, A, S, T] tracked rewards
     z: np.ndarray,  # [n, S, A, S, T] tracked terminations
-    progress: np.ndarray,  # [n, k] the inSkills' intrinsic rewards
+    novelty: np.ndarray,  # [n, S] reward for arriving in s' (reward source NOVELTY)
+    per_call: np.ndarray,  # [n, A] reward per action (reward source PER_CALL)
+    reward_source: np.ndarray,  # [M] tracked column, or -1 novelty, -2 per call
+    termination_source: np.ndarray,  # [M] tracked column, or -1 none
+    rate: np.ndarray,  # [M] bool, reward paid per primitive step
+    optimistic: np.ndarray,  # [M] bool, an untried primitive is worth 1 and terminates
     allowed: np.ndarray,  # [M, A] bool, each module's action set
     start_policy: np.ndarray,  # [n, M, S] int64 (read when use_start)
     use_start: bool,
     n_primitives: int,
-    k: int,
     gamma: float,
-    r_x: float,
-    per_step: bool,
-    optimism: bool,
     max_iterations: int,
     tie: float,
     q_out: np.ndarray,  # [n, M, S, A]
@@ -83,22 +100,16 @@ def solve_agents(
 ) -> None:  # pragma: no cover - compiled
     """Solve every module of every agent; results go into the ``*_out`` arrays.
 
-    Modules in layout order: inSkills ``[0, k)``, the explorer ``k``, the progressor
-    ``k + 1``, exSkills after; actions: primitives ``[0, P)``, inSkill calls, the explorer
-    call ``P + k``. The initial policy is ``start_policy`` or greedy on the one-step reward.
+    The initial policy is ``start_policy`` or greedy on the one-step reward.
     """
     n, S, A, _ = p.shape
     M = allowed.shape[0]
     P = n_primitives
-    explorer, progressor = k, k + 1
-    n_tracked = r.shape[-1]
     SA = S * A
     entry_next = np.empty(SA * S, dtype=np.int64)
     row_start = np.empty(SA + 1, dtype=np.int64)
     continuation = np.empty((SA * S, M))  # entry-major: written per entry
     R = np.empty((SA, M))
-    per_call = np.zeros(A)
-    novelty = np.empty(S)
     system = np.empty((S, S + 1))  # [I - T_pi | R_pi]
     V = np.empty(S)
     Q = np.empty(SA)
@@ -108,16 +119,6 @@ def solve_agents(
     inverse_rest = 1.0 / (1.0 - gamma)  # gamma < 1 (AgentConfig checks it)
     for b in range(n):
         # The supported entries, row by row, and each module's terms on them.
-        for s2 in range(S):
-            arrivals = 0.0
-            for s in range(S):
-                for a in range(P):
-                    arrivals += counts[b, s, a, s2]
-            novelty[s2] = np.exp(-arrivals)  # the explorer: exp(-c(s'))
-        per_call[:] = 0.0
-        for j in range(k):
-            per_call[P + j] = progress[b, j]
-        per_call[P + k] = r_x
         R[:, :] = 0.0
         E = 0
         for s in range(S):
@@ -136,22 +137,27 @@ def solve_agents(
                         delayed = discount * inverse_gamma
                     else:
                         discount, delayed = gamma**dv, gamma ** (dv - 1.0)
-                    once = pv * delayed  # Eq. 9: gamma^(d - 1), paid at the end
                     step = pv * discount  # Eq. 8 without termination
-                    for t in range(n_tracked):
-                        m = t if t < k else t + 2
-                        R[sa, m] += once * r[b, s, a, s2, t]
-                        continuation[E, m] = step * (1.0 - z[b, s, a, s2, t])
-                    R[sa, explorer] += once * novelty[s2]
-                    continuation[E, explorer] = step
-                    # The progressor's rate is paid per step: sum_{t<d} gamma^t.
-                    scale = (1.0 - discount) * inverse_rest if per_step else delayed
-                    R[sa, progressor] += pv * scale * per_call[a]
-                    continuation[E, progressor] = step
+                    for m in range(M):
+                        source = reward_source[m]
+                        if source >= 0:
+                            reward = r[b, s, a, s2, source]
+                        elif source == -1:
+                            reward = novelty[b, s2]
+                        else:
+                            reward = per_call[b, a]
+                        # Eq. 9: gamma^(d - 1), paid at the end; a rate: sum_{t<d} gamma^t.
+                        scale = (1.0 - discount) * inverse_rest if rate[m] else delayed
+                        R[sa, m] += pv * scale * reward
+                        ending = termination_source[m]
+                        continuation[E, m] = step * (1.0 - z[b, s, a, s2, ending]) \
+                            if ending >= 0 else step
                     entry_next[E] = s2
                     E += 1
-                if optimism and a < P and row_start[sa] == E:
-                    R[sa, explorer] = 1.0  # an untried primitive: a step to a new state
+                if a < P and row_start[sa] == E:
+                    for m in range(M):
+                        if optimistic[m]:
+                            R[sa, m] = 1.0  # an untried primitive: a step to a new state
         row_start[SA] = E
         if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:E]))):
             raise FloatingPointError("the module terms are not finite: the model's rewards, "

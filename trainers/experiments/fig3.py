@@ -16,9 +16,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import torch
 
 from tactile_rl.agent import CuriousAgent
+from tactile_rl.agent.problems import novelty
 from trainers.experiments import run_as_script
 from trainers.experiments.chain_walk_run import add_run_arguments, trained_run
 from trainers.explore import module_name
@@ -37,7 +37,7 @@ def reward_regions(agent: CuriousAgent) -> list[list[float]]:
     arrivals = support.sum(dim=(0, 1)).clamp(min=1)
     regions = [((model.r[0, j] * support).sum(dim=(0, 1)) / arrivals).tolist()
                for j in range(k)]
-    regions.append(torch.exp(-model.arrivals(slice(0, agent.layout.n_primitives))[0]).tolist())
+    regions.append(novelty(model.counts.numpy(), agent.layout.n_primitives)[0].tolist())
     return regions
 
 

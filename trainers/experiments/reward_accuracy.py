@@ -58,12 +58,13 @@ def confusion(surface: str, episodes: int, steps: int, seed: int,
     sim = world.world.sim
     counts = np.zeros((len(LABELS), len(CLASSES)), dtype=np.int64)
     for _ in range(episodes):
-        world.reset()
+        world.reset(np.array([0]))
         for _ in range(steps):
-            observation = world.world.step(int(rng.integers(world.n_primitives)))
+            step = world.world.step(np.array([int(rng.integers(world.n_primitives))]))
             assert sim.last_trace is not None
             truth = LABELS.index(label_trace(sim.last_trace, sim.physics.dt_s))
-            counts[truth, int(nearest_class(observation.sensor, world.references))] += 1
+            spectrum = step.observation["spectrum"][0]
+            counts[truth, int(nearest_class(spectrum, world.references))] += 1
     return counts
 
 

@@ -1,0 +1,91 @@
+"""Every module's problem, defined once (paper section 2.1, DESIGN 2.1 and 2.4).
+
+A module's problem on the model is: its reward per transition, its termination, whether its
+reward is a rate paid on every primitive step of a call, and whether an untried primitive is
+optimistic; :class:`~tactile_rl.agent.layout.ModuleLayout` says who may call whom. The
+compiled solver (:func:`tactile_rl.kernels.module_solver.solve_agents`) reads these arrays and
+knows nothing of module kinds:
+
+| module | reward | termination | rate | optimism |
+|---|---|---|---|---|
+| inSkill I_j | the model's r_j (cluster j produced) | z_j | no | no |
+| explorer X | exp(-c(s')), c = primitive arrivals in s' | none | no | untried primitive: 1 |
+| progressor G | per call: the inSkill's progress, r_x for X | none | yes | no |
+| exSkill E_i | the model's r (external reward) | z (goal) | no | no |
+
+The literal reading (``progressor_reward_per_step`` and ``explorer_optimism`` off) pays the
+progressor once per call and gives the explorer no optimism.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tactile_rl.agent.config import AgentConfig
+from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.kernels import module_solver
+
+NOVELTY = -1
+"""Reward source: exp(-c(s')) over the primitives' arrivals (the explorer's)."""
+PER_CALL = -2
+"""Reward source: a value per action (the progressor's: progress per inSkill call, r_x)."""
+NONE = -1
+"""Termination source: the module never terminates by an event."""
+
+
+@dataclass(frozen=True)
+class ModuleProblems:
+    """Per module (layout order): where its reward and termination come from, and how its
+    reward is paid. ``reward_source[m] >= 0`` and ``termination_source[m] >= 0`` are the
+    model's tracked columns."""
+
+    reward_source: np.ndarray  # [M] int64
+    termination_source: np.ndarray  # [M] int64
+    rate: np.ndarray  # [M] bool, the reward is paid per primitive step of a call
+    optimistic: np.ndarray  # [M] bool, an untried primitive is worth 1 and terminates
+
+    @classmethod
+    def of(cls, layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
+        M = layout.n_modules
+        reward = np.full(M, NOVELTY, dtype=np.int64)
+        termination = np.full(M, NONE, dtype=np.int64)
+        for m in range(M):
+            column = layout.tracked_column(m)
+            if column is not None:  # inSkills and exSkills: the model's r and z
+                reward[m] = termination[m] = column
+        reward[layout.progressor] = PER_CALL
+        rate = np.zeros(M, dtype=np.bool_)
+        rate[layout.progressor] = config.progressor_reward_per_step
+        optimistic = np.zeros(M, dtype=np.bool_)
+        optimistic[layout.explorer] = config.explorer_optimism
+        return cls(reward, termination, rate, optimistic)
+
+
+def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:
+    """The explorer's reward for arriving in each s': exp(-c(s')), c = how many recorded
+    primitive transitions led to s' (module calls do not count a state twice).
+
+    Args:
+        counts: ``[n, S, A, S]`` the model's raw counts.
+
+    Returns:
+        ``[n, S]``.
+    """
+    return module_solver.novelty(np.ascontiguousarray(counts), n_primitives)
+
+
+def per_call_rewards(layout: ModuleLayout, config: AgentConfig,
+                     progress: np.ndarray) -> np.ndarray:
+    """The progressor's reward per action ``[n, A]``: calling I_j pays its progress (DESIGN
+    2.3), calling the explorer pays r_x; nothing else is in its action set.
+
+    Args:
+        progress: ``[n, k]`` the inSkills' intrinsic rewards.
+    """
+    rewards = np.zeros((progress.shape[0], layout.n_actions))
+    P, k = layout.n_primitives, layout.k
+    rewards[:, P:P + k] = progress
+    rewards[:, layout.explorer_action] = config.r_x
+    return rewards
