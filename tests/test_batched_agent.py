@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from envs.chain_walk import ChainWalk
+from envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.skills import load_skills
@@ -116,3 +116,51 @@ def test_streams_serve_each_member_its_own_sequence_across_refills():
 def test_an_abstractor_that_does_not_fit_the_batch_is_refused():
     with pytest.raises(ValueError, match="batch_shape"):
         CuriousAgent(20, 2, AgentConfig(k=3), EqualDivision(3), seeds=[1, 2])
+
+
+def run_with(config: AgentConfig) -> tuple[list, torch.Tensor]:
+    """Curious then task episodes of two agents on a chain whose goal is near the start;
+    every sample and the final Q."""
+    seeds = [31, 32]
+    agent = agents(config, seeds, n_ex_skills=1)
+    world = ChainWalk(ChainWalkConfig(goal_states=(3, 4)), seeds=[41, 42])
+    samples = []
+    for episode in range(16):
+        mode = "curious" if episode < 10 else TASK
+        record = agent.run_episode(world, mode=mode).record
+        samples.append({key: value.clone() for key, value in record.samples().items()})
+    return samples, agent.q.clone()
+
+
+def differs(a: tuple[list, torch.Tensor], b: tuple[list, torch.Tensor]) -> bool:
+    if a[1].shape != b[1].shape or not torch.equal(a[1], b[1]):
+        return True
+    return any(x.keys() != y.keys() or any(not torch.equal(x[k], y[k]) for k in x)
+               for x, y in zip(a[0], b[0], strict=True))
+
+
+BASE = AgentConfig(k=3, ex_skill_actions="primitives+explorer+inskills", tau_z=8)
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("k", 2), ("epsilon", 0.3), ("gamma", 0.8), ("r_x", 0.5), ("tau_e", 20), ("tau_z", 4),
+    ("caller_cuts_callee", True), ("progressor_reward_per_step", False),
+    ("explorer_optimism", False), ("ex_skill_actions", "primitives"),
+    ("ex_skill_epsilon", 0.5), ("share_external_reward", True), ("epsilon_actions", "primitives"),
+    ("max_policy_iterations", 1),
+])
+def test_every_agent_config_field_is_honoured_by_the_engine(field, value):
+    import dataclasses
+
+    assert getattr(BASE, field) != value
+    assert differs(run_with(BASE), run_with(dataclasses.replace(BASE, **{field: value})))
+
+
+def test_every_agent_config_field_is_covered_by_that_test():
+    import dataclasses
+
+    tested = {"k", "epsilon", "gamma", "r_x", "tau_e", "tau_z", "caller_cuts_callee",
+              "progressor_reward_per_step", "explorer_optimism", "ex_skill_actions",
+              "ex_skill_epsilon", "share_external_reward", "epsilon_actions",
+              "max_policy_iterations", "model"}  # the model's fields: tests/test_markov_model
+    assert {f.name for f in dataclasses.fields(AgentConfig)} == tested
