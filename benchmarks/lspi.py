@@ -5,7 +5,12 @@
 (b) the model solve at the finger's size (36 states, 8 primitives + 7 module actions,
     8 modules together): ``model_terms`` + ``policy_iteration``, from a cold start and warm-
     started from the previous policy as the agent does between episodes;
-(c) the same as (b) with 400 states.
+(c) the same as (b) with 400 states;
+(d) the solver the agent runs between episodes (:func:`tactile_rl.agent.solve.solve_modules`,
+    compiled, every module's problem from :mod:`tactile_rl.agent.problems`) on a finger-sized
+    agent's model (36 states, 8 primitives, 5 inSkills: 7 modules), cold and warm-started; and
+    for 500 such agents in one call, per agent. (a)-(c) time the generic torch LSPI of the
+    library API; (d) is what the curious agent spends.
 
 Run: ``python benchmarks/lspi.py`` (prints milliseconds).
 """
@@ -18,7 +23,10 @@ from collections.abc import Callable
 
 import torch
 
+from tactile_rl.agent import AgentConfig, ModuleLayout
+from tactile_rl.agent.solve import solve_modules
 from tactile_rl.lspi import lspi_from_samples, solve_model
+from tactile_rl.markov_model import AugmentedMarkovModel
 
 
 def median_ms(fn: Callable[[], object], repeats: int) -> float:
@@ -77,6 +85,27 @@ def bench_model(S: int, repeats: int) -> tuple[float, float, int]:
     return cold, warm, int(result.iterations.max())
 
 
+def bench_agent_solver(agents: int, repeats: int) -> tuple[float, float]:
+    """Milliseconds of the agent's module solve (cold, warm) for ``agents`` finger models."""
+    config = AgentConfig.finger()
+    layout = ModuleLayout(8, config.k)
+    S, A, T = 36, layout.n_actions, layout.n_tracked
+    gen = torch.Generator().manual_seed(2)
+    model = AugmentedMarkovModel(S, A, T, config.model, batch_shape=(agents,))
+    for b in range(agents):
+        p, d, r, z = random_sparse_model(S, A, T, 3, gen)
+        model.p[b], model.d[b] = p, d
+        model.counts[b] = (p > 0).double() * torch.randint(1, 5, (S, A, S), generator=gen)
+        model.r_by_entry[b] = r.permute(1, 2, 3, 0)
+        model.z_by_entry[b] = z.permute(1, 2, 3, 0)
+    progress = torch.rand(agents, config.k, generator=gen, dtype=torch.float64) * 0.2
+    result = solve_modules(model, layout, config, progress)
+    cold = median_ms(lambda: solve_modules(model, layout, config, progress), repeats)
+    warm = median_ms(lambda: solve_modules(model, layout, config, progress,
+                                           start_policy=result.policy), repeats)
+    return cold, warm
+
+
 def main() -> None:
     # Do not call torch.set_num_threads(2) here: with torch 2.13.0's CPU wheel, a batched
     # float64 solve of 400 x 400 systems after that call aborts with "Intel oneMKL ERROR:
@@ -90,6 +119,12 @@ def main() -> None:
     cold, warm, iters = bench_model(400, repeats=7)
     print(f"(c) model solve, 400 states, 15 actions, 8 modules:    {cold:8.2f} ms cold "
           f"({iters} policy iterations), {warm:.2f} ms warm-started (target <= 100)")
+    cold, warm = bench_agent_solver(1, repeats=50)
+    print(f"(d) the agent's module solver, one finger agent (7 modules): {cold:6.3f} ms cold, "
+          f"{warm:.3f} ms warm-started")
+    cold, warm = bench_agent_solver(500, repeats=5)
+    print(f"    500 finger agents in one call: {cold / 500:.3f} ms cold, {warm / 500:.3f} ms "
+          f"warm-started per agent")
 
 
 if __name__ == "__main__":

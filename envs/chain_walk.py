@@ -15,6 +15,7 @@ agent trains on.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -89,12 +90,19 @@ def chain_walk_step(state: np.ndarray, action: np.ndarray, draws: np.ndarray,
     move = np.where(draws[0] < config.p_reverse, -move, move)
     stay = (draws[0] >= config.p_reverse) & (draws[0] < config.p_reverse + config.p_stay)
     move = np.where(stay, 0, move)
-    next_state = np.clip(state + move, 0, config.n_states - 1)
+    next_state = np.minimum(np.maximum(state + move, 0), config.n_states - 1)
     noisy = draws[1] < config.p_sensor_noise
     sensor = np.where(noisy, pick(draws[2], np.full(state.shape, config.n_states)), next_state)
-    goal = np.zeros(config.n_states, dtype=bool)
-    goal[list(config.goal_states)] = True
-    return next_state, sensor, goal[next_state].astype(np.float64)
+    return next_state, sensor, _goal_reward(config)[next_state]
+
+
+@functools.lru_cache(maxsize=32)
+def _goal_reward(config: ChainWalkConfig) -> np.ndarray:
+    """``[n]`` the external reward for arriving in each state (1.0 in the goal region)."""
+    reward = np.zeros(config.n_states)
+    reward[list(config.goal_states)] = 1.0
+    reward.setflags(write=False)
+    return reward
 
 
 class ChainWalk:
@@ -123,7 +131,7 @@ class ChainWalk:
 
     def step(self, action: np.ndarray) -> WorldStep:
         """Apply one primitive per walk (``[B]``, 0 left, 1 right)."""
-        draws = np.stack([self.streams.take(self._all) for _ in range(3)])
+        draws = self.streams.take_many(3)
         self.state, sensor, reward = chain_walk_step(self.state, np.asarray(action), draws,
                                                      self.config)
         return WorldStep(self.state.copy(), {"state": torch.from_numpy(self.state.copy()),

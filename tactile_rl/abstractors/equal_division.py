@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -44,26 +44,19 @@ class EqualDivision(Abstractor):
         return tuple(self.low.shape)
 
     def forward(self, x: Tensor) -> Tensor:
-        """``x`` of shape ``[*B]`` or ``[*B, N]`` (then the range broadcasts over N)."""
-        if x.dim() == 0 and self.low.dim() == 0:  # one reading in the agent's inner loop
-            return torch.tensor(self.classify(float(x)))
-        low, high, seen = self.low, self.high, self.seen
-        if x.dim() > low.dim():
-            low, high, seen = low.unsqueeze(-1), high.unsqueeze(-1), seen.unsqueeze(-1)
-        width = high - low + 1.0
-        clipped = torch.minimum(torch.maximum(x.to(torch.float64), low), high)
-        cluster = torch.floor((clipped - low) * self.num_clusters / width).long()
-        cluster = cluster.clamp(0, self.num_clusters - 1)
-        return torch.where(seen, cluster, torch.zeros_like(cluster))
+        """``x`` of shape ``[*B]`` or ``[*B, N]`` (then the range broadcasts over N).
 
-    def classify(self, x: float) -> int:
-        """The same binning for one reading of an unbatched abstractor, in plain floats."""
-        if not bool(self.seen):
-            return 0
-        low, high = float(self.low), float(self.high)
-        clipped = min(max(x, low), high)
-        cluster = math.floor((clipped - low) * self.num_clusters / (high - low + 1.0))
-        return min(max(cluster, 0), self.num_clusters - 1)
+        Computed in NumPy on the buffers' memory: the agent classifies one reading per agent
+        at every step, where torch's per-op cost would dominate.
+        """
+        values = x.detach().cpu().numpy().astype(np.float64)
+        low, high, seen = self.low.numpy(), self.high.numpy(), self.seen.numpy()
+        if values.ndim > low.ndim:
+            low, high, seen = low[..., None], high[..., None], seen[..., None]
+        clipped = np.minimum(np.maximum(values, low), high)
+        cluster = np.floor((clipped - low) * self.num_clusters / (high - low + 1.0))
+        cluster = np.minimum(np.maximum(cluster.astype(np.int64), 0), self.num_clusters - 1)
+        return torch.from_numpy(np.where(seen, cluster, 0))
 
     def update(self, observations: Tensor) -> None:
         """Grow the range with true states of shape ``[*B, N]`` (or ``[N]`` unbatched)."""

@@ -55,6 +55,15 @@ class UniformStreams:
             self.buffer[member, rest:] = self.generators[member].random(width - rest)
             self.position[member] = 0
 
+    def take_many(self, n: int) -> np.ndarray:
+        """The next ``n`` uniforms of every member, ``[n, members]`` (member by member in
+        order: the same values as ``n`` calls of :meth:`take` on every member)."""
+        self.reserve(n)
+        index = self.position[:, None] + np.arange(n)[None, :]
+        values = np.take_along_axis(self.buffer, index, axis=1).T
+        self.position += n
+        return values
+
     def take(self, rows: np.ndarray) -> np.ndarray:
         """The next uniform of each member in ``rows`` (distinct indices), ``[len(rows)]``."""
         width = self.buffer.shape[1]
