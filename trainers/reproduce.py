@@ -24,6 +24,8 @@ FIGURES: dict[str, tuple[str, str]] = {
                       "which inSkills are nearest free/tap/slide on each surface (JSON)"),
     "chain-walk-study": ("trainers.experiments.chain_walk_study",
                          "issue 3's acceptance study: 20 seeds, pinned vs literal readings"),
+    "gym-study": ("trainers.experiments.gym_study",
+                  "curious exploration on gymnasium envs (FrozenLake 4x4 and 8x8, CliffWalking)"),
     "fig6": ("trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
     "fig7": ("trainers.experiments.fig7",

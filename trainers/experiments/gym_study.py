@@ -1,0 +1,110 @@
+"""Curious exploration on gymnasium envs the project did not write (``--env gym:<ID>``).
+
+For each env and seed, a curious agent (k inSkills over equal divisions of the state index,
+the explorer, the progressor) explores for a number of episodes through TorchRL's ``GymEnv``.
+Reported per run: how many states were reached and by which episode, the explorer's share of
+the steps over the last 50 episodes, and the skills
+found: for each inSkill, the probability under the learned model that its greedy policy,
+started in the env's start state, produces its own cluster (arrives in its index region)
+within tau_z decisions. Writes ``gym-study.json``.
+
+Run: ``tactile-rl reproduce gym-study [--envs ID ...] [--seeds 0 1 2] [--episodes 200]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_rl.abstractors import EqualDivision
+from tactile_rl.agent import AgentConfig, CuriousAgent
+from trainers.experiments import run_as_script
+from trainers.explore import RunConfig, build
+
+ENVS = ("FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1")
+"""FrozenLake's 4x4 and 8x8 maps (slippery: a move goes sideways 2/3 of the time) and the
+cliff walk (deterministic; stepping into the cliff returns to the start)."""
+
+
+def reach_probability(agent: CuriousAgent, module: int, start: int, horizon: int) -> float:
+    """The model's probability that inSkill ``module``'s greedy policy, from ``start``, arrives
+    in its cluster's region within ``horizon`` decisions (a call counts as one)."""
+    assert isinstance(agent.abstractor, EqualDivision)
+    edges = agent.abstractor.boundaries().reshape(-1).tolist()  # one agent: [k + 1]
+    S = agent.n_states
+    region = np.array([edges[module] <= s < edges[module + 1] for s in range(S)])
+    p = agent.model.p[0].numpy()  # [S, A, S]
+    greedy = agent.policy[0, module].numpy()
+    transition = p[np.arange(S), greedy]  # [S, S]
+    transition[transition.sum(axis=1) == 0, :] = 0.0  # untried: no known way on
+    mass = np.zeros(S)
+    mass[start] = 1.0
+    reached = 0.0
+    for _ in range(horizon):
+        mass = mass @ transition
+        reached += float(mass[region].sum())
+        mass[region] = 0.0
+    return reached
+
+
+def one_run(env_id: str, seed: int, episodes: int, k: int) -> dict[str, Any]:
+    """One exploration of ``env_id`` and what it found."""
+    config = RunConfig(env=f"gym:{env_id}", episodes=episodes, seed=seed,
+                       checkpoint_every=episodes, agent=AgentConfig(k=k))
+    agent, world = build(config)
+    seen: set[int] = set()
+    reached_by: list[int] = []  # states reached so far, after each episode
+    explorer_steps = 0
+    for episode in range(episodes):
+        record = agent.run_episode(world).record.agent(0)
+        seen |= {record.start_state, *record.visited}
+        reached_by.append(len(seen))
+        if episode >= episodes - 50:
+            explorer_steps += sum(d for caller, called, d, _ in record.calls
+                                  if caller == agent.layout.progressor
+                                  and called == agent.layout.explorer)
+    start = record.start_state
+    skills = [round(reach_probability(agent, j, start, agent.config.tau_z), 3)
+              for j in range(k)]
+    return {"env": env_id, "seed": seed, "episodes": episodes, "n_states": agent.n_states,
+            "states_reached": len(seen), "all_reached_in_episode": reached_by.index(len(seen)) + 1,
+            "start_state": start, "inskill_reach_probability": skills,
+            "explorer_share_last_50": explorer_steps / (min(50, episodes) * agent.config.tau_e)}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--envs", nargs="+", default=list(ENVS), metavar="ID")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--inskills", type=int, default=4)
+    parser.add_argument("--quick", action="store_true", help="one env, one seed, 5 episodes")
+    parser.add_argument("--out", type=Path, default=Path("figures"))
+
+
+def run(args: argparse.Namespace) -> int:
+    envs, seeds, episodes = args.envs, args.seeds, args.episodes
+    if args.quick:
+        envs, seeds, episodes = envs[:1], seeds[:1], 5
+    results = []
+    for env_id in envs:
+        for seed in seeds:
+            result = one_run(env_id, seed, episodes, args.inskills)
+            results.append(result)
+            print(f"{env_id} seed {seed}: {result['states_reached']}/{result['n_states']} "
+                  f"states reached (all of them by episode "
+                  f"{result['all_reached_in_episode']}); inSkills reach their regions "
+                  f"from the start with p = {result['inskill_reach_probability']}",
+                  flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "gym-study.json"
+    path.write_text(json.dumps({"runs": results}, indent=1))
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))
