@@ -9,7 +9,10 @@ The measure, per agent and episode: the share of repeats in which the goal was r
 that episode, i.e. the proportion of the total possible reward (1 per episode: reaching the
 goal) collected, as a function of the primitive actions taken so far (episode x 25). The
 JSON gives its mean and a 95% confidence interval (Wilson) per episode, and the cumulative
-share over episodes 1-10 and 1-40.
+share over episodes 1-10 and 1-40; and what epsilon's module calls cost: the steps per
+episode spent inside a module call that epsilon drew, and the success of episodes with and
+without such a call. ``--epsilon-actions primitives`` makes every epsilon draw of the task
+phase a primitive (the pretraining is the same either way).
 """
 
 from __future__ import annotations
@@ -63,50 +66,75 @@ def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgent, int]:
 
 
 def task(name: str, repeats: int, pretrained: CuriousAgent | None, episodes: int,
-         epsilon: float) -> tuple[list[list[int]], int]:
+         epsilon: float, epsilon_actions: str) -> tuple[list[list[int]], list[list[int]], int]:
     """The goal task for every repeat of one agent: 1 per episode in which the goal was
-    reached; and the agent-steps taken."""
+    reached; the steps of each episode spent inside epsilon-drawn module calls; and the
+    agent-steps taken."""
     k, actions = AGENTS[name]
     config = AgentConfig(k=k, ex_skill_actions=actions,  # type: ignore[arg-type]
-                         ex_skill_epsilon=epsilon)
+                         ex_skill_epsilon=epsilon,
+                         epsilon_actions=epsilon_actions)  # type: ignore[arg-type]
     seeds = [20_000 + r for r in range(repeats)]
     agents = agent_batch(config, seeds, n_ex_skills=1)
     if pretrained is not None:
         load_skills(agents, pretrained.state_dict())
     world = ChainWalk(CHAIN, seeds=[s + 7919 for s in seeds])
     hits = np.zeros((repeats, episodes), dtype=np.int64)
+    drawn = np.zeros((repeats, episodes), dtype=np.int64)
     for e in range(episodes):
-        hits[:, e] = agents.run_episode(world, mode=TASK).record.goals > 0
-    return hits.tolist(), repeats * episodes * config.tau_e
+        record = agents.run_episode(world, mode=TASK).record
+        hits[:, e] = record.goals > 0
+        drawn[:, e] = record.in_drawn_call.sum(axis=1)
+    return hits.tolist(), drawn.tolist(), repeats * episodes * config.tau_e
 
 
-def one_agent(job: tuple[str, int, int, int, float]) -> tuple[list[list[int]], int, float]:
+Job = tuple[str, int, int, int, float, str]
+AgentResult = tuple[list[list[int]], list[list[int]], int, float]
+
+
+def one_agent(job: Job) -> AgentResult:
     """Pretraining (if the agent has inSkills) and the task for every repeat of one agent;
-    returns the hits, the agent-steps and the seconds taken."""
-    name, repeats, pretrain_episodes, task_episodes, epsilon = job
+    returns the hits, the steps in epsilon-drawn calls, the agent-steps and the seconds."""
+    name, repeats, pretrain_episodes, task_episodes, epsilon, epsilon_actions = job
     start = time.perf_counter()
     k, _ = AGENTS[name]
     pretrained, steps = pretrain(k, repeats, pretrain_episodes) if k else (None, 0)
-    hits, task_steps = task(name, repeats, pretrained, task_episodes, epsilon)
-    return hits, steps + task_steps, time.perf_counter() - start
+    hits, drawn, task_steps = task(name, repeats, pretrained, task_episodes, epsilon,
+                                   epsilon_actions)
+    return hits, drawn, steps + task_steps, time.perf_counter() - start
 
 
 def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon: float,
-               workers: int = 1) -> tuple[dict[str, list[list[int]]], int, dict[str, float]]:
-    """Figure 5's runs: every agent's hits, the agent-steps taken in all and each agent's
-    seconds.
+               workers: int = 1, epsilon_actions: str = "all"
+               ) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]], int,
+                          dict[str, float]]:
+    """Figure 5's runs: every agent's hits and steps in epsilon-drawn calls, the agent-steps
+    taken in all and each agent's seconds.
 
     With ``workers`` > 1 the agents run in that many processes of one torch thread each
     (largest first); every agent's repeats are one batch either way, so the numbers do not
     depend on ``workers``.
     """
     names = sorted(AGENTS, key=lambda name: -AGENTS[name][0])  # the costliest first
-    jobs = [(name, repeats, pretrain_episodes, task_episodes, epsilon) for name in names]
+    jobs = [(name, repeats, pretrain_episodes, task_episodes, epsilon, epsilon_actions)
+            for name in names]
     results = map_jobs(one_agent, jobs, workers)
     by_name = dict(zip(names, results, strict=True))
     hits = {name: by_name[name][0] for name in AGENTS}
-    seconds = {name: by_name[name][2] for name in AGENTS}
-    return hits, sum(steps for _, steps, _ in results), seconds
+    drawn = {name: by_name[name][1] for name in AGENTS}
+    seconds = {name: by_name[name][3] for name in AGENTS}
+    return hits, drawn, sum(result[2] for result in results), seconds
+
+
+def drawn_calls(hits: list[list[int]], drawn: list[list[int]]) -> dict:
+    """What epsilon's module calls cost one agent: steps per episode inside them, and the
+    success of episodes with and without one."""
+    h, d = np.array(hits), np.array(drawn)
+    with_call = d > 0
+    return {"steps_in_drawn_calls_per_episode": float(d.mean()),
+            "episodes_with_a_drawn_call": float(with_call.mean()),
+            "success_with_a_drawn_call": float(h[with_call].mean()) if with_call.any() else None,
+            "success_without": float(h[~with_call].mean()) if (~with_call).any() else None}
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -140,6 +168,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="3 repeats, 10 pretraining episodes, 5 task episodes (for tests)")
     parser.add_argument("--task-epsilon", type=float, default=0.1,
                         help="epsilon of every module in the task (the paper: 0.1)")
+    parser.add_argument("--epsilon-actions", choices=("all", "primitives"), default="all",
+                        help="what an epsilon draw of the task picks from: all of a module's "
+                             "available actions (the paper's literal reading) or only its "
+                             "primitives")
     parser.add_argument("--workers", type=int, default=2,
                         help="processes (one torch thread each); 1: run in this process")
     parser.add_argument("--out", type=Path, default=Path("figures"))
@@ -156,16 +188,20 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     workers = 1 if args.quick else args.workers
     start = time.perf_counter()
-    hits, steps, per_agent = experiment(repeats, pretrain_episodes, task_episodes,
-                                        args.task_epsilon, workers)
+    hits, drawn, steps, per_agent = experiment(repeats, pretrain_episodes, task_episodes,
+                                               args.task_epsilon, workers, args.epsilon_actions)
     seconds = time.perf_counter() - start
     data = {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
             "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
+            "epsilon_actions": args.epsilon_actions,
             "steps_per_episode": 25, "wall_time_s": seconds, "agent_steps": steps,
             "workers": workers, "seconds_per_agent": per_agent,
-            "agents": {name: summarise(h) for name, h in hits.items()}}
+            "agents": {name: summarise(h) for name, h in hits.items()},
+            "drawn_calls": {name: drawn_calls(hits[name], drawn[name]) for name in hits}}
     args.out.mkdir(parents=True, exist_ok=True)
     stem = f"fig5-eps{args.task_epsilon:g}"
+    if args.epsilon_actions != "all":
+        stem += f"-{args.epsilon_actions}"
     (args.out / f"{stem}.json").write_text(json.dumps(data, indent=1) + "\n")
     plot(data, args.out / f"{stem}.png")
     for name, summary in data["agents"].items():
@@ -186,7 +222,9 @@ def plot(data: dict, path: Path) -> None:
         ax.fill_between(steps, low, high, alpha=0.2)
     ax.set_xlabel("primitive actions taken")
     ax.set_ylabel("share of the possible reward")
-    ax.set_title(f"goal task, {data['repeats']} repeats, task epsilon {data['task_epsilon']}")
+    reading = data.get("epsilon_actions", "all")
+    ax.set_title(f"goal task, {data['repeats']} repeats, task epsilon {data['task_epsilon']}, "
+                 f"epsilon draws {'primitives' if reading == 'primitives' else 'any action'}")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
