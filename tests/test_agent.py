@@ -334,3 +334,32 @@ def test_the_external_reward_is_added_to_the_inskills_that_made_the_rewarded_sam
     assert rows[(0, layout.inskill_action(1))] == ([1.0 + paid, 1.0, 1.0], [1.0, 1.0, 1.0])
     # ... and the call of I1 by E, an exSkill: its own column carries the reward as always.
     assert rows[(0, layout.inskill_action(0))] == ([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])
+
+
+def test_a_torchrl_collector_drives_the_agents_like_the_engine_loop():
+    from torchrl.collectors import Collector
+    from torchrl.envs import InitTracker, TransformedEnv
+
+    from envs.chain_walk import ChainWalkEnv
+    from tactile_rl.agent.policy import agent_policy
+
+    config = AgentConfig(k=3)
+    plain = CuriousAgent(20, 2, config, EqualDivision(3, batch_shape=[2]), seeds=[5, 6],
+                         learn_key="state")
+    world = ChainWalk(seeds=[50, 51])
+    collected = CuriousAgent(20, 2, config, EqualDivision(3, batch_shape=[2]), seeds=[5, 6],
+                             learn_key="state")
+    policy = agent_policy(collected, init_key="is_init")
+    env = TransformedEnv(ChainWalkEnv(batch_size=[2], seed=50), InitTracker())
+    collector = Collector(env, policy, frames_per_batch=2 * config.tau_e, total_frames=-1,
+                          reset_at_each_iter=True)
+    for episode, batch in enumerate(collector):  # one batch: one episode of both agents
+        got = policy.module.end_episode(batch[:, -1]["next"]).record
+        expected = plain.run_episode(world).record
+        for b in range(2):
+            assert got.agent(b).calls == expected.agent(b).calls
+            assert got.agent(b).visited == expected.agent(b).visited
+        if episode == 5:
+            break
+    collector.shutdown()
+    assert torch.equal(plain.q, collected.q)
