@@ -10,6 +10,8 @@ end-of-episode learning, so everything goes through TorchRL's own loop.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 from tensordict import TensorDictBase
@@ -46,6 +48,7 @@ class CuriousPolicy(nn.Module):
         self.state_key = state_key
         self.feature_dims = dict(feature_dims or {})
         self.init_key = init_key
+        self._streams_at_start: dict[str, Any] = {}
         self.in_keys = list(dict.fromkeys([state_key, agent.sensor_key, agent.learn_key]))
         self.observation_keys = list(self.in_keys)
         if init_key is not None:
