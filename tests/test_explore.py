@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -156,3 +157,24 @@ def test_cli_figures_quick(tmp_path, figure):
     assert (tmp_path / "out" / f"{figure}.png").stat().st_size > 1000
     data = json.loads((tmp_path / "out" / f"{figure}.json").read_text())
     assert data["run"] == str(tmp_path / "run")
+
+
+def test_a_gymnasium_env_explores_and_resumes_bit_exactly(tmp_path):
+    pytest.importorskip("gymnasium", reason="the [gym] extra is not installed")
+    config = RunConfig(env="gym:FrozenLake-v1", episodes=8, seed=3, checkpoint_every=4,
+                       agent=AgentConfig(k=4))
+    agent = explore(config, tmp_path / "straight", quiet=True)
+    assert agent.n_states == 16 and agent.layout.n_primitives == 4
+    explore(dataclasses.replace(config, episodes=4), tmp_path / "split", quiet=True)
+    explore(config, tmp_path / "split", resume=True, quiet=True)
+    assert ((tmp_path / "straight" / "metrics.csv").read_text()
+            == (tmp_path / "split" / "metrics.csv").read_text())
+    straight = load_checkpoint(tmp_path / "straight" / "last.pt")
+    split = load_checkpoint(tmp_path / "split" / "last.pt")
+    for key, value in dict(flat_tensors(straight)).items():
+        assert torch.equal(value, dict(flat_tensors(split))[key]), key
+
+
+def test_an_unknown_env_names_the_choices():
+    with pytest.raises(ValueError, match="gym:<ID>"):
+        RunConfig(env="cartpole")
