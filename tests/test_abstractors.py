@@ -176,7 +176,8 @@ def test_buffer_keeps_the_last_observations_in_order_and_round_trips():
         stop = min(start + 3, 14)
         buffer.extend(torch.arange(start, stop, dtype=torch.float32)[:, None].expand(-1, 2))
     assert len(buffer) == 5 and buffer.contents()[:, 0].tolist() == [9, 10, 11, 12, 13]
-    buffer.extend(torch.arange(100, 112, dtype=torch.float32)[:, None].expand(-1, 2))
+    with pytest.warns(UserWarning, match="keeps only the last 5.*the first 7 are dropped"):
+        buffer.extend(torch.arange(100, 112, dtype=torch.float32)[:, None].expand(-1, 2))
     assert buffer.contents()[:, 1].tolist() == [107, 108, 109, 110, 111]
     copy = ObservationBuffer(5, 2)
     copy.load_state_dict(buffer.state_dict())

@@ -52,8 +52,13 @@ def run_stream(transform: SpectrumTransform, stream: np.ndarray, channels: int =
     return spectrum
 
 
+def amplitude(**overrides) -> SpectrumTransform:
+    """The transform with amplitude (not dB) output: the physical checks read amplitudes."""
+    return SpectrumTransform(SpectrumConfig(log=False, **overrides))
+
+
 def unfiltered(**overrides) -> SpectrumTransform:
-    return SpectrumTransform(SpectrumConfig(highpass_hz=None, notch_hz=None, **overrides))
+    return amplitude(highpass_hz=None, notch_hz=None, **overrides)
 
 
 def test_paper_defaults_give_63_bins_up_to_190_hz():
@@ -66,7 +71,7 @@ def test_paper_defaults_give_63_bins_up_to_190_hz():
 
 @pytest.mark.parametrize("f_hz", [5.0, 12.0, 25.0, 30.0, 55.0, 77.7, 100.0, 133.3, 150.0])
 def test_sinusoid_peaks_in_its_bin(f_hz):
-    spectrum = run_stream(SpectrumTransform(), tone_stream([f_hz], [2.0], 4 * T, offset=7.0))
+    spectrum = run_stream(amplitude(), tone_stream([f_hz], [2.0], 4 * T, offset=7.0))
     expected_bin = f_hz * T / FS_HZ  # bins are fs / T = 3.04 Hz apart
     peak = spectrum[0].argmax().item()
     assert abs(peak - expected_bin) <= 1.0
@@ -76,7 +81,7 @@ def test_sinusoid_peaks_in_its_bin(f_hz):
 
 def test_50_hz_tone_is_attenuated_by_30_db_and_30_hz_kept():
     stream = tone_stream([50.0, 30.0], [1.0, 1.0], 8 * T)
-    filtered = run_stream(SpectrumTransform(), stream)[0]
+    filtered = run_stream(amplitude(), stream)[0]
     raw = run_stream(unfiltered(), stream)[0]
     bins_50 = [16, 17]  # 50 Hz is bin 16.45
     attenuation_db = 20 * torch.log10(raw[bins_50].max() / filtered[bins_50].max())
@@ -90,7 +95,7 @@ def test_dc_offset_and_slow_drift_are_removed():
     t_s = np.arange(n) / FS_HZ
     drift = 500.0 + 40.0 * t_s + 20.0 * np.sin(2 * np.pi * 0.05 * t_s)
     stream = drift + np.sin(2 * np.pi * 20.0 * t_s)
-    filtered = run_stream(SpectrumTransform(), stream)[0]
+    filtered = run_stream(amplitude(), stream)[0]
     raw = run_stream(unfiltered(), stream)[0]
     low = [0, 1]  # 0 and 3 Hz
     # A 2nd-order high-pass at 0.5 Hz removes the offset and the ramp entirely and damps
@@ -142,7 +147,7 @@ def make_env(batch=3, channels=2, offset=5.0):
 
 def test_partial_reset_clears_only_the_masked_elements():
     base = make_env()
-    config = SpectrumConfig(num_channels=2)
+    config = SpectrumConfig(sample_rate_hz=FS_HZ, num_channels=2, log=False)
     env = TransformedEnv(base, SpectrumTransform(config))
     transform = env.transform
     td = env.reset()
@@ -180,7 +185,8 @@ def test_check_env_specs_in_a_transformed_env(batch, flatten):
     frequency = torch.full((*batch, channels), 25.0)
     base = SinusoidWindowEnv(frequency, torch.ones(*batch, channels),
                              torch.zeros(*batch, channels))
-    config = SpectrumConfig(num_channels=channels, channels=(0, 2), flatten=flatten)
+    config = SpectrumConfig(sample_rate_hz=FS_HZ, num_channels=channels, channels=(0, 2),
+                            flatten=flatten)
     env = TransformedEnv(base, SpectrumTransform(config))
     check_env_specs(env, seed=0)
     shape = (*batch, 2 * 63) if flatten else (*batch, 2, 63)
@@ -193,11 +199,13 @@ def test_env_with_the_wrong_window_shape_is_rejected():
         TransformedEnv(make_env(channels=2), SpectrumTransform()).observation_spec  # noqa: B018
 
 
-def test_notch_at_or_above_nyquist_warns_and_the_rest_works():
+def test_notch_at_or_above_nyquist_is_refused_and_none_works():
     fs_hz, window_length = 90.0, 45  # Nyquist 45 Hz < 50 Hz
-    with pytest.warns(UserWarning, match="Nyquist"):
-        transform = SpectrumTransform(SpectrumConfig(sample_rate_hz=fs_hz,
-                                                     window_length=window_length))
+    with pytest.raises(ValueError, match="notch_hz = 50 Hz is at or above the Nyquist "
+                                         "frequency 45 Hz.*set notch_hz=None"):
+        SpectrumTransform(sample_rate_hz=fs_hz, window_length=window_length)
+    transform = SpectrumTransform(sample_rate_hz=fs_hz, window_length=window_length,
+                                  notch_hz=None, log=False)
     n = 6 * window_length
     t_s = np.arange(n) / fs_hz
     stream = 100.0 + np.sin(2 * np.pi * 12.0 * t_s)
@@ -206,14 +214,17 @@ def test_notch_at_or_above_nyquist_warns_and_the_rest_works():
         spectrum = transform.spectrum(window.expand(16, window_length))[0]
     assert abs(spectrum.argmax().item() - 12.0 * window_length / fs_hz) <= 1.0
     assert spectrum[0] < 0.05  # the high-pass still removed the offset
-    with pytest.warns(UserWarning, match="Nyquist"):
-        SpectrumTransform(SpectrumConfig(sample_rate_hz=100.0, window_length=50))
+    with pytest.raises(ValueError, match="Nyquist"):
+        SpectrumTransform(sample_rate_hz=100.0, window_length=50)
 
 
 @pytest.mark.parametrize(("overrides", "message"), [
     ({"sample_rate_hz": -380.0}, "sample_rate_hz must be a positive number"),
     ({"sample_rate_hz": 0.0}, "sample_rate_hz must be a positive number"),
-    ({"window_length": 4}, "window_length must be an integer >= 8"),
+    ({"window_length": 4, "sample_rate_hz": 380.0}, "window_length must be an integer >= 8"),
+    ({"window_length": 4}, "sample_rate_hz is required"),
+    ({"window_length": 726.5, "sample_rate_hz": 2200.0}, "whole number of samples"),
+    ({"bins_per_band": 0}, "bins_per_band must be"),
     ({"channels": (0, 16)}, r"channel index \[16\] out of range"),
     ({"channels": (-1,)}, r"channel index \[-1\] out of range"),
     ({"channels": (2, 2)}, "must not repeat"),
@@ -236,7 +247,7 @@ def test_wrong_window_shape_is_a_clear_error():
 
 def test_band_log_and_flatten_options():
     stream = tone_stream([40.0], [1.0], 4 * T)
-    linear = run_stream(SpectrumTransform(SpectrumConfig(band_hz=(10.0, 100.0))), stream)
+    linear = run_stream(amplitude(band_hz=(10.0, 100.0)), stream)
     log = run_stream(SpectrumTransform(SpectrumConfig(band_hz=(10.0, 100.0), log=True)), stream)
     freqs = SpectrumConfig(band_hz=(10.0, 100.0)).frequencies_hz()
     assert freqs.min() >= 10.0 and freqs.max() <= 100.0 and linear.shape[-1] == len(freqs)

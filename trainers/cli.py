@@ -22,6 +22,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("trainers.calibrate", "measure the finger's encoder calibration by driving "
                   "both motors to their limits"),
     "reproduce": ("trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
+    "cluster": ("trainers.cluster", "cluster a folder of recordings offline with the agent's "
+                "spectrum and abstractor (purity, ARI, confusion, mean spectra)"),
 }
 """name -> (module with add_arguments/run, one-line help)."""
 

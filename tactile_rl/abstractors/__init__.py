@@ -21,11 +21,14 @@ def make_abstractor(kind: str, num_clusters: int, **kwargs: Any) -> Abstractor:
     """Build the abstractor named by ``kind`` (a config value).
 
     ``kwargs`` go to the implementation: ``batch_shape`` for ``equal-division``;
-    ``num_features`` (required), ``buffer_size`` and ``seed`` for ``kmeans`` and
-    ``autoencoder``.
+    ``num_features`` (required), ``buffer_size``, ``seed`` and ``standardize`` for ``kmeans``
+    and ``autoencoder``.
     """
     if kind not in ABSTRACTORS:
         raise ValueError(f"abstractor must be one of {', '.join(ABSTRACTORS)}; got {kind!r}")
+    if kind in ("kmeans", "autoencoder") and "num_features" not in kwargs:
+        raise ValueError(f"make_abstractor({kind!r}, {num_clusters!r}) needs num_features=D, the "
+                         f"length of one observation (e.g. SpectrumTransform.num_features)")
     return ABSTRACTORS[kind](num_clusters, **kwargs)
 
 

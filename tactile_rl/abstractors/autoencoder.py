@@ -24,6 +24,8 @@ from tactile_rl.abstractors.base import Abstractor
 from tactile_rl.abstractors.kmeans import as_observation_rows
 from tactile_rl.abstractors.lloyd import KMeansResult, assign, fit_from_scratch, lloyd
 from tactile_rl.abstractors.observation_buffer import ObservationBuffer
+from tactile_rl.abstractors.standardisation import buffer_statistics
+from tactile_rl.threads import small_work_threads
 
 
 @dataclass(frozen=True)
@@ -71,10 +73,11 @@ def _linear(n_in: int, n_out: int, generator: torch.Generator) -> nn.Linear:
 class AutoencoderAbstractor(Abstractor):
     """Clusters observations by warm-started k-means in an MLP autoencoder's latent space.
 
-    Inputs are standardised per feature with the buffer's mean and standard deviation of the
-    last update. The encoder is ``D -> hidden -> latent`` and the decoder its mirror (tanh
+    With ``standardize`` (the default) inputs are z-scored per feature with the buffer's mean
+    and standard deviation of the last update; without, they enter as they are. The encoder is ``D -> hidden -> latent`` and the decoder its mirror (tanh
     hidden units), trained with Adam on the mean squared reconstruction error. Training waits
-    until the buffer holds k observations; until then every observation is cluster 0.
+    until the buffer holds k observations; until then ``forward`` labels every observation
+    cluster 0 (the agent's first episode) and :meth:`predict` refuses.
 
     Seeded and deterministic: weights, minibatch order and k-means++ draw from the
     abstractor's own generator; torch's global RNG is never used. The ``state_dict`` holds the
@@ -87,6 +90,8 @@ class AutoencoderAbstractor(Abstractor):
         config: Network and training parameters.
         buffer_size: How many of the last observations are kept (the paper: 500).
         seed: Seed of the generator.
+        standardize: z-score the inputs with the buffer's statistics (on by default: an MLP
+            on raw dB values near -100 trains poorly; README, "Clustering recordings").
     """
 
     kind = "autoencoder"
@@ -98,7 +103,7 @@ class AutoencoderAbstractor(Abstractor):
 
     def __init__(self, num_clusters: int, num_features: int, *,
                  config: AutoencoderConfig | None = None, buffer_size: int = 500,
-                 seed: int = 0) -> None:
+                 seed: int = 0, standardize: bool = True) -> None:
         super().__init__(num_clusters)
         self.config = config if config is not None else AutoencoderConfig()
         cfg = self.config
@@ -116,6 +121,7 @@ class AutoencoderAbstractor(Abstractor):
         self.register_buffer("latent_means",
                              torch.zeros(self.num_clusters, cfg.latent, dtype=torch.float64))
         self.register_buffer("trained", torch.tensor(False))
+        self.standardize = bool(standardize)
         self.last_fit: KMeansResult | None = None
         """Diagnostics of the last latent k-means (iterations, reseeds); not saved."""
         self.last_loss: float | None = None
@@ -132,9 +138,13 @@ class AutoencoderAbstractor(Abstractor):
                              f"got {list(x.shape)}")
         if not bool(self.trained):
             return torch.zeros(x.shape[:-1], dtype=torch.long, device=x.device)
-        with torch.no_grad():
+        with torch.no_grad(), small_work_threads(x.numel()):
             codes = self.encode(x.reshape(-1, self.num_features)).to(torch.float64)
-        return assign(codes, self.latent_means).reshape(x.shape[:-1])
+            return assign(codes, self.latent_means).reshape(x.shape[:-1])
+
+    @property
+    def fitted(self) -> bool:
+        return bool(self.trained)
 
     def update(self, observations: Tensor) -> None:
         """Add ``[N, D]`` observations, train a few epochs on the buffer, re-cluster."""
@@ -142,6 +152,10 @@ class AutoencoderAbstractor(Abstractor):
         data = self.buffer.contents()  # [n, D] float64, oldest first
         if data.shape[0] < self.num_clusters:
             return
+        with small_work_threads(data.numel()):
+            self._update(data)
+
+    def _update(self, data: Tensor) -> None:
         previous = self(data) if bool(self.trained) else None  # [n] labels before training
         self._fit_standardisation(data)
         self._train(data.to(torch.float32),
@@ -165,10 +179,11 @@ class AutoencoderAbstractor(Abstractor):
         self.last_fit = result
 
     def _fit_standardisation(self, data: Tensor) -> None:
-        self.feature_mean.copy_(data.mean(0).to(torch.float32))
-        std = data.std(0, correction=0).to(torch.float32)
-        # A constant feature carries no information: leave it unscaled instead of dividing by 0.
-        self.feature_std.copy_(torch.where(std > 1e-12, std, torch.ones_like(std)))
+        if not self.standardize:  # mean 0, std 1 stay: the inputs enter unchanged
+            return
+        mean, std = buffer_statistics(data)
+        self.feature_mean.copy_(mean.to(torch.float32))
+        self.feature_std.copy_(std.to(torch.float32))
 
     def _train(self, data: Tensor, epochs: int) -> None:
         cfg = self.config
@@ -196,7 +211,7 @@ class AutoencoderAbstractor(Abstractor):
 
     def get_extra_state(self) -> dict[str, Any]:
         return {**super().get_extra_state(), "num_features": self.num_features,
-                "generator": self.generator.get_state(),
+                "generator": self.generator.get_state(), "standardize": self.standardize,
                 "optimizer": self.optimizer.state_dict()}
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
@@ -204,5 +219,9 @@ class AutoencoderAbstractor(Abstractor):
         if state.get("num_features") != self.num_features:
             raise ValueError(f"this checkpoint's abstractor takes {state.get('num_features')} "
                              f"features, this one {self.num_features}")
+        if bool(state.get("standardize", True)) != self.standardize:
+            raise ValueError(f"this checkpoint's abstractor was made with standardize="
+                             f"{bool(state.get('standardize', True))}, this one with "
+                             f"standardize={self.standardize}")
         self.generator.set_state(state["generator"])
         self.optimizer.load_state_dict(state["optimizer"])

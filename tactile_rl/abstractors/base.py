@@ -51,6 +51,25 @@ class Abstractor(nn.Module, ABC):
     def update(self, observations: Tensor) -> None:
         """Adapt to an episode's observations (called once per episode end)."""
 
+    @property
+    def fitted(self) -> bool:
+        """Whether the abstractor has learned its clusters (an update has seen >= k rows)."""
+        return True
+
+    def predict(self, x: Tensor) -> Tensor:
+        """``forward``, but refusing before the first fit (offline use: there is no "cluster 0
+        until trained" convention to rely on, and all-zero labels would look like a result).
+
+        Raises:
+            RuntimeError: if no update has seen ``num_clusters`` observations yet.
+        """
+        if not self.fitted:
+            raise RuntimeError(
+                f"the {self.kind} abstractor has not been fitted: update() it with at least "
+                f"{self.num_clusters} observations first (forward() labels everything cluster 0 "
+                f"until then, which is what the agent's first episode needs)")
+        return self(x)
+
     @abstractmethod
     def centres(self) -> Tensor:
         """A description of each cluster for plots: its centre, or the region's bounds."""

@@ -16,6 +16,8 @@ from torch import Tensor
 from tactile_rl.abstractors.base import Abstractor
 from tactile_rl.abstractors.lloyd import KMeansResult, assign, fit_from_scratch, lloyd
 from tactile_rl.abstractors.observation_buffer import ObservationBuffer
+from tactile_rl.abstractors.standardisation import buffer_statistics
+from tactile_rl.threads import small_work_threads
 
 
 def as_observation_rows(observations: Tensor, num_features: int) -> Tensor:
@@ -34,18 +36,24 @@ class KMeansAbstractor(Abstractor):
     The first training takes the best of ``n_init`` runs from greedy k-means++ seeds; every
     later one starts from the previous means, so cluster j keeps meaning the same kind of
     event. A cluster left empty is reseeded from the farthest point. Training waits until
-    the buffer holds at least k observations; until then every observation is cluster 0.
-    All randomness comes from the abstractor's own ``torch.Generator`` (seeded by ``seed``),
+    the buffer holds at least k observations; until then ``forward`` labels every observation
+    cluster 0 (the agent must act before its first episode ends), while :meth:`predict`
+    refuses. With ``standardize`` the distances are measured on features z-scored by the
+    buffer's mean and standard deviation (recomputed at every update, saved in the
+    ``state_dict``); ``means`` stay in observation units either way. All randomness comes from the abstractor's own ``torch.Generator`` (seeded by ``seed``),
     whose state is saved in the ``state_dict`` with the means and the buffer, so a resumed
     run continues bit-exactly.
 
     Args:
         num_clusters: k, the abstractor states y_1..y_k (one inSkill each; the paper: 3-5).
         num_features: D, the length of one observation (the finger: 3 channels x 63 bins).
-        buffer_size: How many of the last observations are kept (the paper: 500).
+        buffer_size: How many of the last observations are kept (the paper: 500). An update
+            with more keeps only the last ``buffer_size`` (with a warning).
         max_iter: Cap on Lloyd's assignment steps per training.
         n_init: Seedings tried at the first training (the lowest inertia wins).
         seed: Seed of the generator (k-means++).
+        standardize: Cluster per-feature z-scores (off by default: on the simulated finger's
+            dB spectra it did not help; README, "Clustering recordings").
 
     Examples:
         >>> abstractor = KMeansAbstractor(2, 1, seed=0)
@@ -58,9 +66,12 @@ class KMeansAbstractor(Abstractor):
 
     means: Tensor  # [k, D] float64
     trained: Tensor  # [] bool, whether the means have been fitted
+    feature_mean: Tensor  # [D] float64 (with standardize only)
+    feature_std: Tensor  # [D] float64 (with standardize only)
 
     def __init__(self, num_clusters: int, num_features: int, *, buffer_size: int = 500,
-                 max_iter: int = 100, n_init: int = 10, seed: int = 0) -> None:
+                 max_iter: int = 100, n_init: int = 10, seed: int = 0,
+                 standardize: bool = False) -> None:
         super().__init__(num_clusters)
         if int(max_iter) != max_iter or max_iter < 1:
             raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
@@ -74,6 +85,12 @@ class KMeansAbstractor(Abstractor):
         self.register_buffer("means", torch.zeros(self.num_clusters, self.num_features,
                                                   dtype=torch.float64))
         self.register_buffer("trained", torch.tensor(False))
+        self.standardize = bool(standardize)
+        if self.standardize:  # only then: checkpoints without it keep loading
+            self.register_buffer("feature_mean",
+                                 torch.zeros(self.num_features, dtype=torch.float64))
+            self.register_buffer("feature_std",
+                                 torch.ones(self.num_features, dtype=torch.float64))
         self.last_fit: KMeansResult | None = None
         """Diagnostics of the last training (iterations, reseeds); not saved."""
 
@@ -85,7 +102,16 @@ class KMeansAbstractor(Abstractor):
         rows = x.reshape(-1, self.num_features).to(torch.float64)
         if not bool(self.trained):
             return torch.zeros(x.shape[:-1], dtype=torch.long, device=x.device)
-        return assign(rows, self.means).reshape(x.shape[:-1])
+        with small_work_threads(rows.numel()):
+            return assign(self._scaled(rows), self._scaled(self.means)).reshape(x.shape[:-1])
+
+    @property
+    def fitted(self) -> bool:
+        return bool(self.trained)
+
+    def _scaled(self, x: Tensor) -> Tensor:
+        """``x`` in the space the distances are measured in (z-scores with ``standardize``)."""
+        return (x - self.feature_mean) / self.feature_std if self.standardize else x
 
     def update(self, observations: Tensor) -> None:
         """Add ``[N, D]`` observations to the buffer and retrain on it."""
@@ -97,12 +123,21 @@ class KMeansAbstractor(Abstractor):
         data = self.buffer.contents()  # [n, D], oldest first
         if data.shape[0] < self.num_clusters:
             return
-        if bool(self.trained):
-            result = lloyd(data, self.means, self.max_iter)
-        else:
-            result = fit_from_scratch(data, self.num_clusters, self.generator, self.n_init,
-                                      self.max_iter)
-        self.means.copy_(result.means)
+        with small_work_threads(data.numel()):
+            if self.standardize:
+                mean, std = buffer_statistics(data)
+                self.feature_mean.copy_(mean)
+                self.feature_std.copy_(std)
+            scaled = self._scaled(data)
+            if bool(self.trained):  # the previous means, in the new statistics' units
+                result = lloyd(scaled, self._scaled(self.means), self.max_iter)
+            else:
+                result = fit_from_scratch(scaled, self.num_clusters, self.generator,
+                                          self.n_init, self.max_iter)
+            means = result.means
+            if self.standardize:
+                means = means * self.feature_std + self.feature_mean
+        self.means.copy_(means)
         self.trained.fill_(True)
         self.last_fit = result
 
@@ -112,11 +147,15 @@ class KMeansAbstractor(Abstractor):
 
     def get_extra_state(self) -> dict[str, Any]:
         return {**super().get_extra_state(), "num_features": self.num_features,
-                "generator": self.generator.get_state()}
+                "generator": self.generator.get_state(), "standardize": self.standardize}
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
         super().set_extra_state(state)
         if state.get("num_features") != self.num_features:
             raise ValueError(f"this checkpoint's abstractor takes {state.get('num_features')} "
                              f"features, this one {self.num_features}")
+        if bool(state.get("standardize", False)) != self.standardize:
+            raise ValueError(f"this checkpoint's abstractor was made with standardize="
+                             f"{bool(state.get('standardize', False))}, this one with "
+                             f"standardize={self.standardize}")
         self.generator.set_state(state["generator"])

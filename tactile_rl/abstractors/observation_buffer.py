@@ -10,6 +10,7 @@ The paper retrains its k-means "every reinforcement learning episode on a buffer
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import torch
@@ -51,13 +52,26 @@ class ObservationBuffer(nn.Module):
     def __len__(self) -> int:
         return len(self._replay)
 
-    def extend(self, observations: Tensor) -> None:
-        """Append ``[N, D]`` observations (only the last ``capacity`` of a longer batch stay)."""
+    def extend(self, observations: Tensor, warn_level: int = 3) -> None:
+        """Append ``[N, D]`` observations (only the last ``capacity`` of a longer batch stay,
+        with a ``UserWarning``).
+
+        Args:
+            observations: ``[N, D]``.
+            warn_level: ``stacklevel`` of that warning (default: the caller of the
+                abstractor's ``update``, which calls this).
+        """
         if observations.dim() != 2 or observations.shape[1] != self.num_features:
             raise ValueError(f"observations must have shape [N, {self.num_features}], "
                              f"got {list(observations.shape)}")
         if observations.shape[0] == 0:
             return
+        if observations.shape[0] > self.capacity:
+            warnings.warn(
+                f"{observations.shape[0]} observations given but the buffer keeps only the "
+                f"last {self.capacity} (buffer_size): the first "
+                f"{observations.shape[0] - self.capacity} are dropped; pass buffer_size >= "
+                f"{observations.shape[0]} to keep them all", UserWarning, stacklevel=warn_level)
         self._replay.extend(observations[-self.capacity:].detach().to(torch.float64).cpu())
 
     def contents(self) -> Tensor:

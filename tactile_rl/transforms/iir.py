@@ -22,7 +22,6 @@ in the window length.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import scipy.signal
@@ -50,7 +49,8 @@ def design_filter_sos(
         highpass_hz: Butterworth high-pass cut-off (Hz), in (0, Nyquist); None for none.
         highpass_order: Order of the high-pass (>= 1); order 2 also removes a linear drift.
         notch_hz: Centre of the notch (Hz); None for none. A notch at or above Nyquist
-            cannot be realised at this rate: it is skipped with a ``UserWarning``.
+            cannot be realised at this rate: it is an error (it used to be skipped with a
+            warning, which a 35.6 Hz sensor's user saw pointed at this library's line).
         notch_q: Quality factor of the notch (centre / -3 dB bandwidth), > 0.
 
     Returns:
@@ -79,13 +79,12 @@ def design_filter_sos(
         if not notch_q > 0.0:
             raise ValueError(f"notch_q must be > 0, got {notch_q!r}")
         if notch_hz >= nyquist_hz:
-            warnings.warn(
+            raise ValueError(
                 f"notch_hz = {notch_hz:g} Hz is at or above the Nyquist frequency "
-                f"{nyquist_hz:g} Hz of a {sample_rate_hz:g} Hz stream: the notch is skipped",
-                UserWarning, stacklevel=2)
-        else:
-            b, a = scipy.signal.iirnotch(notch_hz, notch_q, fs=sample_rate_hz)
-            sections.append(scipy.signal.tf2sos(b, a))
+                f"{nyquist_hz:g} Hz of a {sample_rate_hz:g} Hz stream, so no notch can exist "
+                f"there (mains above Nyquist is aliased, not removed): set notch_hz=None")
+        b, a = scipy.signal.iirnotch(notch_hz, notch_q, fs=sample_rate_hz)
+        sections.append(scipy.signal.tf2sos(b, a))
     if not sections:
         return np.zeros((0, 6))
     return np.ascontiguousarray(np.vstack(sections), dtype=np.float64)

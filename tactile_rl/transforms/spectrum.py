@@ -18,8 +18,10 @@ At the paper's 380 Hz and T = 125 every one of the 63 bins (0 to 188.5 Hz in ste
 from __future__ import annotations
 
 import math
+import numbers
+from dataclasses import fields, replace
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import torch
 from tensordict import TensorDictBase
@@ -27,8 +29,15 @@ from torch import Tensor
 from torchrl.data import Composite, TensorSpec, Unbounded
 from torchrl.envs.transforms import Transform
 
+from tactile_rl.threads import small_work_threads
 from tactile_rl.transforms.iir import BlockSosFilter, design_filter_sos
 
+FINGER_SAMPLE_RATE_HZ = 380.0
+"""The paper finger's MEMS sampling rate (section 3.2.1), the default of ``sample_rate_hz``."""
+FINGER_WINDOW_LENGTH = 125
+"""The paper finger's window: round(0.33 s x 380 Hz) samples."""
+FINGER_NUM_CHANNELS = 16
+"""The 2x2 MEMS array's channels."""
 MIN_WINDOW_LENGTH = 8
 """Fewest samples per window: a Hann window of fewer has almost no usable bins."""
 
@@ -39,12 +48,16 @@ InitialState = Literal["steady", "zero"]
 class SpectrumConfig:
     """Parameters of :class:`SpectrumTransform`; defaults are the paper's finger (section 3.2.1)."""
 
-    sample_rate_hz: float = 380.0
-    """Sampling rate of the stream (Hz)."""
-    window_length: int = 125
-    """Samples per window T (the paper: round(0.33 s x 380 Hz) = 125)."""
-    num_channels: int = 16
-    """Channels C of the incoming windows (the 2x2 MEMS array: 16)."""
+    sample_rate_hz: float = math.nan
+    """Sampling rate of the stream (Hz). Left unset, it is the paper finger's 380 Hz, and
+    then ``window_length`` and ``num_channels`` must be the finger's too: a config for any
+    other sensor must name its rate (a forgotten rate would label every bin wrongly)."""
+    window_length: int = FINGER_WINDOW_LENGTH
+    """Samples per window T (the paper: round(0.33 s x 380 Hz) = 125). A whole float
+    (``0.33 * 2200 = 726.0``) is converted; a fractional one is an error."""
+    num_channels: int = FINGER_NUM_CHANNELS
+    """Channels C of the incoming windows (the 2x2 MEMS array: 16). With 1, windows may
+    also come without a channel axis (``[*batch, T]``); the output then has none either."""
     channels: tuple[int, ...] | None = None
     """Channels kept, in this order; None keeps all. The paper keeps its 3 best: choose them
     with ``select_channels`` on a calibration recording, or give them by hand."""
@@ -53,14 +66,23 @@ class SpectrumConfig:
     highpass_order: int = 2
     """High-pass order (2 also removes a linear drift)."""
     notch_hz: float | None = 50.0
-    """Mains notch centre (Hz); None for none; skipped with a warning at or above Nyquist."""
+    """Mains notch centre (Hz); None for none. A notch at or above Nyquist cannot exist at
+    the rate and is refused (at 35.6 Hz, say, set ``notch_hz=None``)."""
     notch_q: float = 30.0
     """Notch quality factor (centre / -3 dB bandwidth: 50 Hz / 30 = 1.7 Hz wide)."""
     band_hz: tuple[float, float] | None = None
-    """Bins kept: those whose frequency lies in [low, high] Hz (inclusive); None keeps all
-    ``T // 2 + 1`` bins from 0 Hz to Nyquist."""
-    log: bool = False
-    """Return 20 log10(amplitude) (dB) instead of the amplitude."""
+    """Bins kept: those whose frequency lies in [low, high] Hz, both ends included (at
+    2200 Hz and T = 726 bins are 3.03 Hz apart and ``(3, 500)`` keeps the 165 bins from
+    3.03 to 499.6 Hz); None keeps all ``T // 2 + 1`` bins from 0 Hz to Nyquist. What the
+    band does to clustering: README, "Clustering recordings"."""
+    bins_per_band: int = 1
+    """Average this many neighbouring kept bins (their amplitudes, before the log) into one
+    band; the last band averages what is left. 1 keeps every bin. Fewer, smoother features:
+    on the simulated finger it changed little (README, "Clustering recordings")."""
+    log: bool = True
+    """Return 20 log10(amplitude) (dB) instead of the amplitude. On by default: k-means on
+    amplitude spectra is dominated by the few loud low-frequency bins (measured on the
+    simulated finger and on real recordings: README, "Clustering recordings")."""
     log_floor: float = 1e-8
     """Amplitude floor under the log (so that a zero bin gives a finite dB value)."""
     flatten: bool = False
@@ -71,15 +93,36 @@ class SpectrumConfig:
     ``zero`` (scipy's default, which rings on an offset for a few windows)."""
 
     def __post_init__(self) -> None:
+        if math.isnan(self.sample_rate_hz):
+            if (self.window_length, self.num_channels) != (FINGER_WINDOW_LENGTH,
+                                                           FINGER_NUM_CHANNELS):
+                raise ValueError(
+                    f"sample_rate_hz is required for windows of {self.window_length!r} "
+                    f"samples x {self.num_channels!r} channels: the default "
+                    f"{FINGER_SAMPLE_RATE_HZ:g} Hz is the paper finger's (125 x 16); give "
+                    f"your sensor's rate")
+            object.__setattr__(self, "sample_rate_hz", FINGER_SAMPLE_RATE_HZ)
         if not (math.isfinite(self.sample_rate_hz) and self.sample_rate_hz > 0.0):
             raise ValueError(
                 f"sample_rate_hz must be a positive number, got {self.sample_rate_hz!r}")
-        if int(self.window_length) != self.window_length or self.window_length < MIN_WINDOW_LENGTH:
+        if (isinstance(self.window_length, bool)
+                or not isinstance(self.window_length, numbers.Real)
+                or int(self.window_length) != self.window_length):
+            raise ValueError(
+                f"window_length must be a whole number of samples, got "
+                f"{self.window_length!r} (round it, e.g. round(0.33 * rate))")
+        object.__setattr__(self, "window_length", int(self.window_length))
+        if self.window_length < MIN_WINDOW_LENGTH:
             raise ValueError(
                 f"window_length must be an integer >= {MIN_WINDOW_LENGTH} samples (a shorter "
                 f"Hann window leaves almost no usable bins), got {self.window_length!r}")
+        if int(self.bins_per_band) != self.bins_per_band or self.bins_per_band < 1:
+            raise ValueError(f"bins_per_band must be an integer >= 1, got "
+                             f"{self.bins_per_band!r}")
+        object.__setattr__(self, "bins_per_band", int(self.bins_per_band))
         if int(self.num_channels) != self.num_channels or self.num_channels < 1:
             raise ValueError(f"num_channels must be an integer >= 1, got {self.num_channels!r}")
+        object.__setattr__(self, "num_channels", int(self.num_channels))
         if self.channels is not None:
             channels = tuple(int(c) for c in self.channels)
             object.__setattr__(self, "channels", channels)
@@ -98,12 +141,16 @@ class SpectrumConfig:
             if not 0.0 <= low <= high:
                 raise ValueError(f"band_hz must be (low, high) with 0 <= low <= high, "
                                  f"got {self.band_hz!r}")
-            if not self.frequencies_hz().numel():
+            if not self.bin_mask().any():
                 raise ValueError(
                     f"band_hz {self.band_hz} contains no bin of a {self.window_length}-sample "
                     f"window at {self.sample_rate_hz:g} Hz (bins are "
                     f"{self.sample_rate_hz / self.window_length:.3g} Hz apart, up to "
                     f"{self.sample_rate_hz / 2:g} Hz)")
+        # The filters must exist at this rate (a notch at or above Nyquist is refused).
+        design_filter_sos(self.sample_rate_hz, highpass_hz=self.highpass_hz,
+                          highpass_order=self.highpass_order, notch_hz=self.notch_hz,
+                          notch_q=self.notch_q)
         if not self.log_floor > 0.0:
             raise ValueError(f"log_floor must be > 0, got {self.log_floor!r}")
         if self.initial_state not in ("steady", "zero"):
@@ -125,11 +172,22 @@ class SpectrumConfig:
         tolerance = 1e-9 * self.sample_rate_hz
         return (freqs >= low - tolerance) & (freqs <= high + tolerance)
 
+    def band_matrix(self) -> Tensor:
+        """``[kept bins, bands]`` float64: column b averages the kept bins of band b."""
+        n_bins = int(self.bin_mask().sum())
+        band = torch.arange(n_bins) // self.bins_per_band  # [kept bins] band of each bin
+        matrix = torch.zeros(n_bins, int(band[-1]) + 1, dtype=torch.float64)
+        matrix[torch.arange(n_bins), band] = 1.0
+        return matrix / matrix.sum(0)
+
     def frequencies_hz(self) -> Tensor:
-        """``[F]`` the frequencies of the bins kept (Hz)."""
+        """``[F]`` the frequencies of the features per channel (Hz): of the bins kept, or, with
+        ``bins_per_band > 1``, the mean frequency of each band's bins."""
         freqs = torch.fft.rfftfreq(self.window_length, d=1.0 / self.sample_rate_hz,
-                                   dtype=torch.float64)
-        return freqs[self.bin_mask()]
+                                   dtype=torch.float64)[self.bin_mask()]
+        if self.bins_per_band == 1:
+            return freqs
+        return freqs @ self.band_matrix()
 
 
 class SpectrumTransform(Transform):
@@ -163,9 +221,18 @@ class SpectrumTransform(Transform):
     fresh: Tensor  # [*batch] bool: the next window starts this element's stream
 
     def __init__(self, config: SpectrumConfig | None = None, *, in_key: str = "mems",
-                 out_key: str = "spectrum") -> None:
+                 out_key: str = "spectrum", **options: Any) -> None:
         super().__init__(in_keys=[in_key], out_keys=[out_key])
-        self.config = config if config is not None else SpectrumConfig()
+        known = {f.name for f in fields(SpectrumConfig)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise TypeError(f"SpectrumTransform got unknown option(s) {', '.join(unknown)}; "
+                            f"the options are SpectrumConfig's: {', '.join(sorted(known))}")
+        if config is None:
+            config = SpectrumConfig(**options)
+        elif options:
+            config = replace(config, **options)
+        self.config = config
         cfg = self.config
         self.iir = BlockSosFilter(design_filter_sos(
             cfg.sample_rate_hz, highpass_hz=cfg.highpass_hz, highpass_order=cfg.highpass_order,
@@ -182,6 +249,7 @@ class SpectrumTransform(Transform):
             scale[-1] /= 2.0
         self.register_buffer("window", window, persistent=False)
         self.register_buffer("scale", scale[self.bins], persistent=False)
+        self.register_buffer("bands", cfg.band_matrix().to(torch.float64), persistent=False)
         self._all_channels = cfg.selected == tuple(range(cfg.num_channels))
         self._all_bins = self.bins.numel() == cfg.window_length // 2 + 1
         n_selected = len(cfg.selected)
@@ -191,8 +259,8 @@ class SpectrumTransform(Transform):
 
     @property
     def num_bins(self) -> int:
-        """F, the bins kept per channel."""
-        return int(self.bins.numel())
+        """F, the features per channel: the bins kept, or their bands (``bins_per_band``)."""
+        return int(self.bands.shape[1])
 
     @property
     def num_features(self) -> int:
@@ -231,19 +299,33 @@ class SpectrumTransform(Transform):
         self.filter_state[mask] = 0.0
         self.fresh[mask] = True
 
+    def _without_channel_axis(self, window: Tensor) -> bool:
+        """Whether ``window`` is a one-channel sensor's ``[*batch, T]`` (no channel axis)."""
+        cfg = self.config
+        return (cfg.num_channels == 1 and window.dim() >= 1
+                and window.shape[-1] == cfg.window_length
+                and (window.dim() == 1 or window.shape[-2] != 1))
+
     def _check_window(self, window: Tensor) -> None:
         cfg = self.config
+        if not isinstance(window, Tensor):
+            raise TypeError(f"{self.in_keys[0]!r} windows must be a torch.Tensor, got "
+                            f"{type(window).__name__}")
         if window.dim() < 2 or tuple(window.shape[-2:]) != (cfg.num_channels, cfg.window_length):
+            one_channel = " (or [*batch, T] for one channel)" if cfg.num_channels == 1 else ""
             raise ValueError(
                 f"{self.in_keys[0]!r} windows must have shape [*batch, {cfg.num_channels}, "
-                f"{cfg.window_length}] (channels, samples), got {list(window.shape)}")
+                f"{cfg.window_length}] (channels, samples{one_channel}; at "
+                f"{cfg.sample_rate_hz:g} Hz), got {list(window.shape)}")
         batch_shape = window.shape[:-2]
         if self.fresh.shape != batch_shape:
             if not bool(self.fresh.all()):
                 raise ValueError(
                     f"windows of batch shape {list(batch_shape)} arrived while streams of "
                     f"batch shape {list(self.fresh.shape)} are running; reset the env (or call "
-                    f"reset_state()) before changing the batch")
+                    f"reset_state()) before changing the batch. Each batch element is one "
+                    f"stream advancing in lock step; for recordings of different lengths use "
+                    f"recording_spectra(signal), one recording at a time")
             self._allocate(batch_shape)
 
     def filter(self, window: Tensor) -> Tensor:
@@ -252,6 +334,8 @@ class SpectrumTransform(Transform):
         Returns:
             ``[*batch, channels, T]`` float64, the filtered signal; the state advances.
         """
+        if self._without_channel_axis(window):
+            return self.filter(window.unsqueeze(-2)).squeeze(-2)
         self._check_window(window)
         if self._all_channels:
             x = window.to(torch.float64)  # [*B, C, T]
@@ -273,19 +357,32 @@ class SpectrumTransform(Transform):
     def spectrum(self, window: Tensor) -> Tensor:
         """The spectrum of the stream's next window (the state advances).
 
+        The fast path outside an env (no TensorDict). Each batch element is its own stream:
+        the windows of *one* recording are consecutive calls, not a batch (for a whole
+        recording use :meth:`recording_spectra`).
+
         Args:
-            window: ``[*batch, C, T]`` raw samples.
+            window: ``[*batch, C, T]`` raw samples (``[*batch, T]`` for a one-channel sensor).
 
         Returns:
-            ``[*batch, channels, F]`` (or ``[*batch, channels * F]``) float32 amplitudes, or dB.
+            ``[*batch, channels, F]`` (or ``[*batch, channels * F]``) float32 dB, or amplitudes
+            with ``log=False``; without the channel axis for a ``[*batch, T]`` input.
         """
-        y = self.filter(window)  # [*B, ch, T]
+        if self._without_channel_axis(window):
+            return self.spectrum(window.unsqueeze(-2)).squeeze(-2)
+        with small_work_threads(window.numel()):
+            return self._features(self.filter(window))
+
+    def _features(self, y: Tensor) -> Tensor:
+        """Filtered ``[*B, ch, T]`` float64 -> the spectrum features (Hann, rfft, bands, dB)."""
         coefficients = torch.fft.rfft(y * self.window, dim=-1)  # [*B, ch, T // 2 + 1] complex
         if not self._all_bins:
             coefficients = coefficients.index_select(-1, self.bins)  # [*B, ch, F]
         # |c| as sqrt(re^2 + im^2): complex abs() is an overflow-safe hypot, 5x slower here.
         spectrum = (coefficients.real.square() + coefficients.imag.square()).sqrt_()
         spectrum = spectrum.mul_(self.scale)
+        if self.config.bins_per_band > 1:
+            spectrum = spectrum @ self.bands  # [*B, ch, bands]
         if self.config.log:
             spectrum = 20.0 * torch.log10(spectrum.clamp_min(self.config.log_floor))
         spectrum = spectrum.to(torch.float32)
@@ -293,10 +390,61 @@ class SpectrumTransform(Transform):
             spectrum = spectrum.flatten(-2)
         return spectrum
 
+    def recording_spectra(self, signal: Tensor) -> Tensor:
+        """The spectra of one whole recording as a new stream: ``[windows, ...]``.
+
+        Starts a fresh stream (the filter state of earlier windows or recordings is not
+        used, and the transform's own running streams are left as they were), filters the
+        recording in one pass and cuts it into consecutive windows of ``window_length``
+        samples; the samples after the last whole window are dropped. The result equals
+        calling :meth:`spectrum` window after window from a fresh state (to float64
+        rounding), several times faster.
+
+        Args:
+            signal: ``[C, S]`` samples (``[S]`` for a one-channel sensor), S >= T.
+
+        Returns:
+            ``[S // T, channels, F]`` (``[S // T, channels * F]`` with ``flatten``; no channel
+            axis for an ``[S]`` input) float32.
+        """
+        cfg = self.config
+        squeeze = cfg.num_channels == 1 and signal.dim() == 1
+        if squeeze:
+            signal = signal[None]
+        if signal.dim() != 2 or signal.shape[0] != cfg.num_channels:
+            raise ValueError(f"a recording must have shape [{cfg.num_channels} channels, "
+                             f"samples], got {list(signal.shape)}")
+        n_windows = signal.shape[1] // cfg.window_length
+        if n_windows < 1:
+            raise ValueError(
+                f"a recording of {signal.shape[1]} samples is shorter than one window of "
+                f"{cfg.window_length} samples ({cfg.window_length / cfg.sample_rate_hz:g} s "
+                f"at {cfg.sample_rate_hz:g} Hz)")
+        x = signal[:, :n_windows * cfg.window_length].to(torch.float64)
+        if not self._all_channels:
+            x = x.index_select(0, self.channel_index)  # [ch, S]
+        with small_work_threads(x.numel()):
+            if not self.iir.is_identity:
+                start = (self.iir.steady_state(x[:, 0]) if cfg.initial_state == "steady"
+                         else torch.zeros(x.shape[0], self.iir.num_states, dtype=torch.float64))
+                x, _ = self.iir(x, start)
+            windows = x.reshape(x.shape[0], n_windows, cfg.window_length).transpose(0, 1)
+            spectra = self._features(windows)  # [W, ch, F] or [W, ch * F]
+        return spectra.squeeze(-2) if squeeze and not cfg.flatten else spectra
+
     # --- the TorchRL Transform hooks --------------------------------------------------------
 
     def _apply_transform(self, obs: Tensor) -> Tensor:
         return self.spectrum(obs)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Transform ``in_key`` of a TensorDict outside an env (the stream advances)."""
+        if not isinstance(tensordict, TensorDictBase):
+            raise TypeError(
+                f"{type(self).__name__}(...) takes a TensorDict holding {self.in_keys[0]!r}; "
+                f"for a plain tensor call transform.spectrum(window) (the fast path), or "
+                f"transform.recording_spectra(signal) for a whole recording")
+        return super().forward(tensordict)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
                ) -> TensorDictBase:
@@ -373,4 +521,4 @@ class SpectrumTransform(Transform):
         cfg = self.config
         return (f"{type(self).__name__}(in_keys={self.in_keys}, out_keys={self.out_keys}, "
                 f"fs={cfg.sample_rate_hz:g} Hz, T={cfg.window_length}, channels={cfg.selected}, "
-                f"bins={self.num_bins})")
+                f"bins={self.num_bins}, log={cfg.log})")

@@ -12,6 +12,7 @@ the paper's and beside speed / period at the sliding speed measured at the MEMS 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ from trainers.experiments.finger_data import (
     PAPER_PEAKS_HZ,
     add_common_arguments,
     choose_channels,
+    export_movements,
     frequencies_hz,
     movement_spectra,
     record_all,
@@ -63,6 +65,10 @@ def texture_peak(slide_db: np.ndarray, free_db: np.ndarray, freqs: np.ndarray
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
+    parser.add_argument("--export-recordings", type=Path, default=None, metavar="DIR",
+                        help="also write each scripted movement window as a recording file "
+                             "under DIR/<movement>/ (for tactile-rl cluster)")
+    parser.add_argument("--export-format", default=".csv", choices=(".csv", ".npz"))
 
 
 def slide_peaks(recordings: dict[str, Any], channels: tuple[int, ...]
@@ -100,6 +106,11 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # tiny tensors: extra threads only contend
     reps = repetitions_of(args)
     recordings = record_all(reps, args.seed, None if args.no_cache else args.cache)
+    if args.export_recordings is not None:
+        written = export_movements(recordings, args.export_recordings, args.export_format)
+        print(f"fig6: wrote {written} movement recordings to {args.export_recordings} (one "
+              f"window each, [125, 16] at 380 Hz; tactile-rl cluster --recordings "
+              f"{args.export_recordings} --sample-rate 380 --channels all --window-s 0.33 --k 3)")
     channels = choose_channels(recordings)
     freqs = frequencies_hz()
     means, peaks = slide_peaks(recordings, channels)

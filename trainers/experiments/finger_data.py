@@ -110,11 +110,31 @@ def majority_prediction(clusters: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return prediction
 
 
+def export_movements(recordings: dict[str, Recording], folder: Path, suffix: str = ".csv"
+                     ) -> int:
+    """Write every scripted movement window as its own recording file, for ``tactile-rl
+    cluster``: ``folder/<movement>/<surface>-r<repetition>.csv`` (or ``.npz``), the
+    ``[125 samples, 16 channels]`` MEMS window (mV, float32 values, at 380 Hz). Returns the
+    number of files written."""
+    from tactile_rl.recordings import write_recording
+
+    written = 0
+    for surface, recording in recordings.items():
+        for index in recording.movement_windows:
+            movement = MOVEMENTS[int(recording.label[index])]
+            path = folder / movement / f"{surface}-r{int(recording.repetition[index]):03d}{suffix}"
+            write_recording(path, recording.mems[index].T,
+                            names=[f"mems{c}" for c in range(recording.mems.shape[1])])
+            written += 1
+    return written
+
+
 def write_json(path: Path, payload: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(payload, indent=2))
 
 
 __all__ = ["MOVEMENTS", "PAPER_PEAKS_HZ", "add_common_arguments", "choose_channels",
+           "export_movements",
            "frequencies_hz", "kmeans", "majority_prediction", "movement_spectra", "record_all",
            "repetitions_of", "write_json"]

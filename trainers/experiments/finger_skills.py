@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from copy import deepcopy
 from pathlib import Path
 from typing import Any
 
@@ -30,13 +31,17 @@ from trainers.stabilisation import stabilisation
 
 
 def study_surface(surface: str, episodes: int, seed: int, root: Path,
-                  calibration_repetitions: int, progress: str = "max") -> dict[str, Any]:
-    """One surface's run and its numbers (``progress``: the inSkills' progress form)."""
+                  calibration_repetitions: int, progress: str = "max",
+                  abstractor: str = "kmeans") -> dict[str, Any]:
+    """One surface's run and its numbers (``progress``: the inSkills' progress form;
+    ``abstractor``: ``kmeans`` or ``autoencoder``)."""
     config = RunConfig(env="finger-sim", episodes=episodes, seed=seed, checkpoint_every=25,
                        agent=AgentConfig.finger(model=ModelConfig.finger(progress=progress)),
                        finger=FingerWorldConfig(surface=surface,
-                                                calibration_repetitions=calibration_repetitions))
+                                                calibration_repetitions=calibration_repetitions),
+                       abstractor="" if abstractor == "kmeans" else abstractor)
     form = "" if progress == ModelConfig().progress else f"-progress-{progress}"
+    form += "" if abstractor == "kmeans" else f"-{abstractor}"
     run_dir = root / f"finger-skills-{surface}-seed{seed}-{episodes}{form}"
     wall = None
     if load_run(run_dir) is None:
@@ -61,7 +66,29 @@ def study_surface(surface: str, episodes: int, seed: int, root: Path,
             "explorer_share_first_half": sum(share[:half]) / max(half, 1),
             "explorer_share_second_half": sum(share[half:]) / max(len(share) - half, 1),
             "explorer_episodes": sum(int(r["explorer_calls"]) > 0 for r in rows),
+            "abstractor": run.config.abstractor_kind,
+            "update_ms": update_cost_ms(run.agent.abstractor, episodes_steps(rows)),
             "wall_time_s": wall}
+
+
+def episodes_steps(rows: list[dict[str, str]]) -> int:
+    """The mean number of observations per episode (the cluster counts' sum), at least 1."""
+    totals = [sum(int(c) for c in r["cluster_counts"].split(";") if c) for r in rows]
+    return max(1, round(sum(totals) / max(len(totals), 1)))
+
+
+def update_cost_ms(abstractor: Any, per_episode: int, repeats: int = 5) -> float:
+    """The median wall time of one between-episode abstractor update (ms), measured after
+    the run on a copy of its final abstractor: the newest ``per_episode`` observations of
+    its buffer given again as one episode's (the run's full buffer, its learned state)."""
+    times = []
+    for _ in range(repeats):
+        copy = deepcopy(abstractor)
+        newest = copy.buffer.contents()[-per_episode:]
+        start = time.perf_counter()
+        copy.update(newest)
+        times.append((time.perf_counter() - start) * 1e3)
+    return sorted(times)[len(times) // 2]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,6 +98,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calibration-repetitions", type=int, default=20)
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
                         help="the inSkills' progress form (DESIGN 2.3); default: the finger's")
+    parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"),
+                        help="the abstractor clustering the spectra (default: k-means)")
     parser.add_argument("--root", type=Path, default=RUNS_ROOT)
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
@@ -78,16 +107,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     results = [study_surface(s, args.episodes, args.seed, args.root,
-                             args.calibration_repetitions, args.progress)
+                             args.calibration_repetitions, args.progress, args.abstractor)
                for s in args.surfaces]
     found = {m: sum(bool(r["coverage"][m]) for r in results) for m in MOVEMENTS}
     summary = {"episodes": args.episodes, "seed": args.seed, "progress": args.progress,
+               "abstractor": args.abstractor,
                "surfaces": results, "surfaces_with_inskill": found,
                "each_on_at_least_4_of_5": all(v >= 4 for v in found.values()),
                "stable_from": {r["surface"]: r["stable_from"] for r in results}}
     args.out.mkdir(parents=True, exist_ok=True)
     suffix = ("" if args.seed == 0 else f"-seed{args.seed}") + (
-        "" if args.progress == ModelConfig().progress else f"-progress-{args.progress}")
+        "" if args.progress == ModelConfig().progress else f"-progress-{args.progress}") + (
+        "" if args.abstractor == "kmeans" else f"-{args.abstractor}")
     (args.out / f"finger_skills{suffix}.json").write_text(json.dumps(summary, indent=1) + "\n")
     print("| surface | " + " | ".join(f"I{j + 1}" for j in range(len(results[0]["names"])))
           + " | free | tap | slide | stable from | names settled | all < r_x from "
@@ -99,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
               + " | ".join(",".join(f"I{j}" for j in cov[m]) or "-" for m in MOVEMENTS)
               + f" | {r['stable_from']} | {r['names_settled_from']} | "
               f"{r['rewards_below_r_x_from']} | {r['explorer_share_first_half']:.2f} / "
-              f"{r['explorer_share_second_half']:.2f} | {wall} |")
+              f"{r['explorer_share_second_half']:.2f} | {r['update_ms']:.1f} | {wall} |")
     print(f"surfaces with an inSkill: {found}; the explorer took over (the inSkills "
           f"stabilised) from episode {summary['stable_from']}")
     return 0
