@@ -1,4 +1,11 @@
-"""Signal-path timings (issue 5): medians of several runs.
+"""Signal-path timings (issues 5 and 17): medians of several runs.
+
+(s) streaming ``SpectrumTransform`` windows/s, one window per call and batches of 256 (the
+    finger's [16, 125], 3 channels kept), through ``.spectrum(tensor)`` and through the
+    TensorDict call; and the first fit of 20-means on 4000 x 164 features (best of 10
+    seedings). Each at the thread setting of the block, with the library's one-thread scope
+    for small work (``tactile_rl.threads``) and, for comparison, without it
+    (``SMALL_WORK_ELEMENTS = -1``: torch's threads on every kernel, as before issue 17);
 
 (a) ``SpectrumTransform`` throughput on a batch of 500 windows of [16, 125] (the finger at
     380 Hz, 0.33 s), windows per second: with all 16 channels kept and with the paper's 3;
@@ -9,9 +16,10 @@
     (best of 10 greedy k-means++ seedings);
 (c) one autoencoder update (the same data and update).
 
-Run: ``python benchmarks/signal_pipeline.py [--threads N]``; without ``--threads`` it measures with
-torch's default intra-op threads and then with one. On a busy machine two threads can be far
-slower than one (they wait for each other); each block says which was used and the load.
+Run: ``python benchmarks/signal_pipeline.py [--threads N] [--streaming-only]``; without
+``--threads`` it measures with torch's default intra-op threads and then with one. On a busy
+machine two threads can be far slower than one (they wait for each other); each block says
+which was used and the load.
 """
 
 from __future__ import annotations
@@ -25,7 +33,9 @@ from collections.abc import Callable
 import numpy as np
 import scipy.signal
 import torch
+from tensordict import TensorDict
 
+import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
 
@@ -51,6 +61,61 @@ def bench_transform(channels: tuple[int, ...] | None, repeats: int) -> float:
     transform = SpectrumTransform(SpectrumConfig(channels=channels))
     ms = median_ms(lambda: transform.spectrum(windows), repeats)
     return BATCH / (ms / 1e3)
+
+
+def bench_streaming(batch: int, tensordict: bool, calls: int) -> float:
+    """Windows per second, ``calls`` consecutive windows of ``[batch, 16, 125]`` (batch 0: a
+    single ``[16, 125]`` window per call), 3 channels kept."""
+    generator = torch.Generator().manual_seed(0)
+    shape = (CHANNELS, T) if batch == 0 else (batch, CHANNELS, T)
+    windows = [torch.randn(*shape, generator=generator) + 100.0 for _ in range(8)]
+    transform = SpectrumTransform(channels=(0, 5, 10))
+    if tensordict:
+        inputs = [TensorDict(mems=w, batch_size=w.shape[:-2]) for w in windows]
+
+        def step(i: int) -> object:
+            return transform(inputs[i % 8])
+    else:
+        def step(i: int) -> object:
+            return transform.spectrum(windows[i % 8])
+    for i in range(5):
+        step(i)
+    start = time.perf_counter()
+    for i in range(calls):
+        step(i)
+    return max(batch, 1) * calls / (time.perf_counter() - start)
+
+
+def bench_first_fit_20_means(repeats: int = 3) -> float:
+    """ms of the first fit (best of 10 seedings) of 20-means on 4000 x 164 features."""
+    generator = torch.Generator().manual_seed(2)
+    centres = 0.5 * torch.randn(20, 164, generator=generator, dtype=torch.float64)
+    x = centres[torch.randint(20, (4000,), generator=generator)] + torch.randn(
+        4000, 164, generator=generator, dtype=torch.float64)
+    times = []
+    for _ in range(repeats):
+        abstractor = KMeansAbstractor(20, 164, buffer_size=4000, seed=0)
+        start = time.perf_counter()
+        abstractor.update(x)
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
+def run_streaming(scoped: bool) -> None:
+    """Block (s) at the current thread setting, with or without the one-thread scope."""
+    saved = tactile_rl.threads.SMALL_WORK_ELEMENTS
+    tactile_rl.threads.SMALL_WORK_ELEMENTS = saved if scoped else -1
+    try:
+        label = "one-thread scope for small work" if scoped else "no scope (torch's threads)"
+        print(f"threads {torch.get_num_threads()}, {label}:")
+        for batch, calls in ((0, 400), (256, 20)):
+            rates = [bench_streaming(batch, td, calls) for td in (False, True)]
+            what = "single windows" if batch == 0 else f"batches of {batch}"
+            print(f"  streaming {what}: {rates[0]:,.0f} windows/s with .spectrum(tensor), "
+                  f"{rates[1]:,.0f} through the TensorDict call")
+        print(f"  first fit of 20-means on 4000 x 164: {bench_first_fit_20_means():,.0f} ms")
+    finally:
+        tactile_rl.threads.SMALL_WORK_ELEMENTS = saved
 
 
 def bench_filter_only(repeats: int) -> tuple[float, float]:
@@ -120,9 +185,20 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None,
                         help="torch intra-op threads (default: torch's choice, then 1)")
     parser.add_argument("--repeats", type=int, default=21)
+    parser.add_argument("--streaming-only", action="store_true",
+                        help="only block (s): streaming windows/s and the 20-means first fit")
     args = parser.parse_args()
     settings = [args.threads] if args.threads is not None else [torch.get_num_threads(), 1]
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"cpus {os.cpu_count()}, load average {load:.2f}")
     for threads in dict.fromkeys(settings):  # in order, without repeats
+        torch.set_num_threads(threads)
+        run_streaming(scoped=True)
+        if threads > 1:
+            run_streaming(scoped=False)
+    if args.streaming_only:
+        return
+    for threads in dict.fromkeys(settings):
         torch.set_num_threads(threads)
         run(args.repeats)
 

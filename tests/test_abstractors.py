@@ -21,24 +21,9 @@ from tactile_rl.abstractors import (
     make_abstractor,
 )
 from tactile_rl.abstractors.lloyd import kmeans_plus_plus, lloyd
+from tactile_rl.abstractors.scores import adjusted_rand_index
 
 FEATURES = 189  # the finger: 3 channels x 63 bins
-
-
-def adjusted_rand_index(truth: torch.Tensor, labels: torch.Tensor) -> float:
-    """Hubert and Arabie's ARI from the contingency table (pairs counted by n choose 2)."""
-    n = truth.numel()
-    table = torch.zeros(int(truth.max()) + 1, int(labels.max()) + 1, dtype=torch.float64)
-    table.index_put_((truth, labels), torch.ones(n, dtype=torch.float64), accumulate=True)
-
-    def pairs(counts: torch.Tensor) -> float:
-        return float((counts * (counts - 1) / 2).sum())
-
-    index = pairs(table)
-    rows, cols = pairs(table.sum(1)), pairs(table.sum(0))
-    expected = rows * cols / (n * (n - 1) / 2)
-    maximum = (rows + cols) / 2
-    return (index - expected) / (maximum - expected)
 
 
 def test_adjusted_rand_index_matches_known_values():

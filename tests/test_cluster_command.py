@@ -131,5 +131,5 @@ def test_labels_file_must_name_every_recording(tmp_path):
     with pytest.raises(ValueError, match="no label for recording 'r01'"):
         read_folder(folder, labels_file)
     (tmp_path / "empty").mkdir()
-    with pytest.raises(ValueError, match="no .csv or .npz recordings"):
+    with pytest.raises(ValueError, match=r"no .csv or .npz recordings"):
         read_folder(tmp_path / "empty")

@@ -35,7 +35,7 @@ def test_keyword_options_and_a_whole_float_window_length():
     assert transform.num_bins == T // 2 + 1
     again = SpectrumTransform(SpectrumConfig(channels=(0, 3)), log=False)
     assert again.config.channels == (0, 3) and not again.config.log
-    with pytest.raises(TypeError, match="unknown option.*sample_rate"):
+    with pytest.raises(TypeError, match=r"unknown option.*sample_rate"):
         SpectrumTransform(sample_rate=RATE)
     with pytest.raises(ValueError, match="whole number of samples"):
         SpectrumConfig(sample_rate_hz=RATE, window_length=0.3333 * RATE)
@@ -100,13 +100,13 @@ def test_log_is_the_default_and_is_the_db_of_the_amplitude():
 
 
 def test_another_sensor_must_name_its_rate_and_filters_must_fit_below_nyquist():
-    with pytest.raises(ValueError, match="sample_rate_hz is required.*380 Hz is the paper "
-                                         "finger's"):
+    with pytest.raises(ValueError, match=r"sample_rate_hz is required.*380 Hz is the paper "
+                                          r"finger's"):
         SpectrumConfig(window_length=12, num_channels=16)
     with pytest.raises(ValueError, match="sample_rate_hz is required"):
         SpectrumTransform(num_channels=1)
     # 16 taxels at 35.6 Hz: the 50 Hz mains notch cannot exist there and is refused...
-    with pytest.raises(ValueError, match="at or above the Nyquist frequency 17.8 Hz"):
+    with pytest.raises(ValueError, match=r"at or above the Nyquist frequency 17.8 Hz"):
         SpectrumConfig(sample_rate_hz=35.6, window_length=12, num_channels=16)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # ... and with notch_hz=None nothing warns
@@ -146,14 +146,14 @@ def test_a_recording_is_its_own_new_stream_whatever_ran_before():
 def test_a_changed_batch_names_the_way_out():
     transform = SpectrumTransform()
     transform.spectrum(torch.zeros(3, 16, 125))
-    with pytest.raises(ValueError, match="reset_state.*recording_spectra"):
+    with pytest.raises(ValueError, match=r"reset_state.*recording_spectra"):
         transform.spectrum(torch.zeros(2, 16, 125))
 
 
 def test_a_larger_update_than_the_buffer_warns_and_predict_refuses_before_the_first_fit():
     abstractor = KMeansAbstractor(3, 2, buffer_size=5)
     assert (abstractor(torch.zeros(4, 2)) == 0).all()  # the agent's first episode
-    with pytest.raises(RuntimeError, match="not been fitted.*at least 3 observations"):
+    with pytest.raises(RuntimeError, match=r"not been fitted.*at least 3 observations"):
         abstractor.predict(torch.zeros(4, 2))
     abstractor.update(torch.zeros(2, 2))  # fewer than k: still not fitted
     assert not abstractor.fitted
@@ -213,7 +213,7 @@ def test_standardised_kmeans_round_trips_and_refuses_a_mismatched_checkpoint():
         resumed.update(x[start:start + 50])
         assert torch.equal(original.means, resumed.means)
         assert torch.equal(original.feature_std, resumed.feature_std)
-    with pytest.raises((ValueError, RuntimeError), match="feature_mean|standardize"):
+    with pytest.raises((ValueError, RuntimeError), match=r"feature_mean|standardize"):
         KMeansAbstractor(3, 6, buffer_size=100).load_state_dict(state)
 
 

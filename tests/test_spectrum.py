@@ -201,8 +201,8 @@ def test_env_with_the_wrong_window_shape_is_rejected():
 
 def test_notch_at_or_above_nyquist_is_refused_and_none_works():
     fs_hz, window_length = 90.0, 45  # Nyquist 45 Hz < 50 Hz
-    with pytest.raises(ValueError, match="notch_hz = 50 Hz is at or above the Nyquist "
-                                         "frequency 45 Hz.*set notch_hz=None"):
+    with pytest.raises(ValueError, match=r"notch_hz = 50 Hz is at or above the Nyquist "
+                                          r"frequency 45 Hz.*set notch_hz=None"):
         SpectrumTransform(sample_rate_hz=fs_hz, window_length=window_length)
     transform = SpectrumTransform(sample_rate_hz=fs_hz, window_length=window_length,
                                   notch_hz=None, log=False)

@@ -75,7 +75,7 @@ def spectrum_options(args: argparse.Namespace, num_channels: int, window_length:
                              f"columns, 0..{num_channels - 1}")
     nyquist = args.sample_rate / 2.0
     if args.notch_hz is None:
-        notch = MAINS_HZ if MAINS_HZ < nyquist else None
+        notch = MAINS_HZ if nyquist > MAINS_HZ else None
     else:
         notch = args.notch_hz or None
     if notch is not None and notch >= nyquist:

@@ -74,10 +74,11 @@ class AutoencoderAbstractor(Abstractor):
     """Clusters observations by warm-started k-means in an MLP autoencoder's latent space.
 
     With ``standardize`` (the default) inputs are z-scored per feature with the buffer's mean
-    and standard deviation of the last update; without, they enter as they are. The encoder is ``D -> hidden -> latent`` and the decoder its mirror (tanh
-    hidden units), trained with Adam on the mean squared reconstruction error. Training waits
-    until the buffer holds k observations; until then ``forward`` labels every observation
-    cluster 0 (the agent's first episode) and :meth:`predict` refuses.
+    and standard deviation of the last update; without, they enter as they are. The encoder
+    is ``D -> hidden -> latent`` and the decoder its mirror (tanh hidden units), trained
+    with Adam on the mean squared reconstruction error. Training waits until the buffer
+    holds k observations; until then ``forward`` labels every observation cluster 0 (the
+    agent's first episode) and :meth:`predict` refuses.
 
     Seeded and deterministic: weights, minibatch order and k-means++ draw from the
     abstractor's own generator; torch's global RNG is never used. The ``state_dict`` holds the

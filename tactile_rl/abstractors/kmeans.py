@@ -40,9 +40,10 @@ class KMeansAbstractor(Abstractor):
     cluster 0 (the agent must act before its first episode ends), while :meth:`predict`
     refuses. With ``standardize`` the distances are measured on features z-scored by the
     buffer's mean and standard deviation (recomputed at every update, saved in the
-    ``state_dict``); ``means`` stay in observation units either way. All randomness comes from the abstractor's own ``torch.Generator`` (seeded by ``seed``),
-    whose state is saved in the ``state_dict`` with the means and the buffer, so a resumed
-    run continues bit-exactly.
+    ``state_dict``); ``means`` stay in observation units either way. All randomness comes
+    from the abstractor's own ``torch.Generator`` (seeded by ``seed``), whose state is saved
+    in the ``state_dict`` with the means and the buffer, so a resumed run continues
+    bit-exactly.
 
     Args:
         num_clusters: k, the abstractor states y_1..y_k (one inSkill each; the paper: 3-5).

@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import fields, replace
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import Any, Literal
 
 import torch
