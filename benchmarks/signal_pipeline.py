@@ -3,9 +3,9 @@
 (s) streaming ``SpectrumTransform`` windows/s, one window per call and batches of 256 (the
     finger's [16, 125], 3 channels kept), through ``.spectrum(tensor)`` and through the
     TensorDict call; and the first fit of 20-means on 4000 x 164 features (best of 10
-    seedings). Each at the thread setting of the block, with the library's one-thread scope
-    for small work (``tactile_rl.threads``) and, for comparison, without it
-    (``SMALL_WORK_ELEMENTS = -1``: torch's threads on every kernel, as before issue 17);
+    seedings). First at torch's default threads with ``tactile_rl.threads.AUTO_ONE_THREAD``
+    off (torch's threads on every kernel, as before issue 17), then with it on (the
+    library's default: it switches torch to one thread before small work), then at 1 thread;
 
 (a) ``SpectrumTransform`` throughput on a batch of 500 windows of [16, 125] (the finger at
     380 Hz, 0.33 s), windows per second: with all 16 channels kept and with the paper's 3;
@@ -101,21 +101,23 @@ def bench_first_fit_20_means(repeats: int = 3) -> float:
     return statistics.median(times)
 
 
-def run_streaming(scoped: bool) -> None:
-    """Block (s) at the current thread setting, with or without the one-thread scope."""
-    saved = tactile_rl.threads.SMALL_WORK_ELEMENTS
-    tactile_rl.threads.SMALL_WORK_ELEMENTS = saved if scoped else -1
+def run_streaming(auto: bool) -> None:
+    """Block (s) at the current thread setting, with ``AUTO_ONE_THREAD`` as given."""
+    saved = tactile_rl.threads.AUTO_ONE_THREAD
+    tactile_rl.threads.AUTO_ONE_THREAD = auto
     try:
-        label = "one-thread scope for small work" if scoped else "no scope (torch's threads)"
-        print(f"threads {torch.get_num_threads()}, {label}:")
+        label = ("AUTO_ONE_THREAD on (the library's default)" if auto
+                 else "AUTO_ONE_THREAD off (torch's threads)")
+        print(f"threads {torch.get_num_threads()} at the start, {label}:")
         for batch, calls in ((0, 400), (256, 20)):
             rates = [bench_streaming(batch, td, calls) for td in (False, True)]
             what = "single windows" if batch == 0 else f"batches of {batch}"
             print(f"  streaming {what}: {rates[0]:,.0f} windows/s with .spectrum(tensor), "
                   f"{rates[1]:,.0f} through the TensorDict call")
         print(f"  first fit of 20-means on 4000 x 164: {bench_first_fit_20_means():,.0f} ms")
+        print(f"  (threads now {torch.get_num_threads()})")
     finally:
-        tactile_rl.threads.SMALL_WORK_ELEMENTS = saved
+        tactile_rl.threads.AUTO_ONE_THREAD = saved
 
 
 def bench_filter_only(repeats: int) -> tuple[float, float]:
@@ -191,15 +193,21 @@ def main() -> None:
     settings = [args.threads] if args.threads is not None else [torch.get_num_threads(), 1]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"cpus {os.cpu_count()}, load average {load:.2f}")
+    # The library's switch to one thread is one-way, so at default threads the block with
+    # AUTO_ONE_THREAD off comes first. (Setting 2 threads again is safe here only because no
+    # batched 400 x 400 float64 solve follows: tactile_rl.threads.)
     for threads in dict.fromkeys(settings):  # in order, without repeats
-        torch.set_num_threads(threads)
-        run_streaming(scoped=True)
+        if torch.get_num_threads() != threads:
+            torch.set_num_threads(threads)
         if threads > 1:
-            run_streaming(scoped=False)
+            run_streaming(auto=False)
+        run_streaming(auto=True)
     if args.streaming_only:
         return
     for threads in dict.fromkeys(settings):
-        torch.set_num_threads(threads)
+        if torch.get_num_threads() != threads:
+            torch.set_num_threads(threads)
+        tactile_rl.threads.AUTO_ONE_THREAD = False
         run(args.repeats)
 
 

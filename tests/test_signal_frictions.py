@@ -15,7 +15,8 @@ from tensordict import TensorDict
 
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor, make_abstractor
 from tactile_rl.abstractors.scores import adjusted_rand_index, confusion, purity
-from tactile_rl.threads import small_work_threads
+import tactile_rl.threads
+from tactile_rl.threads import one_thread_for_small_work
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
 
 RATE, T = 2200.0, 726  # a one-channel vibration sensor, 0.33 s windows
@@ -229,30 +230,34 @@ def test_autoencoder_standardisation_can_be_switched_off():
                                atol=0)
 
 
-def test_small_work_runs_on_one_thread_and_restores_the_setting():
-    before = torch.get_num_threads()
-    try:
-        torch.set_num_threads(2)
-        with small_work_threads(16 * 125):
-            assert torch.get_num_threads() == 1
-        assert torch.get_num_threads() == 2
-        with small_work_threads(1 << 30):  # large work keeps the caller's threads
-            assert torch.get_num_threads() == 2
-        seen = []
-        original = torch.fft.rfft
+class FakeThreads:
+    """torch's thread setting, faked: a real set_num_threads(2) would plant torch 2.13.0's
+    oneMKL fault (tactile_rl.threads) in the test process."""
 
-        def spy(*args, **kwargs):
-            seen.append(torch.get_num_threads())
-            return original(*args, **kwargs)
+    def __init__(self, threads: int) -> None:
+        self.threads, self.calls = threads, []
 
-        torch.fft.rfft = spy
-        try:
-            SpectrumTransform().spectrum(torch.zeros(16, 125))
-        finally:
-            torch.fft.rfft = original
-        assert seen == [1] and torch.get_num_threads() == 2
-    finally:
-        torch.set_num_threads(before)
+    def get(self) -> int:
+        return self.threads
+
+    def set(self, threads: int) -> None:
+        self.calls.append(threads)
+        self.threads = threads
+
+
+def test_small_work_switches_torch_to_one_thread_once_and_never_back(monkeypatch):
+    fake = FakeThreads(2)
+    monkeypatch.setattr(torch, "get_num_threads", fake.get)
+    monkeypatch.setattr(torch, "set_num_threads", fake.set)
+    one_thread_for_small_work(1 << 30)  # large work keeps the caller's threads
+    assert fake.calls == []
+    SpectrumTransform().spectrum(torch.zeros(16, 125))
+    KMeansAbstractor(2, 3).update(torch.randn(10, 3))
+    assert fake.calls == [1]  # once, and never set back to 2
+    fake.threads = 2
+    monkeypatch.setattr(tactile_rl.threads, "AUTO_ONE_THREAD", False)
+    one_thread_for_small_work(10)
+    assert fake.calls == [1] and fake.threads == 2  # switched off: untouched
 
 
 def test_scores_against_hand_counts():

@@ -25,7 +25,7 @@ from tactile_rl.abstractors.kmeans import as_observation_rows
 from tactile_rl.abstractors.lloyd import KMeansResult, assign, fit_from_scratch, lloyd
 from tactile_rl.abstractors.observation_buffer import ObservationBuffer
 from tactile_rl.abstractors.standardisation import buffer_statistics
-from tactile_rl.threads import small_work_threads
+from tactile_rl.threads import one_thread_for_small_work
 
 
 @dataclass(frozen=True)
@@ -139,7 +139,8 @@ class AutoencoderAbstractor(Abstractor):
                              f"got {list(x.shape)}")
         if not bool(self.trained):
             return torch.zeros(x.shape[:-1], dtype=torch.long, device=x.device)
-        with torch.no_grad(), small_work_threads(x.numel()):
+        one_thread_for_small_work(x.numel())
+        with torch.no_grad():
             codes = self.encode(x.reshape(-1, self.num_features)).to(torch.float64)
             return assign(codes, self.latent_means).reshape(x.shape[:-1])
 
@@ -153,8 +154,8 @@ class AutoencoderAbstractor(Abstractor):
         data = self.buffer.contents()  # [n, D] float64, oldest first
         if data.shape[0] < self.num_clusters:
             return
-        with small_work_threads(data.numel()):
-            self._update(data)
+        one_thread_for_small_work(data.numel())
+        self._update(data)
 
     def _update(self, data: Tensor) -> None:
         previous = self(data) if bool(self.trained) else None  # [n] labels before training

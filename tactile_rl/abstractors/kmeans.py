@@ -17,7 +17,7 @@ from tactile_rl.abstractors.base import Abstractor
 from tactile_rl.abstractors.lloyd import KMeansResult, assign, fit_from_scratch, lloyd
 from tactile_rl.abstractors.observation_buffer import ObservationBuffer
 from tactile_rl.abstractors.standardisation import buffer_statistics
-from tactile_rl.threads import small_work_threads
+from tactile_rl.threads import one_thread_for_small_work
 
 
 def as_observation_rows(observations: Tensor, num_features: int) -> Tensor:
@@ -103,8 +103,8 @@ class KMeansAbstractor(Abstractor):
         rows = x.reshape(-1, self.num_features).to(torch.float64)
         if not bool(self.trained):
             return torch.zeros(x.shape[:-1], dtype=torch.long, device=x.device)
-        with small_work_threads(rows.numel()):
-            return assign(self._scaled(rows), self._scaled(self.means)).reshape(x.shape[:-1])
+        one_thread_for_small_work(rows.numel())
+        return assign(self._scaled(rows), self._scaled(self.means)).reshape(x.shape[:-1])
 
     @property
     def fitted(self) -> bool:
@@ -124,20 +124,20 @@ class KMeansAbstractor(Abstractor):
         data = self.buffer.contents()  # [n, D], oldest first
         if data.shape[0] < self.num_clusters:
             return
-        with small_work_threads(data.numel()):
-            if self.standardize:
-                mean, std = buffer_statistics(data)
-                self.feature_mean.copy_(mean)
-                self.feature_std.copy_(std)
-            scaled = self._scaled(data)
-            if bool(self.trained):  # the previous means, in the new statistics' units
-                result = lloyd(scaled, self._scaled(self.means), self.max_iter)
-            else:
-                result = fit_from_scratch(scaled, self.num_clusters, self.generator,
-                                          self.n_init, self.max_iter)
-            means = result.means
-            if self.standardize:
-                means = means * self.feature_std + self.feature_mean
+        one_thread_for_small_work(data.numel())
+        if self.standardize:
+            mean, std = buffer_statistics(data)
+            self.feature_mean.copy_(mean)
+            self.feature_std.copy_(std)
+        scaled = self._scaled(data)
+        if bool(self.trained):  # the previous means, in the new statistics' units
+            result = lloyd(scaled, self._scaled(self.means), self.max_iter)
+        else:
+            result = fit_from_scratch(scaled, self.num_clusters, self.generator,
+                                      self.n_init, self.max_iter)
+        means = result.means
+        if self.standardize:
+            means = means * self.feature_std + self.feature_mean
         self.means.copy_(means)
         self.trained.fill_(True)
         self.last_fit = result

@@ -28,7 +28,7 @@ from torch import Tensor
 from torchrl.data import Composite, TensorSpec, Unbounded
 from torchrl.envs.transforms import Transform
 
-from tactile_rl.threads import small_work_threads
+from tactile_rl.threads import one_thread_for_small_work
 from tactile_rl.transforms.iir import BlockSosFilter, design_filter_sos
 
 FINGER_SAMPLE_RATE_HZ = 380.0
@@ -369,8 +369,8 @@ class SpectrumTransform(Transform):
         """
         if self._without_channel_axis(window):
             return self.spectrum(window.unsqueeze(-2)).squeeze(-2)
-        with small_work_threads(window.numel()):
-            return self._features(self.filter(window))
+        one_thread_for_small_work(window.numel())
+        return self._features(self.filter(window))
 
     def _features(self, y: Tensor) -> Tensor:
         """Filtered ``[*B, ch, T]`` float64 -> the spectrum features (Hann, rfft, bands, dB)."""
@@ -422,13 +422,13 @@ class SpectrumTransform(Transform):
         x = signal[:, :n_windows * cfg.window_length].to(torch.float64)
         if not self._all_channels:
             x = x.index_select(0, self.channel_index)  # [ch, S]
-        with small_work_threads(x.numel()):
-            if not self.iir.is_identity:
-                start = (self.iir.steady_state(x[:, 0]) if cfg.initial_state == "steady"
-                         else torch.zeros(x.shape[0], self.iir.num_states, dtype=torch.float64))
-                x, _ = self.iir(x, start)
-            windows = x.reshape(x.shape[0], n_windows, cfg.window_length).transpose(0, 1)
-            spectra = self._features(windows)  # [W, ch, F] or [W, ch * F]
+        one_thread_for_small_work(x.numel())
+        if not self.iir.is_identity:
+            start = (self.iir.steady_state(x[:, 0]) if cfg.initial_state == "steady"
+                     else torch.zeros(x.shape[0], self.iir.num_states, dtype=torch.float64))
+            x, _ = self.iir(x, start)
+        windows = x.reshape(x.shape[0], n_windows, cfg.window_length).transpose(0, 1)
+        spectra = self._features(windows)  # [W, ch, F] or [W, ch * F]
         return spectra.squeeze(-2) if squeeze and not cfg.flatten else spectra
 
     # --- the TorchRL Transform hooks --------------------------------------------------------
