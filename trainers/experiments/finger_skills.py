@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     (args.out / f"finger_skills{suffix}.json").write_text(json.dumps(summary, indent=1) + "\n")
     print("| surface | " + " | ".join(f"I{j + 1}" for j in range(len(results[0]["names"])))
           + " | free | tap | slide | stable from | names settled | all < r_x from "
-            "| explorer share 1st/2nd half | wall (s) |")
+            "| explorer share 1st/2nd half | update (ms) | wall (s) |")
     for r in results:
         cov = r["coverage"]
         wall = "reused" if r["wall_time_s"] is None else f"{r['wall_time_s']:.1f}"
