@@ -13,9 +13,9 @@ import scipy.signal
 import torch
 from tensordict import TensorDict
 
+import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor, make_abstractor
 from tactile_rl.abstractors.scores import adjusted_rand_index, confusion, purity
-import tactile_rl.threads
 from tactile_rl.threads import one_thread_for_small_work
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
 
