@@ -12,6 +12,12 @@ what belongs to the learner's side of the world: the generator of the episode-st
 the channels and the encoder calibration. A resumed run repositions the finger at the next
 episode's start (drawn from the restored generator) and starts the sensor stream's filter
 afresh, as at the start of any session.
+
+Lost windows: a step whose MEMS window the receiver marked invalid (``window_valid`` False)
+gives an :class:`~tactile_rl.agent.world.Observation` with ``valid`` False: its RL state is the
+real one (the primitive was executed), its sensor is NaN and must not be used. The stream's
+filter restarts after it (its continuity is broken), as at a session start. The world counts
+such steps and resets (``windows_lost``, a column of the run's ``metrics.csv``).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from envs.hardware.transport import (
     DEFAULT_UDP_PORT,
     parse_host_port,
 )
+from envs.hardware.mems_udp import parse_chid_map
 from tactile_rl.agent.world import Observation
 
 LOG = logging.getLogger(__name__)
@@ -63,10 +70,16 @@ class HardwareLink:
     max_attempts: int = RetryPolicy().max_attempts
     """Sends of one command before its timeouts (or garbage replies) stop the run."""
     window_timeout_s: float = HardwareConfig().window_timeout_s
-    """Wall time allowed beyond a MEMS window's span before it is assembled as is."""
+    """Wall time allowed beyond a MEMS window's span before it is assembled as is (no datagram
+    at all in that time stops the run)."""
+    chid_map: str = "single-ended"
+    """The ADS1258 channel ID (CHID) of each MEMS channel: single-ended (AIN0..AIN15 =
+    0x08..0x17, the finger's wiring), differential (0x00..0x07), FIRST..LAST or a comma
+    list."""
 
     def __post_init__(self) -> None:
         parse_host_port(self.udp)
+        parse_chid_map(self.chid_map)
         RetryPolicy(self.reply_timeout_s, self.max_attempts)  # validates both
         if not self.window_timeout_s > 0:
             raise ValueError(f"window_timeout_s must be > 0, got {self.window_timeout_s}")
@@ -74,7 +87,8 @@ class HardwareLink:
     def hardware_config(self) -> HardwareConfig:
         """The env's configuration: its defaults with this link's timeouts and retries."""
         return HardwareConfig(retry=RetryPolicy(self.reply_timeout_s, self.max_attempts),
-                              window_timeout_s=self.window_timeout_s)
+                              window_timeout_s=self.window_timeout_s,
+                              chids=parse_chid_map(self.chid_map))
 
 
 class HardwareFingerWorld:
@@ -98,6 +112,8 @@ class HardwareFingerWorld:
         self.n_states = int(env.config.n_bins) ** 2
         self.channels = self.observer.channels
         self.num_features = self.observer.num_features
+        self.windows_lost = 0
+        """Steps and resets whose MEMS window was invalid (module doc)."""
 
     @classmethod
     def connect(cls, link: HardwareLink, calibration: EncoderCalibration,
@@ -119,6 +135,8 @@ class HardwareFingerWorld:
         positioning = self.env.last_positioning  # [16, positioning_samples] mV
         assert positioning is not None
         window = td["mems"]  # [16, 125] mV
+        if not bool(td["window_valid"]):
+            return self._lost(int(td["state"]))
         self.observer.advance(torch.from_numpy(positioning[:, :-window.shape[-1]]))
         return self.observer.observe(int(td["state"]), window)
 
@@ -126,12 +144,22 @@ class HardwareFingerWorld:
         """Run primitive ``action`` (0..7) for one MEMS window."""
         td = TensorDict({"action": torch.tensor(int(action))}, batch_size=())
         out = self.env.step(td)["next"]
+        if not bool(out["window_valid"]):
+            return self._lost(int(out["state"]))
         return self.observer.observe(int(out["state"]), out["mems"])
+
+    def _lost(self, state: int) -> Observation:
+        """A lost window's observation (module doc): counted, the filter restarted."""
+        self.windows_lost += 1
+        self.observer.transform.reset_state()
+        missing = torch.full((self.num_features,), float("nan"))
+        return Observation(state, missing, missing, 0.0, valid=False)
 
     @property
     def hardware_metrics(self) -> dict[str, int]:
-        """The env's counters (:attr:`FingerHardwareEnv.hardware_metrics`)."""
-        return self.env.hardware_metrics
+        """The env's counters (:attr:`FingerHardwareEnv.hardware_metrics`) and
+        ``windows_lost``."""
+        return {**self.env.hardware_metrics, "windows_lost": self.windows_lost}
 
     def disable_motors(self, error: BaseException | None = None) -> list[str]:
         """Make sure both motors got ``DI`` after ``error``; returns what failed (empty: both

@@ -16,11 +16,11 @@ from torchrl.envs.utils import check_env_specs
 from envs.finger.env import SimulatedFingerEnv
 from envs.hardware.calibration import CalibrationSettings, EncoderCalibration, calibrate
 from envs.hardware.emulator import EmulatorConfig, FingerEmulator
-from envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from envs.hardware.env import FingerHardwareEnv, HardwareConfig, LinksDownError
 from envs.hardware.faults import FaultSpec
 from envs.hardware.mems_udp import (
+    MemsLinkError,
     MemsUdpReceiver,
-    MemsWindowError,
     WindowPolicy,
     decode_datagram,
 )
@@ -75,7 +75,10 @@ def rig():
 def test_same_keys_and_specs_as_the_simulated_finger(rig):
     env = rig().env
     sim = SimulatedFingerEnv(surface="paper", seed=0)
-    assert env.observation_spec == sim.observation_spec
+    observation = env.observation_spec.clone()
+    assert observation["window_valid"].dtype == torch.bool  # the one key the real finger adds
+    del observation["window_valid"]
+    assert observation == sim.observation_spec
     assert env.action_spec == sim.action_spec
     assert env.reward_spec == sim.reward_spec and env.done_spec == sim.done_spec
 
@@ -180,12 +183,30 @@ def test_a_single_lost_datagram_is_repaired_and_the_episode_continues(rig, monke
     env.step(td.set("action", torch.tensor(7)))  # the episode goes on
 
 
-def test_a_window_with_too_much_missing_stops_cleanly(rig):
-    r = rig(faults="drop=0.6")
-    with pytest.raises(MemsWindowError, match="misses"):
-        run_steps(r, 5)
+def test_lost_windows_are_marked_and_a_failing_link_stops_cleanly(rig):
+    r = rig(faults="drop=0.6", policy=WindowPolicy(recent_windows=6, max_invalid_windows=3))
+    env = r.env
+    td = env.reset()
+    valid = [bool(td["window_valid"])]
+    with pytest.raises(MemsLinkError, match="4 of the last [4-6] windows invalid"):
+        for k in range(10):
+            td = env.step(td.set("action", torch.tensor(k % 8)))["next"]
+            valid.append(bool(td["window_valid"]))
+            assert td["mems"].isnan().any() != valid[-1]  # a lost window: NaN, never filled
+            assert 0 <= int(td["state"]) < 36  # the primitive ran: its state is real
+    assert valid.count(False) == 3  # the 4th invalid window stopped the run
     assert not r.motors_enabled()
-    assert r.env.hardware_metrics["fault_MemsWindowError"] == 1
+    metrics = env.hardware_metrics
+    assert metrics["fault_MemsLinkError"] == 1 and metrics["mems_windows_invalid"] == 4
+
+
+def test_both_links_down_is_named_as_both(rig):
+    r = rig(timeout_s=0.1, attempts=1)
+    td = r.env.reset()
+    r.emulator.stop()  # the emulator (or the finger's supply) goes away
+    with pytest.raises(LinksDownError, match="both links failed.*(MEMS|controllers).*then"):
+        r.env.step(td.set("action", torch.tensor(0)))
+    assert r.env.disable_failures  # DI could not be confirmed, and the env says so
 
 
 @pytest.mark.parametrize("kind", ["timeout", "garbage"])
@@ -265,12 +286,17 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
         assert emulate.stdout is not None
         assert "emulated finger on" in emulate.stdout.readline()
         out = tmp_path / "cal.json"
-        done = subprocess.run(
-            [sys.executable, "-m", "trainers.calibrate", "--serial", str(link), "--output",
-             str(out), "--settle-s", "0.1"], cwd=ROOT, capture_output=True, text=True,
-            timeout=60)
+        command = [sys.executable, "-m", "trainers.calibrate", "--serial", str(link),
+                   "--output", str(out), "--settle-s", "0.1", "--udp", "127.0.0.1:45991"]
+        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         assert EncoderCalibration.load(out).mcp_counts_at_1 > 5000
+        assert "MEMS stream: " in done.stdout and "CHIDs 0x08..0x17" in done.stdout
+        by_position = subprocess.run([*command, "--force", "--chid-map", "0..15"], cwd=ROOT,
+                                     capture_output=True, text=True, timeout=120)
+        assert by_position.returncode == 1
+        assert ("every datagram carries CHIDs 0x08..0x17; expected 0x00..0x0F: is the board "
+                "wired single-ended? see --chid-map") in by_position.stderr
     finally:
         emulate.send_signal(signal.SIGINT)  # Ctrl-C: it stops cleanly and reports
         rest, _ = emulate.communicate(timeout=30)

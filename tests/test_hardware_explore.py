@@ -4,8 +4,9 @@ emulator: the world, three episodes end to end, each fault kind through the comm
 the resume command, and the resume), and the option errors.
 
 Faults are scheduled at serial command numbers (``kind@N``): a run's command count is fixed
-(12 to open the session, then 10 per reset or primitive: 222 in episode 1, 210 in each one
-after), so ``N = 300`` falls in episode 2 whatever the machine's load.
+(14 to open the session: ANSW2 and POS per node, then the limits, V, EN and POS; then 10 per
+reset or primitive: 224 in episode 1, 210 in each one after), so ``N = 300`` falls in episode
+2 whatever the machine's load.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ SPEED = 20.0
 """The emulator's speed (x real time): a 20-step episode takes ~0.4 s."""
 CALIBRATION = EncoderCalibration(1000, 13000, -100, 6000)
 """Close to what the emulator's limits give (test_hardware_env measures it)."""
-EPISODE_2_STEP_1 = 12 + 210 + 10 + 1
+EPISODE_2_STEP_1 = 14 + 210 + 10 + 1
 """The first command of episode 2's first primitive (its first ``LA``)."""
 IN_EPISODE_2 = 300
 
@@ -156,7 +157,7 @@ def test_three_curious_episodes_end_to_end(bench: Bench, capsys):
     assert abs(measured.mcp_counts_at_0 - 1000) < 500
     rows = rows_of(bench)
     assert [int(r["episode"]) for r in rows] == [1, 2, 3]
-    assert column(rows, "commands") == [222, 210, 210]  # session + 21 moves, then 21 moves
+    assert column(rows, "commands") == [224, 210, 210]  # session + 21 moves, then 21 moves
     assert column(rows, "mems_windows") == [21, 21, 21]  # reset + tau_e = 20 primitives
     for name in ("timeouts", "garbage", "retries", "mems_windows_invalid", "mems_corrupted"):
         assert column(rows, name) == [0, 0, 0], name
@@ -191,12 +192,28 @@ def test_recoverable_faults_are_counted_and_the_episode_goes_on(bench: Bench, ki
     assert not bench.motors_enabled()
 
 
+def test_a_lost_window_is_counted_and_the_run_goes_on(bench: Bench):
+    # Three datagrams in a row (30 samples) lost in episode 2's first primitive: more than
+    # the repair rule's 25-sample gap, so that window is lost, and the episode goes on.
+    spec = ",".join(f"drop@{EPISODE_2_STEP_1 + k}" for k in range(3))
+    emulator = bench.start(spec)
+    assert explore_cli(bench.args(episodes=2)) == 0
+    assert emulator.injected.counts["drop"] == 3
+    rows = rows_of(bench)
+    assert column(rows, "windows_lost") == [0, 1] == column(rows, "mems_windows_invalid")
+    assert column(rows, "mems_windows") == [21, 21]
+    # The lost step gives no cluster: 19 of episode 2's 20 steps are classified.
+    assert [sum(map(int, r["cluster_counts"].split(";"))) for r in rows] == [20, 19]
+    assert not (bench.run_dir / "hardware-faults.csv").exists()
+    assert not bench.motors_enabled()
+
+
 UNRECOVERABLE = {
     "port loss": ("lose_port=300", "PortLostError"),
     "overtemperature": (f"overtemp@{IN_EPISODE_2}", "OvertemperatureError"),
     "repeated error": (",".join(f"timeout@{IN_EPISODE_2 + k}" for k in range(3)),
                        "MotionTimeoutError"),
-    "too much missing data": (f"sensor_stop@{IN_EPISODE_2}", "MemsWindowError"),
+    "sensor stopped": (f"sensor_stop@{IN_EPISODE_2}", "MemsLinkError"),
 }
 
 
@@ -234,7 +251,7 @@ def test_an_unrecoverable_fault_stops_cleanly_and_the_run_resumes(bench: Bench, 
     assert explore_cli(words[2:]) == 0
     rows = rows_of(bench)
     assert [int(r["episode"]) for r in rows] == [1, 2, 3] and rows[0] == first_row
-    assert column(rows, "commands")[1:] == [222, 210]  # a new session opens on resume
+    assert column(rows, "commands")[1:] == [224, 210]  # a new session opens on resume
     assert load_checkpoint(bench.run_dir / "last.pt")["episode"] == 3
     assert not bench.motors_enabled()
 

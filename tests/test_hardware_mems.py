@@ -1,4 +1,8 @@
-"""The MEMS datagram codec and receiver on hand-made bytes, and against the fault injector."""
+"""The MEMS datagram codec and receiver on hand-made bytes, and against the fault injector.
+
+The hand-made datagrams follow the ADS1258 datasheet's status byte (bit 7 NEW, bit 6 OVF,
+bit 5 SUPPLY, bits 4..0 CHID) with the channel IDs it gives the single-ended inputs:
+AIN0..AIN15 are CHID 0x08..0x17 (the differential DIFF0..7 are 0x00..0x07)."""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ import pytest
 from envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
 from envs.hardware.mems_udp import (
     CorruptedDatagramError,
+    MemsLinkError,
     MemsUdpReceiver,
     MemsWindowError,
     TruncatedDatagramError,
@@ -18,14 +23,19 @@ from envs.hardware.mems_udp import (
     decode_datagram,
     encode_datagram,
     mv_to_counts,
+    parse_chid_map,
 )
 from envs.hardware.transport import UdpTransport
 
 C = 16
 
 
+AIN = [0x08 + ch for ch in range(C)]
+"""The ADS1258's CHID of single-ended input AINch (datasheet): 0x08..0x17."""
+
+
 def hand_made(sequence: int = 7, timestamp_us: int = 2**40 + 3, scans: int = 2,
-              sample: bytes = b"\xff\xff\xfe", status_of=lambda ch: 0x80 | ch) -> bytes:
+              sample: bytes = b"\xff\xff\xfe", status_of=lambda ch: 0x80 | AIN[ch]) -> bytes:
     header = b"MEMS" + bytes([1, C]) + struct.pack(">HIQ", scans, sequence, timestamp_us)
     body = b"".join(bytes([status_of(ch)]) + sample for _ in range(scans) for ch in range(C))
     return header + body
@@ -89,7 +99,7 @@ def test_mv_counts_conversion_and_overflow():
     (hand_made()[:4] + b"\x02" + hand_made()[5:], CorruptedDatagramError, "version"),
     (hand_made()[:5] + b"\x08" + hand_made()[6:], CorruptedDatagramError, "channels"),
     (hand_made(scans=0), CorruptedDatagramError, "0 scans"),
-    (hand_made(status_of=lambda ch: 0x80 | (ch ^ 1)), CorruptedDatagramError, "CHID"),
+    (hand_made(status_of=lambda ch: 0x80 | (AIN[ch] ^ 1)), CorruptedDatagramError, "CHID"),
 ])
 def test_malformed_datagrams_are_named(data: bytes, error: type, words: str):
     with pytest.raises(error, match=words):
@@ -100,11 +110,59 @@ def test_chid_mismatch_is_counted_and_never_stored():
     rx = receiver()
     good = hand_made(sequence=1, timestamp_us=0)
     swapped = hand_made(sequence=2, timestamp_us=round(2 * 1e6 / 380),
-                        status_of=lambda ch: 0x80 | (15 - ch))
+                        status_of=lambda ch: 0x80 | AIN[15 - ch])
     rx.handle(good)
     assert rx.handle(swapped) is None
     assert rx.counters.corrupted == 1
     assert rx.latest_slot == 1  # the swapped scans were not stored
+
+
+def test_hand_made_bytes_with_ads1258_chids():
+    # Scan 0: AIN0 = +1 (NEW), AIN1 = -1 (NEW|OVF), AIN2 = 0x123456 (NEW|SUPPLY), the rest 0.
+    header = b"MEMS\x01\x10" + b"\x00\x01" + b"\x00\x00\x00\x05" + b"\x00" * 7 + b"\x10"
+    scan = (b"\x88\x00\x00\x01" + b"\xc9\xff\xff\xff" + b"\xaa\x12\x34\x56"
+            + b"".join(bytes([0x80 | chid, 0, 0, 0]) for chid in range(0x0B, 0x18)))
+    dgram = decode_datagram(header + scan)
+    assert dgram.sequence == 5 and dgram.timestamp_us == 16
+    assert dgram.counts[:3, 0].tolist() == [1, -1, 0x123456]
+    assert dgram.overflow[:, 0].tolist() == [False, True] + [False] * 14
+    assert dgram.supply[:, 0].tolist() == [False, False, True] + [False] * 13
+    rx = receiver()
+    rx.handle(header + scan)
+    assert rx.counters.supply_samples == 1 and rx.counters.overflow_samples == 1
+
+
+def test_a_stream_numbered_by_position_is_diagnosed_in_one_line(caplog):
+    rx = receiver()  # the default map: the single-ended inputs 0x08..0x17
+    by_position = [hand_made(sequence=k, timestamp_us=0, status_of=lambda ch: 0x80 | ch)
+                   for k in range(3)]
+    for data in by_position:
+        assert rx.handle(data) is None
+    assert rx.chid_diagnosis == ("every datagram carries CHIDs 0x00..0x0F; expected "
+                                 "0x08..0x17: does the sender number the channels by position, "
+                                 "not by ADS1258 CHID? see --chid-map")
+    with pytest.raises(MemsLinkError, match="expected 0x08..0x17.*see --chid-map"):
+        rx.next_slot(0.01)
+    assert sum("see --chid-map" in r.message for r in caplog.records) == 1
+    positional = receiver(chids=parse_chid_map("0..15"))  # the map that stream needs
+    assert positional.handle(by_position[0]) is not None
+
+
+def test_a_receiver_mapped_by_position_names_the_single_ended_wiring():
+    rx = receiver(chids=parse_chid_map("0x00..0x0f"))
+    for k in range(3):
+        rx.handle(hand_made(sequence=k))
+    assert rx.chid_diagnosis is not None
+    assert rx.chid_diagnosis.startswith("every datagram carries CHIDs 0x08..0x17; expected "
+                                        "0x00..0x0F: is the board wired single-ended?")
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ("differential", "gives 8 channels"), ("0..14", "gives 15"), ("8,8" + ",9" * 14, "distinct"),
+    ("0x20..0x2f", "0x00..0x1D"), ("AIN", "single-ended, differential")])
+def test_bad_chid_maps_are_named(text: str, words: str):
+    with pytest.raises(ValueError, match=f"--chid-map.*{words}"):
+        parse_chid_map(text)
 
 
 def test_stale_and_overflow_samples():
@@ -159,15 +217,28 @@ def test_window_with_a_gap_is_repaired_and_marked():
     assert rx.counters.windows_repaired == 1 and rx.counters.samples_repaired == 5 * C
 
 
-def test_window_with_too_much_missing_is_refused():
+def test_window_with_too_much_missing_is_invalid_never_filled():
     data = stream(10)
     rx = receiver(policy=WindowPolicy(max_missing_fraction=0.2, max_gap_samples=5))
     for k, d in enumerate(data):
         if k not in (4, 5):
             rx.handle(d)
-    with pytest.raises(MemsWindowError, match="longest gap 10"):
-        rx.window(0, 50)
-    assert rx.counters.windows_invalid == 1
+    window = rx.window(0, 50)
+    assert not window.valid and not window.repaired and window.missing_samples == 10 * C
+    assert np.isnan(window.values_mv[:, 20:30]).all()  # datagrams 4 and 5: nothing invented
+    np.testing.assert_allclose(window.values_mv[3, :20], counts_to_mv(np.arange(20) * 100))
+    assert rx.counters.windows_invalid == 1 and rx.counters.samples_repaired == 0
+
+
+def test_the_link_rule_stops_on_more_invalid_windows_than_allowed():
+    rx = receiver(policy=WindowPolicy(recent_windows=4, max_invalid_windows=2))
+    for data in stream(2):  # slots 0..9; every later window is empty
+        rx.handle(data)
+    outcomes = [rx.window(0, 10).valid, rx.window(100, 10).valid, rx.window(0, 10).valid,
+                rx.window(200, 10).valid]
+    assert outcomes == [True, False, True, False]  # 2 of the last 4: still allowed
+    with pytest.raises(MemsLinkError, match="3 of the last 4 windows invalid.*allows 2 of 4"):
+        rx.window(300, 10)
 
 
 @pytest.mark.parametrize("kind", DATAGRAM_FAULTS)

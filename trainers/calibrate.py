@@ -1,5 +1,7 @@
 """``tactile-rl calibrate``: measure the encoder calibration by driving both motors to their
-limits, and write it as JSON for ``FingerHardwareEnv`` (``--calibration FILE``).
+limits, and write it as JSON for ``FingerHardwareEnv`` (``--calibration FILE``); then listen to
+the MEMS stream for ``--mems-check-s`` seconds, so the first run of it checks both links
+(the bring-up checklist in docs/hardware.md says what it prints when something is wrong).
 
 Examples:
     tactile-rl calibrate --serial /dev/ttyUSB0 --output calibration.json
@@ -11,9 +13,18 @@ import argparse
 import sys
 from pathlib import Path
 
-from envs.hardware.calibration import CalibrationSettings, calibrate
-from envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
-from envs.hardware.transport import DEFAULT_BAUDRATE, SerialTransport, TransportError
+from envs.hardware.calibration import CalibrationError, CalibrationSettings, calibrate
+from envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError, parse_chid_map
+from envs.hardware.motion import RetryPolicy, SerialMotionController
+from envs.hardware.transport import (
+    DEFAULT_BAUDRATE,
+    DEFAULT_UDP_HOST,
+    DEFAULT_UDP_PORT,
+    SerialTransport,
+    TransportError,
+    UdpTransport,
+    parse_host_port,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +38,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout-s", type=float, default=60.0,
                         help="give up when a limit is not reached within this long")
     parser.add_argument("--force", action="store_true", help="overwrite --output")
+    parser.add_argument("--udp", default=f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}",
+                        metavar="HOST:PORT", help="where the MEMS datagrams arrive (checked "
+                                                  "after the calibration)")
+    parser.add_argument("--chid-map", default="single-ended", metavar="MAP",
+                        help="the ADS1258 CHID of each MEMS channel: single-ended (AIN0..AIN15 "
+                             "= 0x08..0x17, the finger's wiring), differential, FIRST..LAST or "
+                             "a comma list")
+    parser.add_argument("--mems-check-s", type=float, default=1.0,
+                        help="listen to the MEMS stream this long after calibrating (0: skip)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,20 +55,42 @@ def run(args: argparse.Namespace) -> int:
         raise FileExistsError(f"{output} exists; pass --force to overwrite it")
     if args.settle_s <= 0 or args.timeout_s <= 0:
         raise ValueError("--settle-s and --timeout-s must be > 0")
+    if args.mems_check_s < 0:
+        raise ValueError(f"--mems-check-s must be >= 0, got {args.mems_check_s}")
+    host, udp_port = parse_host_port(args.udp)
+    chids = parse_chid_map(args.chid_map)
     try:
         port = SerialTransport(args.serial, baudrate=args.baudrate)
-        controller = SerialMotionController(port, retry=RetryPolicy())
-        try:
-            calibration = calibrate(controller, CalibrationSettings(settle_s=args.settle_s,
-                                                                    timeout_s=args.timeout_s))
-        finally:
-            controller.close()
-    except (TransportError, MotionError, TimeoutError) as error:
-        print(f"tactile-rl calibrate: {type(error).__name__}: {error}. The motors were sent DI;"
-              f" fix the cause and run the command again.", file=sys.stderr)
+    except TransportError as error:
+        print(f"tactile-rl calibrate: {error}. Nothing was sent to the motors; check --serial "
+              f"(is the adapter plugged in, or the emulator running?)", file=sys.stderr)
         return 1
+    controller = SerialMotionController(port, retry=RetryPolicy())
+    try:
+        calibration = calibrate(controller, CalibrationSettings(settle_s=args.settle_s,
+                                                                timeout_s=args.timeout_s))
+    except CalibrationError as error:
+        print(f"tactile-rl calibrate: {error} Fix the cause and run the command again.",
+              file=sys.stderr)
+        return 1
+    finally:
+        controller.close()
     calibration.save(output)
     print(f"calibration written to {output}: {calibration}")
+    if args.mems_check_s == 0:
+        return 0
+    try:
+        receiver = MemsUdpReceiver(UdpTransport(host, udp_port), chids=chids)
+    except TransportError as error:
+        print(f"tactile-rl calibrate: MEMS stream check: {error}", file=sys.stderr)
+        return 1
+    try:
+        print(f"MEMS stream: {receiver.check(args.mems_check_s)}")
+    except MemsWindowError as error:
+        print(f"tactile-rl calibrate: MEMS stream check failed: {error}", file=sys.stderr)
+        return 1
+    finally:
+        receiver.close()
     return 0
 
 

@@ -20,6 +20,7 @@ from envs.finger.surfaces import SURFACES
 from envs.finger_world import surface_name
 from envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from envs.hardware.faults import FaultSpec
+from envs.hardware.mems_udp import describe_chids, parse_chid_map
 from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, parse_host_port
 
 
@@ -41,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds per wall second (1: real time)")
     parser.add_argument("--scans-per-datagram", type=int, default=5,
                         help="scans in one MEMS datagram (5: 76 datagrams/s)")
+    parser.add_argument("--chid-map", default="single-ended", metavar="MAP",
+                        help="the ADS1258 CHIDs the datagrams carry per channel: single-ended "
+                             "(AIN0..AIN15 = 0x08..0x17, the finger's wiring), FIRST..LAST or a "
+                             "comma list (e.g. 0..15 to emulate a receiver-side mismatch)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the finger and faults")
     parser.add_argument("--duration-s", type=float, default=None,
                         help="stop after this many wall seconds (default: until Ctrl-C)")
@@ -49,14 +54,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     target = parse_host_port(args.udp)
     faults = FaultSpec.parse(args.faults)
+    chids = parse_chid_map(args.chid_map)
     config = EmulatorConfig(finger=FingerConfig(surface=surface_name(args.surface)),
                             seed=args.seed,
                             speed=args.speed, udp_target=target, faults=faults,
-                            scans_per_datagram=args.scans_per_datagram)
+                            scans_per_datagram=args.scans_per_datagram, chids=chids)
     emulator = FingerEmulator(config, serial_link=args.serial_link)
     link = f" (link {args.serial_link})" if args.serial_link else ""
-    print(f"emulated finger on {emulator.serial_path}{link}, MEMS to {target[0]}:{target[1]},"
-          f" {args.speed}x real time", flush=True)
+    print(f"emulated finger on {emulator.serial_path}{link}, MEMS to {target[0]}:{target[1]} "
+          f"(CHIDs {describe_chids(chids)}), {args.speed}x real time", flush=True)
     try:
         emulator.serve(args.duration_s)
     except KeyboardInterrupt:

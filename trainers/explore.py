@@ -53,6 +53,7 @@ from trainers.hardware_run import (
     counter_columns,
     resume_command,
     run_log,
+    setup_fault_message,
 )
 from trainers.stabilisation import stabilisation
 
@@ -405,9 +406,7 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED if stop.interrupted else EXIT_FAULT
     except SETUP_FAULTS as error:  # connecting or calibrating
         print(f"tactile-rl explore: hardware fault before the first episode: "
-              f"{type(error).__name__}: {error}. No session was opened (a calibration sends "
-              f"DI on its way out); fix the cause and run the same command again.",
-              file=sys.stderr)
+              f"{setup_fault_message(error)}", file=sys.stderr)
         return EXIT_FAULT
     rows = read_metrics(run_dir / "metrics.csv")
     if config.env in FINGER_ENVS:

@@ -3,13 +3,18 @@
 - **The calibration**: ``--calibration FILE``, else the run folder's ``calibration.json``,
   else measured now by driving both motors to their limits (as ``tactile-rl calibrate``) and
   saved there, so a resumed run uses the same one.
+- **Lost windows are not faults**: a step whose MEMS window was lost is recorded without its
+  sensor reading (see :mod:`envs.hardware_world`) and counted (``windows_lost``).
 - **Counters per episode**: every counter of the serial link and of the MEMS stream
   (:meth:`FingerHardwareEnv.counter_names`), as the change over the episode, in the
   episode's ``metrics.csv`` row and in the run log ``hardware.log`` (with every warning the
   codecs log: each timeout, retry, discarded or lost datagram, repaired window).
 - **A clean stop on an unrecoverable fault** (a lost port, a controller error reply such as
-  ``Overtemperature``, a timeout or garbage reply repeated ``max_attempts`` times, a MEMS
-  window with too much missing data, Ctrl-C): the motors get ``DI``, the episode in progress
+  ``Overtemperature``, a timeout or garbage reply repeated ``max_attempts`` times, a failing
+  MEMS link (more than ``max_invalid_windows`` of the last ``recent_windows`` windows lost,
+  see :class:`~envs.hardware.mems_udp.WindowPolicy`, or no datagram for a window's timeout;
+  both links silent is :class:`~envs.hardware.env.LinksDownError`), Ctrl-C): the motors get
+  ``DI``, the episode in progress
   is dropped, ``last.pt`` stays at the last completed episode (written after every episode,
   atomically), the fault and the dropped episode's counters go to ``hardware-faults.csv`` and
   the log, and :class:`HardwareStopError` says what happened. The command line turns it into
@@ -27,7 +32,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from envs.hardware.calibration import EncoderCalibration, calibrate
+from envs.hardware.calibration import CalibrationError, EncoderCalibration, calibrate
 from envs.hardware.env import FingerHardwareEnv
 from envs.hardware.mems_udp import MemsWindowError
 from envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
@@ -40,7 +45,7 @@ HARDWARE_FAULTS: tuple[type[BaseException], ...] = (MotionError, TransportError,
 """The unrecoverable faults the codecs raise (the recoverable ones never leave them)."""
 STOPS: tuple[type[BaseException], ...] = (*HARDWARE_FAULTS, KeyboardInterrupt)
 """What stops a finger-hw run cleanly (:meth:`HardwareMonitor.episode`)."""
-SETUP_FAULTS: tuple[type[BaseException], ...] = (*HARDWARE_FAULTS, TimeoutError)
+SETUP_FAULTS: tuple[type[BaseException], ...] = (*HARDWARE_FAULTS, CalibrationError)
 """What can fail before the first episode: connecting, and measuring the calibration."""
 CALIBRATION_FILE = "calibration.json"
 LOG_FILE = "hardware.log"
@@ -53,14 +58,25 @@ REMEDIES: dict[str, str] = {
     "MotionTimeoutError": "Check the controllers' cable, power and baud rate",
     "GarbageReplyError": "Check the baud rate and that nothing else uses the port",
     "MemsWindowError": "Check the MEMS sensor's UDP stream (cable, --udp address)",
+    "MemsLinkError": "Check the MEMS sensor's UDP stream (cable, --udp address, --chid-map)",
+    "LinksDownError": "Restart the emulator (or check the finger's power and both cables)",
     "KeyboardInterrupt": "When ready",
 }
 """What the message asks for before resuming, by fault."""
 
 
 def counter_columns() -> list[str]:
-    """The hardware counters a ``finger-hw`` run adds to each ``metrics.csv`` row."""
-    return list(FingerHardwareEnv.counter_names())
+    """The hardware counters a ``finger-hw`` run adds to each ``metrics.csv`` row: the env's
+    and the world's ``windows_lost``."""
+    return [*FingerHardwareEnv.counter_names(), "windows_lost"]
+
+
+def setup_fault_message(error: BaseException) -> str:
+    """What a fault before the first episode (connecting, calibrating) did, in one message."""
+    if isinstance(error, CalibrationError):
+        return f"{error} Fix the cause and run the same command again."
+    return (f"{type(error).__name__}: {error}. No session was opened (nothing was sent to the "
+            f"motors); fix the cause and run the same command again.")
 
 
 class HardwareStopError(RuntimeError):

@@ -14,7 +14,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from envs.hardware.motion import MCP_NODE, PDIP_NODE, SerialMotionController
+from envs.hardware.motion import MCP_NODE, PDIP_NODE, MotionError, SerialMotionController
+from envs.hardware.transport import TransportError
 
 LOG = logging.getLogger(__name__)
 
@@ -93,6 +94,31 @@ class CalibrationSettings:
     """Give up (motors disabled) when a limit is not reached within this long."""
 
 
+class CalibrationError(RuntimeError):
+    """The calibration stopped: at which stage, on what, and whether ``DI`` got through.
+
+    Attributes:
+        stage: what the routine was doing.
+        error: the fault.
+        disable_failures: what failed sending ``DI`` (empty: both motors disabled).
+        enabled: whether any motor had been sent ``EN``.
+    """
+
+    def __init__(self, stage: str, error: BaseException, disable_failures: list[str],
+                 enabled: bool) -> None:
+        self.stage, self.error = stage, error
+        self.disable_failures, self.enabled = disable_failures, enabled
+        if not disable_failures:
+            motors = ("Both motors were sent DI." if enabled else
+                      "No motor had been enabled (DI was sent anyway).")
+        else:
+            motors = ("DI could NOT be confirmed (" + "; ".join(disable_failures) + ")"
+                      + (": the motors may still be powered; switch off their supply."
+                         if enabled else "; no motor had been enabled."))
+        super().__init__(f"calibration stopped while {stage}: {type(error).__name__}: {error}. "
+                         f"{motors}")
+
+
 def _settle(controller: SerialMotionController, settings: CalibrationSettings) -> tuple[int, int]:
     start = time.monotonic()
     last = (controller.position(MCP_NODE), controller.position(PDIP_NODE))
@@ -114,24 +140,42 @@ def calibrate(controller: SerialMotionController,
     """Drive both motors to their extended/released limits, then flexed/pulled, and return
     the counts found. The motors are disabled at the end and on any error.
 
+    Raises:
+        CalibrationError: what failed, at which stage, and whether DI got through.
+
     It assumes counts grow toward flexion and pull; a motor wired the other way gives a
     calibration with ``at_1 < at_0``, which works the same.
     """
     s = settings if settings is not None else CalibrationSettings()
+    stage = "opening the session (ANSW2, then POS of each node)"
+    enabled = False
     try:
         controller.open_session()
+        stage = "setting the current limits and enabling the motors"
         for node, limits in ((MCP_NODE, s.mcp_current_ma), (PDIP_NODE, s.pdip_current_ma)):
             controller.set_current_limits(node, *limits)
+            enabled = True  # from the first EN sent on, a motor may be powered
             controller.enable(node)
         ends = []
         for sign in (-1, 1):
+            stage = f"driving both motors to limit {0 if sign < 0 else 1}"
             for node in (MCP_NODE, PDIP_NODE):
                 here = controller.position(node)
                 controller.move_absolute(node, here + sign * s.travel_counts)
             ends.append(_settle(controller, s))
             LOG.info("limit %s reached at POS %s", "0" if sign < 0 else "1", ends[-1])
+        stage = "holding at limit 1"
         for node, counts in zip((MCP_NODE, PDIP_NODE), ends[1], strict=True):
             controller.move_absolute(node, counts)
-        return EncoderCalibration(ends[0][0], ends[1][0], ends[0][1], ends[1][1])
-    finally:
+        stage = "checking the spans measured"
+        result = EncoderCalibration(ends[0][0], ends[1][0], ends[0][1], ends[1][1])
+    except (MotionError, TransportError, TimeoutError, ValueError) as error:
+        raise CalibrationError(stage, error, controller.disable_all(), enabled) from error
+    except BaseException:
         controller.disable_all()
+        raise
+    failures = controller.disable_all()
+    if failures:
+        raise CalibrationError("disabling the motors at the end", RuntimeError("DI failed"),
+                               failures, enabled)
+    return result

@@ -21,7 +21,16 @@ The motor model, per tick of ``dt`` (the simulated finger's primitive semantics,
 - a disabled motor holds no torque: the MCP target follows the angle, the tension drops to 0.
 
 Encoders in counts: ``offset + normalised * span`` per node (the calibration finds them).
-Before ``ANSW1`` only queries are answered; ``OST`` bits: 0 enabled, 1 overtemperature.
+``OST`` bits: 0 enabled, 1 overtemperature.
+
+The controller protocol as the Faulhaber manual states it (not as this project's driver
+expects it): spaces are ignored and case does not matter; a query always answers its value;
+a setting command answers ``OK`` only in ``ANSW2`` mode and nothing after ``ANSW0``/``ANSW1``
+(the emulator starts in ``ANSW0``; ``ANSW`` itself answers by the mode it sets). A failed
+command answers one of the manual's lines in every mode: ``Unknown command``, ``Invalid
+parameter``, ``Command not available`` (``M`` to a disabled drive) and ``Overtemperature -
+drive disabled``. The MEMS datagrams carry the ADS1258's own channel IDs, by default the
+single-ended inputs 0x08..0x17 (``chids``: another wiring, e.g. to check a receiver's map).
 """
 
 from __future__ import annotations
@@ -40,7 +49,12 @@ import numpy as np
 
 from envs.finger.simulation import WINDOW_SAMPLES, FingerConfig, FingerSimulation
 from envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
-from envs.hardware.mems_udp import SAMPLE_RATE_HZ, encode_datagram, mv_to_counts
+from envs.hardware.mems_udp import (
+    SAMPLE_RATE_HZ,
+    SINGLE_ENDED_CHIDS,
+    encode_datagram,
+    mv_to_counts,
+)
 from envs.hardware.motion import MCP_NODE, PDIP_NODE
 from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, UdpTransport
 
@@ -50,6 +64,13 @@ _LINE = re.compile(rb"^(\d*)([A-Z]+)(-?\d+)?$")
 _NEEDS_VALUE = {"LA", "LCC", "LPC", "V", "ANSW"}
 _NO_VALUE = {"EN", "DI", "M", "POS", "GRC", "TEM", "OST"}
 _QUERIES = {"POS", "GRC", "TEM", "OST"}
+UNKNOWN = b"Unknown command\r\n"
+INVALID = b"Invalid parameter\r\n"
+NOT_AVAILABLE = b"Command not available\r\n"
+OVERTEMPERATURE = b"Overtemperature - drive disabled\r\n"
+OK = b"OK\r\n"
+CONFIRM_ALL = 2
+"""``ANSW2``: the mode in which setting commands answer ``OK``."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +101,8 @@ class EmulatorConfig:
     """Tendon tension per mA of the PDIP current limit."""
     first_sequence: int = 0
     """Sequence number of the first datagram (a test can start near the u32 wrap)."""
+    chids: tuple[int, ...] = SINGLE_ENDED_CHIDS
+    """The CHID each channel's status byte carries (the ADS1258's single-ended inputs)."""
 
     def __post_init__(self) -> None:
         if not self.speed > 0:
@@ -90,6 +113,8 @@ class EmulatorConfig:
         for name in ("mcp_counts", "pdip_counts"):
             if getattr(self, name)[1] == 0:
                 raise ValueError(f"{name} span must be non-zero")
+        if len(self.chids) != 16:
+            raise ValueError(f"chids needs one CHID per channel (16), got {len(self.chids)}")
 
 
 @dataclass
@@ -195,7 +220,8 @@ class FingerEmulator:
         mems = self.tick()
         counts, overflow = mv_to_counts(mems)
         stamp_us = round(self.samples_sent * 1e6 / SAMPLE_RATE_HZ)
-        data = encode_datagram(self.sequence, stamp_us, counts, overflow=overflow)
+        data = encode_datagram(self.sequence, stamp_us, counts, overflow=overflow,
+                               chids=self.config.chids)
         self.sequence = (self.sequence + 1) % 2**32
         self.samples_sent += mems.shape[1]
         return data
@@ -222,9 +248,9 @@ class FingerEmulator:
             self.injected.add("lose_port")
             self.lose_port()
             return None
-        match = _LINE.match(line.strip())
+        match = _LINE.match(line.replace(b" ", b"").upper())
         if match is None:
-            return b"Unknown command\r\n"
+            return UNKNOWN
         node_text, name_b, value_b = match.groups()
         name = name_b.decode("ascii")
         nodes = [int(node_text)] if node_text else list(self.motors)
@@ -244,25 +270,26 @@ class FingerEmulator:
         if self.overtemperature and name not in ("DI", "TEM", "OST", "POS", "GRC", "ANSW"):
             for motor in self.motors.values():
                 motor.enabled = False
-            return b"Overtemperature\r\n"
+            return OVERTEMPERATURE
         if name not in _NEEDS_VALUE | _NO_VALUE:
-            return b"Unknown command\r\n"
+            return UNKNOWN
         if (name in _NEEDS_VALUE) != (value_b is not None):
-            return b"Invalid parameter\r\n"
+            return INVALID
         value = int(value_b) if value_b is not None else 0
         if name == "ANSW":
-            if value not in (0, 1, 2):
-                return b"Invalid parameter\r\n"
+            if value not in (0, 1, CONFIRM_ALL):
+                return INVALID
             self.answer_mode = value
-            return b"OK\r\n"
-        if name in ("LCC", "LPC", "V") and not 0 <= value <= 100000:
-            return b"Invalid parameter\r\n"
-        if name == "LA" and not -(2**31) <= value < 2**31:
-            return b"Invalid parameter\r\n"
+        elif name in ("LCC", "LPC", "V") and not 0 <= value <= 100000:
+            return INVALID
+        elif name == "LA" and not -(2**31) <= value < 2**31:
+            return INVALID
+        elif name == "M" and not all(self.motors[node].enabled for node in nodes):
+            return NOT_AVAILABLE
         replies = [self._apply(node, name, value) for node in nodes]
         if name in _QUERIES:
             return f"{replies[0]}\r\n".encode("ascii")
-        return b"OK\r\n" if self.answer_mode else None
+        return OK if self.answer_mode == CONFIRM_ALL else None
 
     def _apply(self, node: int, name: str, value: int) -> int:
         motor = self.motors[node]

@@ -2,7 +2,10 @@
 
 The keys and specs are those of :class:`~envs.finger.env.SimulatedFingerEnv`: ``state``
 (0..35), ``encoders`` [2] in [0, 1], ``mems`` [16, 125] (mV), ``reward`` [1] (0), and
-``done``/``terminated``/``truncated`` [1] (False). Only the layer below differs: a
+``done``/``terminated``/``truncated`` [1] (False), plus ``window_valid`` [1] (bool): False
+when the step's MEMS window lost more than the repair rule allows (its ``mems`` then holds
+NaN where samples are missing; the primitive was executed and ``state``/``encoders`` are
+real). Only the layer below differs: a
 :class:`~envs.hardware.motion.SerialMotionController` and a
 :class:`~envs.hardware.mems_udp.MemsUdpReceiver`; this module never handles bytes.
 
@@ -15,46 +18,66 @@ uniformly drawn encoder positions (MCP 0.1-0.9, PDIP 0.1-0.5) over 250 samples; 
 is the last 125 (the whole record: :attr:`FingerHardwareEnv.last_positioning`).
 
 Faults: recoverable ones (a timeout, a garbage reply, a lost, duplicated or reordered
-datagram, a repairable window) are handled by the codecs' documented rules and counted in
-:attr:`FingerHardwareEnv.hardware_metrics`. Anything else (an error reply, a repeated
-timeout, a lost port, a window with too much missing data, Ctrl-C) disables both motors
+datagram, a repairable window, a lost window) are handled by the codecs' documented rules
+and counted in :attr:`FingerHardwareEnv.hardware_metrics`. Anything else (an error reply, a
+repeated timeout, a lost port, a failing MEMS link by the receiver's link rule or no datagram
+for a whole window, Ctrl-C) disables both motors
 (``DI``), is counted and logged, and is raised again unchanged (``fault_error`` and
 ``disable_failures`` tell what it was and whether ``DI`` got through). ``close`` disables them
-too.
+too. When the MEMS stream falls silent the controllers are asked ``POS`` at once: if they do
+not answer either, the fault is :class:`LinksDownError` (both links, the stream first), not a
+sensor fault.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
 from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Categorical
 from torchrl.envs import EnvBase
 
 from envs.finger.env import set_finger_specs
 from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
 from envs.hardware.calibration import EncoderCalibration
-from envs.hardware.mems_udp import MemsCounters, MemsUdpReceiver, WindowPolicy
+from envs.hardware.mems_udp import (
+    SINGLE_ENDED_CHIDS,
+    MemsCounters,
+    MemsLinkError,
+    MemsUdpReceiver,
+    WindowPolicy,
+)
 from envs.hardware.motion import (
     MCP_NODE,
     PDIP_NODE,
+    GarbageReplyError,
     MotionCounters,
+    MotionError,
+    MotionTimeoutError,
     RetryPolicy,
     SerialMotionController,
 )
 from envs.hardware.transport import (
     DEFAULT_UDP_HOST,
     DEFAULT_UDP_PORT,
+    PortLostError,
     SerialTransport,
+    TransportError,
     UdpTransport,
 )
 
 LOG = logging.getLogger(__name__)
 NODES = (MCP_NODE, PDIP_NODE)
+
+
+class LinksDownError(TransportError):
+    """Both links failed: the MEMS stream fell silent and the controllers did not answer."""
 
 
 def _mcp_start() -> tuple[float, float]:
@@ -92,8 +115,11 @@ class HardwareConfig:
     retry: RetryPolicy = field(default_factory=RetryPolicy)
     """The serial timeout and retry rule."""
     window_policy: WindowPolicy = field(default_factory=WindowPolicy)
-    """The missing-sample rule of the receiver that :meth:`FingerHardwareEnv.connect` builds
-    (a receiver passed in directly keeps its own)."""
+    """The missing-sample and link rules of the receiver that
+    :meth:`FingerHardwareEnv.connect` builds (a receiver passed in directly keeps its own)."""
+    chids: tuple[int, ...] = SINGLE_ENDED_CHIDS
+    """The ADS1258 CHID of each MEMS channel for the receiver :meth:`FingerHardwareEnv.connect`
+    builds (default: the single-ended inputs AIN0..AIN15, 0x08..0x17)."""
 
     def __post_init__(self) -> None:
         for name in ("mcp_start", "pdip_start"):
@@ -143,6 +169,7 @@ class FingerHardwareEnv(EnvBase):
         self.disable_failures: list[str] = []
         """What went wrong sending ``DI`` after that fault (empty: both motors disabled)."""
         self.last_window_repaired_samples = 0
+        self.last_window_valid = True
         self.last_positioning: NDArray[np.float64] | None = None
         """[16, positioning_samples] (mV) the MEMS record of the last reset's positioning;
         its last ``window_samples`` are the reset's ``mems``."""
@@ -165,11 +192,14 @@ class FingerHardwareEnv(EnvBase):
             serial_port.close()
             raise
         controller = SerialMotionController(serial_port, retry=config.retry)
-        receiver = MemsUdpReceiver(udp, policy=config.window_policy)
+        receiver = MemsUdpReceiver(udp, policy=config.window_policy, chids=config.chids)
         return cls(controller, receiver, calibration, config, seed=seed)
 
     def _make_spec(self) -> None:
         set_finger_specs(self, self.config.n_bins**2, self.config.window_samples)
+        spec = self.observation_spec.clone()
+        spec["window_valid"] = Categorical(2, shape=(1,), dtype=torch.bool, device=self.device)
+        self.observation_spec = spec
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is None:
@@ -221,10 +251,16 @@ class FingerHardwareEnv(EnvBase):
             self.controller.set_current_limits(node, *limits)
             self._limits_sent[node] = limits
 
-    def _move(self, goals: dict[int, float | None], samples: int) -> tuple[list[int], Any]:
-        """Drive to normalised goals (None: hold) for ``samples`` sensor samples."""
+    def _move(self, goals: dict[int, float | None],
+              samples: int) -> tuple[list[int], NDArray[np.float64], bool]:
+        """Drive to normalised goals (None: hold) for ``samples`` sensor samples; returns the
+        encoders, the window and whether it is valid."""
         c = self.config
-        start = self.receiver.next_slot(c.window_timeout_s)
+        try:
+            start = self.receiver.next_slot(c.window_timeout_s)
+        except MemsLinkError as silent:
+            raise self._links_down(silent) from silent
+        commanded_s = time.monotonic()
         for node, limits in ((MCP_NODE, c.mcp_current_ma), (PDIP_NODE, c.pdip_current_ma)):
             self._set_limits(node, limits)
         for node in NODES:
@@ -233,17 +269,58 @@ class FingerHardwareEnv(EnvBase):
                            else self.calibration.counts(node, goal))
             self.controller.move_absolute(node, goal_counts)
         nominal_s = samples / self.receiver.sample_rate_hz
-        self.receiver.wait_for_slot(start + samples - 1, nominal_s + c.window_timeout_s)
+        waited_s = nominal_s + c.window_timeout_s
+        arrived = self.receiver.wait_for_slot(start + samples - 1, waited_s)
+        last = self.receiver.last_accepted_s
+        if not arrived and (last is None or last < commanded_s):
+            raise self._links_down(self.receiver.silence_error(waited_s))
         self.receiver.poll(0.0)  # late (reordered) datagrams of the window
         window = self.receiver.window(start, samples)
         counts = [self.controller.position(node) for node in NODES]
         for node, value in zip(NODES, counts, strict=True):
             self.controller.move_absolute(node, value)  # hold: nothing moves unsupervised
             self._last_counts[node] = value
-        self.last_window_repaired_samples = window.missing_samples
-        return counts, window.values_mv
+        self.last_window_repaired_samples = window.missing_samples if window.valid else 0
+        self.last_window_valid = window.valid
+        return counts, window.values_mv, window.valid
 
-    def _observation(self, counts: list[int], mems: Any) -> dict[str, torch.Tensor]:
+    SILENCE_PROBE_S = 0.3
+    """How long the MEMS stream is listened to after a serial link failure."""
+
+    def _raise_fault(self, error: BaseException) -> NoReturn:
+        """Disable the motors (:meth:`_fail`) and raise the fault: ``error`` itself, or a
+        :class:`LinksDownError` when the serial link failed and the MEMS stream is silent too."""
+        fault = error
+        if isinstance(error, (PortLostError, MotionTimeoutError, GarbageReplyError)):
+            before = self.receiver.last_accepted_s
+            deadline = time.monotonic() + self.SILENCE_PROBE_S
+            while (self.receiver.last_accepted_s == before
+                   and (remaining := deadline - time.monotonic()) > 0):
+                self.receiver.poll(min(remaining, 0.05))
+            if self.receiver.last_accepted_s == before:
+                fault = LinksDownError(
+                    f"both links failed, the controllers first ({type(error).__name__}: "
+                    f"{error}), then the MEMS stream (no datagram accepted within "
+                    f"{self.SILENCE_PROBE_S:g} s on {self.receiver.transport.address}): is the "
+                    f"emulator running, or the finger's power and both cables connected?")
+        self._fail(fault)
+        if fault is error:
+            raise error
+        raise fault from error
+
+    def _links_down(self, silent: MemsLinkError) -> BaseException:
+        """``silent`` if the controllers still answer ``POS``, else :class:`LinksDownError`."""
+        try:
+            self.controller.position(MCP_NODE)
+        except (MotionError, PortLostError) as serial_error:
+            return LinksDownError(
+                f"both links failed, the MEMS stream first ({silent}), then the controllers "
+                f"({type(serial_error).__name__}: {serial_error}): is the emulator running, "
+                f"or the finger's power and both cables connected?")
+        return silent
+
+    def _observation(self, counts: list[int], mems: Any,
+                     valid: bool) -> dict[str, torch.Tensor]:
         encoders = [self.calibration.normalise(node, value)
                     for node, value in zip(NODES, counts, strict=True)]
         n = self.config.n_bins
@@ -253,6 +330,7 @@ class FingerHardwareEnv(EnvBase):
             "state": torch.tensor(bins[0] * n + bins[1], dtype=torch.long, device=self.device),
             "encoders": torch.tensor(encoders, dtype=torch.float32, device=self.device),
             "mems": torch.as_tensor(mems, dtype=torch.float32, device=self.device),
+            "window_valid": torch.tensor([valid], dtype=torch.bool, device=self.device),
             "done": flag, "terminated": flag.clone(), "truncated": flag.clone(),
         }
 
@@ -265,12 +343,12 @@ class FingerHardwareEnv(EnvBase):
             goals: dict[int, float | None] = {
                 MCP_NODE: c.mcp_start[0] + draws[0] * (c.mcp_start[1] - c.mcp_start[0]),
                 PDIP_NODE: c.pdip_start[0] + draws[1] * (c.pdip_start[1] - c.pdip_start[0])}
-            counts, mems = self._move(goals, c.positioning_samples)
+            counts, mems, valid = self._move(goals, c.positioning_samples)
         except BaseException as error:
-            self._fail(error)
-            raise
+            self._raise_fault(error)
         self.last_positioning = mems
-        out = self._observation(counts, mems[:, -c.window_samples:])
+        tail = mems[:, -c.window_samples:]
+        out = self._observation(counts, tail, valid)  # the whole positioning's validity
         return TensorDict(out, batch_size=(), device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -285,11 +363,10 @@ class FingerHardwareEnv(EnvBase):
             goals: dict[int, float | None] = {
                 node: None if direction == 0 else (1.0 + far if direction > 0 else -far)
                 for node, direction in zip(NODES, PRIMITIVES[action], strict=True)}
-            counts, mems = self._move(goals, self.config.window_samples)
+            counts, mems, valid = self._move(goals, self.config.window_samples)
         except BaseException as error:
-            self._fail(error)
-            raise
-        out = self._observation(counts, mems)
+            self._raise_fault(error)
+        out = self._observation(counts, mems, valid)
         out["reward"] = torch.zeros(1, dtype=torch.float32, device=self.device)
         return TensorDict(out, batch_size=(), device=self.device)
 

@@ -5,13 +5,14 @@ A spec is ``name=value`` pairs joined by commas, e.g. ``drop=0.05,garbage=0.01,l
 - per datagram (rates in [0, 1]): ``drop``, ``duplicate``, ``reorder``, ``corrupt``,
   ``truncate`` (at most one fault per datagram, drawn in that order);
 - per serial reply (rates in [0, 1]): ``timeout`` (no reply), ``garbage`` (a line that is not
-  the protocol's), ``overtemp`` (``Overtemperature``, and the motors are disabled);
+  the protocol's), ``overtemp`` (``Overtemperature - drive disabled``, and the motors are
+  disabled);
 - ``lose_port=N`` (integer >= 1): the pseudo-terminal is closed after the N-th command;
 - scheduled, ``kind@N`` (N >= 1, any number of them): one fault at the N-th serial command
   the emulator receives, retries included. ``timeout``, ``garbage`` and ``overtemp`` answer
   that command so; ``drop``, ``duplicate``, ``reorder``, ``corrupt`` and ``truncate`` hit the
   next datagram sent after it; ``sensor_stop`` ends the MEMS stream there (an unplugged
-  sensor). A run's command count is fixed (12 to open a session, 10 per reset or primitive),
+  sensor). A run's command count is fixed (14 to open a session, 10 per reset or primitive),
   so a test can place a fault in a chosen episode: ``timeout@300,timeout@301,timeout@302`` is
   one command that times out three times in a row.
 
@@ -52,7 +53,8 @@ class FaultSpec:
     garbage: float = 0.0
     """Chance a command gets a garbage line."""
     overtemp: float = 0.0
-    """Chance a command gets ``Overtemperature`` (the motors then stay disabled)."""
+    """Chance a command gets ``Overtemperature - drive disabled`` (the motors then stay
+    disabled)."""
     lose_port: int | None = None
     """Close the serial link after this many commands (None: never)."""
     scheduled: tuple[tuple[str, int], ...] = ()

@@ -10,16 +10,25 @@ Datagram layout (big-endian)::
     8      4       sequence number (u32, +1 per datagram, wraps at 2**32)
     12     8       timestamp of the first scan, microseconds (u64)
     20     N*C*4   scans, channel-major within a scan: an ADS1258 status byte
-                   (bit 7 NEW, bit 6 OVF, bit 5 unused here, bits 4..0 CHID) then the
+                   (bit 7 NEW, bit 6 OVF, bit 5 SUPPLY, bits 4..0 CHID) then the
                    sample as 3 bytes of signed 24-bit two's complement
+
+CHID is the ADS1258's own channel ID, not a position: DIFF0..DIFF7 are 0x00..0x07, the
+single-ended inputs AIN0..AIN15 are 0x08..0x17 (0x18..0x1D the internal monitors). The map
+from CHID to channel is configuration (:func:`parse_chid_map`, ``--chid-map``); the default
+is the finger's wiring, the 16 single-ended inputs in order (:data:`SINGLE_ENDED_CHIDS`).
 
 Validation (each failure discards the datagram and is counted and logged): shorter than
 its header or than ``20 + N*C*4`` -> *truncated*; wrong magic, version or channel count,
 ``N == 0``, longer than ``20 + N*C*4``, or a CHID that is not the channel's -> *corrupted*
-(channels are never mixed). The format has no checksum, so a flipped bit inside a sample
+(channels are never mixed). When datagrams keep arriving whose CHIDs are consistent but not
+the configured map's, the receiver says so in one line (:attr:`MemsUdpReceiver.chid_diagnosis`:
+"every datagram carries CHIDs 0x08..0x17; expected 0x00..0x0F: ... see --chid-map") rather
+than as a stream of discards. The format has no checksum, so a flipped bit inside a sample
 value cannot be detected; every structural field is checked. A sample whose NEW bit is clear
 is stale: it is not used (counted as ``stale_samples``, the sample is missing). OVF samples
-are kept (the value is the clipped one) and counted.
+are kept (the value is the clipped one) and counted; SUPPLY (the ADC's supply out of range)
+samples are kept and counted.
 
 Sequence tracking: ``expected = last + 1 (mod 2**32)``. A sequence number ahead of it by
 ``d < 2**31`` counts ``d - 1`` datagrams as *dropped*; one that later fills such a gap is
@@ -36,7 +45,13 @@ Missing-sample rule (:class:`WindowPolicy`): a window whose missing samples are 
 ``max_missing_fraction`` of it, with no run longer than ``max_gap_samples`` in any channel,
 is repaired per channel by linear interpolation between the nearest received samples (held
 flat at the window's edges) and is marked ``repaired`` with the number of samples filled;
-any other window raises :class:`MemsWindowError`. Nothing is filled silently.
+any other window is *invalid*: it is returned with ``valid`` False and NaN at every missing
+sample (counted as ``windows_invalid``). Nothing is filled silently.
+
+Link rule (:class:`WindowPolicy`): a lost window is not a fault, but a failing link is: more
+than ``max_invalid_windows`` invalid windows among the last ``recent_windows`` raises
+:class:`MemsLinkError` with the counts, and so does a window during which no datagram was
+accepted at all (:meth:`MemsUdpReceiver.silence_error`).
 """
 
 from __future__ import annotations
@@ -60,7 +75,14 @@ HEADER_BYTES = HEADER.size  # 20
 BYTES_PER_SAMPLE = 4
 STATUS_NEW = 0x80
 STATUS_OVF = 0x40
+STATUS_SUPPLY = 0x20
 CHID_MASK = 0x1F
+CHID_MAX = 0x1D
+"""The largest channel ID the ADS1258 reports (0x18..0x1D are its internal monitors)."""
+SINGLE_ENDED_CHIDS = tuple(range(0x08, 0x18))
+"""AIN0..AIN15 as the ADS1258 numbers them: the finger's 16 channels, the default map."""
+DIFFERENTIAL_CHIDS = tuple(range(0x00, 0x08))
+"""DIFF0..DIFF7 (a board wired differentially has 8 channels)."""
 SAMPLE_MIN = -(2**23)
 SAMPLE_MAX = 2**23 - 1
 SEQUENCE_MOD = 2**32
@@ -87,8 +109,75 @@ class CorruptedDatagramError(DatagramError):
     kind = "corrupted"
 
 
+class ChidMismatchError(CorruptedDatagramError):
+    """A datagram's CHIDs are not the configured map's; ``observed`` holds its CHIDs per
+    position when every scan carries the same ones (a consistent other wiring), else None."""
+
+    def __init__(self, message: str, observed: tuple[int, ...] | None) -> None:
+        super().__init__(message)
+        self.observed = observed
+
+
 class MemsWindowError(RuntimeError):
-    """A window has too much missing data to be repaired by the stated rule."""
+    """The MEMS link failed (the base of the receiver's faults)."""
+
+
+class MemsLinkError(MemsWindowError):
+    """The MEMS link is failing: too many invalid windows lately, or no datagram at all."""
+
+
+def describe_chids(chids: tuple[int, ...]) -> str:
+    """``0x08..0x17`` for a run of consecutive IDs, else the IDs joined by commas.
+
+    Examples:
+        >>> describe_chids(SINGLE_ENDED_CHIDS)
+        '0x08..0x17'
+        >>> describe_chids((8, 3))
+        '0x08,0x03'
+    """
+    if len(chids) > 1 and list(chids) == list(range(chids[0], chids[0] + len(chids))):
+        return f"0x{chids[0]:02X}..0x{chids[-1]:02X}"
+    return ",".join(f"0x{c:02X}" for c in chids)
+
+
+def parse_chid_map(text: str, channels: int = N_CHANNELS) -> tuple[int, ...]:
+    """The CHID of each channel from ``--chid-map``: ``single-ended`` (AIN0..AIN15 =
+    0x08..0x17), ``differential`` (DIFF0..DIFF7 = 0x00..0x07), a range ``FIRST..LAST`` or a
+    comma list (decimal or 0x hex), one distinct CHID (0..0x1D) per channel in order.
+
+    Examples:
+        >>> parse_chid_map("single-ended") == SINGLE_ENDED_CHIDS
+        True
+        >>> parse_chid_map("0..3", channels=4)
+        (0, 1, 2, 3)
+    """
+    name = text.strip().lower()
+    if name in ("single-ended", "single_ended"):
+        chids = SINGLE_ENDED_CHIDS
+    elif name == "differential":
+        chids = DIFFERENTIAL_CHIDS
+    else:
+        try:
+            if ".." in name:
+                first, _, last = name.partition("..")
+                chids = tuple(range(int(first, 0), int(last, 0) + 1))
+            else:
+                chids = tuple(int(part, 0) for part in name.split(","))
+        except ValueError:
+            raise ValueError(f"--chid-map must be single-ended, differential, FIRST..LAST or a "
+                             f"comma list of CHIDs, got {text!r}") from None
+    if len(chids) != channels:
+        raise ValueError(f"--chid-map {text!r} gives {len(chids)} channels; the stream has "
+                         f"{channels}")
+    if any(not 0 <= c <= CHID_MAX for c in chids) or len(set(chids)) != len(chids):
+        raise ValueError(f"--chid-map {text!r}: CHIDs must be distinct and in 0x00..0x{CHID_MAX:02X}")
+    return chids
+
+
+def _default_chids(channels: int) -> tuple[int, ...]:
+    if channels > len(SINGLE_ENDED_CHIDS):
+        raise ValueError(f"{channels} channels need an explicit CHID map (chids=...)")
+    return SINGLE_ENDED_CHIDS[:channels]
 
 
 @dataclass(frozen=True)
@@ -103,6 +192,8 @@ class Datagram:
     """[C, N] the NEW bits."""
     overflow: NDArray[np.bool_]
     """[C, N] the OVF bits."""
+    supply: NDArray[np.bool_]
+    """[C, N] the SUPPLY bits."""
 
 
 def mv_to_counts(values_mv: NDArray[np.float64],
@@ -122,7 +213,8 @@ def counts_to_mv(counts: NDArray[np.integer] | NDArray[np.floating],
 def encode_datagram(sequence: int, timestamp_us: int, counts: NDArray[np.integer], *,
                     new: NDArray[np.bool_] | None = None,
                     overflow: NDArray[np.bool_] | None = None,
-                    chids: tuple[int, ...] | None = None) -> bytes:
+                    chids: tuple[int, ...] | None = None,
+                    supply: NDArray[np.bool_] | None = None) -> bytes:
     """The bytes of one datagram.
 
     Args:
@@ -131,7 +223,8 @@ def encode_datagram(sequence: int, timestamp_us: int, counts: NDArray[np.integer
         counts: [C, N] samples in ADC codes (-2**23 .. 2**23 - 1).
         new: [C, N] NEW bits (default: all set).
         overflow: [C, N] OVF bits (default: none).
-        chids: the CHID of each channel (default: its index).
+        chids: the CHID of each channel (default: the single-ended inputs, 0x08 + index).
+        supply: [C, N] SUPPLY bits (default: none).
     """
     counts = np.asarray(counts)
     if counts.ndim != 2 or counts.shape[1] == 0:
@@ -141,12 +234,14 @@ def encode_datagram(sequence: int, timestamp_us: int, counts: NDArray[np.integer
     if timestamp_us < 0:
         raise ValueError(f"timestamp_us must be >= 0, got {timestamp_us}")
     c, n = counts.shape
-    chid = np.arange(c) if chids is None else np.asarray(chids)
+    chid = np.asarray(_default_chids(c) if chids is None else chids)
     status = (chid[:, None] & CHID_MASK).astype(np.uint8) * np.ones((1, n), dtype=np.uint8)
     status |= np.where(np.ones_like(counts, dtype=bool) if new is None else new,
                        STATUS_NEW, 0).astype(np.uint8)
     if overflow is not None:
         status |= np.where(overflow, STATUS_OVF, 0).astype(np.uint8)
+    if supply is not None:
+        status |= np.where(supply, STATUS_SUPPLY, 0).astype(np.uint8)
     raw = counts.astype(np.int64) & 0xFFFFFF
     body = np.empty((n, c, BYTES_PER_SAMPLE), dtype=np.uint8)  # [scan, channel, byte]
     body[:, :, 0] = status.T
@@ -161,8 +256,13 @@ def decode_datagram(data: bytes, channels: int = N_CHANNELS,
                     chids: tuple[int, ...] | None = None) -> Datagram:
     """Validate and decode one datagram (every field; see the module doc).
 
+    Args:
+        data: the datagram's bytes.
+        channels: the channel count expected.
+        chids: the CHID of each channel (default: the single-ended inputs).
+
     Raises:
-        TruncatedDatagramError, CorruptedDatagramError: with what was wrong.
+        TruncatedDatagramError, CorruptedDatagramError (ChidMismatchError): what was wrong.
     """
     if len(data) < HEADER_BYTES:
         raise TruncatedDatagramError(f"datagram of {len(data)} bytes is shorter than the "
@@ -185,19 +285,22 @@ def decode_datagram(data: bytes, channels: int = N_CHANNELS,
                                      f"channels need exactly {expected}")
     body = np.frombuffer(data, dtype=np.uint8, offset=HEADER_BYTES).reshape(n, c, 4)
     status = body[:, :, 0].T  # [C, N]
-    want = np.arange(c) if chids is None else np.asarray(chids)
-    bad = np.argwhere((status & CHID_MASK) != (want[:, None] & CHID_MASK))
+    want = np.asarray(_default_chids(c) if chids is None else chids)
+    got = status & CHID_MASK
+    bad = np.argwhere(got != want[:, None])
     if len(bad):
         ch, scan = (int(v) for v in bad[0])
-        raise CorruptedDatagramError(
-            f"CHID mismatch: scan {scan} position {ch} carries CHID {status[ch, scan] & 31}, "
-            f"expected {int(want[ch]) & 31} ({len(bad)} mismatches; datagram discarded)")
+        consistent = bool((got == got[:, :1]).all())
+        raise ChidMismatchError(
+            f"CHID mismatch: scan {scan} position {ch} carries CHID 0x{int(got[ch, scan]):02X}, "
+            f"expected 0x{int(want[ch]):02X} ({len(bad)} mismatches; datagram discarded)",
+            tuple(int(v) for v in got[:, 0]) if consistent else None)
     raw = ((body[:, :, 1].astype(np.int32) << 16) | (body[:, :, 2].astype(np.int32) << 8)
            | body[:, :, 3].astype(np.int32)).T
     counts = raw - ((raw & 0x800000) << 1)  # 24-bit two's complement
     return Datagram(sequence=int(sequence), timestamp_us=int(timestamp_us),
                     counts=counts.astype(np.int32), new=(status & STATUS_NEW) != 0,
-                    overflow=(status & STATUS_OVF) != 0)
+                    overflow=(status & STATUS_OVF) != 0, supply=(status & STATUS_SUPPLY) != 0)
 
 
 @dataclass(frozen=True)
@@ -209,8 +312,17 @@ class WindowPolicy:
     datagrams of 10 scans, or one of 25)."""
     max_gap_samples: int = 25
     """Longest run of missing samples in one channel that may be repaired (25: 66 ms)."""
+    recent_windows: int = 20
+    """How many of the latest windows the link rule looks at."""
+    max_invalid_windows: int = 10
+    """The link is failing (the run stops) when more of the ``recent_windows`` latest windows
+    than this are invalid (10 of 20: far beyond what a 5% datagram loss gives)."""
 
     def __post_init__(self) -> None:
+        if self.recent_windows < 1 or not 0 <= self.max_invalid_windows < self.recent_windows:
+            raise ValueError(f"need recent_windows >= 1 and 0 <= max_invalid_windows < "
+                             f"recent_windows, got {self.recent_windows} and "
+                             f"{self.max_invalid_windows}")
         if not 0.0 <= self.max_missing_fraction < 1.0:
             raise ValueError(f"max_missing_fraction must be in [0, 1), got "
                              f"{self.max_missing_fraction}")
@@ -223,14 +335,16 @@ class MemsWindow:
     """An assembled window."""
 
     values_mv: NDArray[np.float64]
-    """[C, n] the samples (mV), repaired ones included."""
+    """[C, n] the samples (mV), repaired ones included; NaN where missing in an invalid one."""
     start_slot: int
     missing_samples: int
-    """Samples (channel x slot) that were missing and were filled."""
+    """Samples (channel x slot) that were missing (filled, unless the window is invalid)."""
+    valid: bool = True
+    """False: too much was missing for the repair rule; the window must not be used."""
 
     @property
     def repaired(self) -> bool:
-        return self.missing_samples > 0
+        return self.valid and self.missing_samples > 0
 
 
 @dataclass
@@ -245,6 +359,7 @@ class MemsCounters:
     corrupted: int = 0
     stale_samples: int = 0
     overflow_samples: int = 0
+    supply_samples: int = 0
     windows: int = 0
     windows_repaired: int = 0
     samples_repaired: int = 0
@@ -305,18 +420,34 @@ class MemsUdpReceiver:
         channels: the channel count expected (C).
         sample_rate_hz: the scan rate.
         full_scale_mv: ADC full scale, to convert codes to mV.
-        policy: the missing-sample rule.
+        policy: the missing-sample and link rules.
         capacity_slots: samples kept (older slots are overwritten).
+        chids: the CHID of each channel (default: the single-ended inputs 0x08..0x17).
     """
+
+    CHID_DIAGNOSIS_AFTER = 3
+    """Consecutive datagrams with the same foreign CHIDs (and none accepted) that make the
+    :attr:`chid_diagnosis`."""
 
     def __init__(self, transport: UdpTransport, *, channels: int = N_CHANNELS,
                  sample_rate_hz: float = SAMPLE_RATE_HZ, full_scale_mv: float = FULL_SCALE_MV,
-                 policy: WindowPolicy | None = None, capacity_slots: int = 1 << 14) -> None:
+                 policy: WindowPolicy | None = None, capacity_slots: int = 1 << 14,
+                 chids: tuple[int, ...] | None = None) -> None:
         self.transport = transport
         self.channels = channels
+        self.chids = _default_chids(channels) if chids is None else tuple(chids)
+        if len(self.chids) != channels:
+            raise ValueError(f"{len(self.chids)} CHIDs for {channels} channels")
+        self.chid_diagnosis: str | None = None
+        """One line when the stream's CHIDs are consistently another map's, else None."""
+        self._foreign: tuple[tuple[int, ...] | None, int] = (None, 0)
+        self.last_accepted_s: float | None = None
+        """``time.monotonic()`` when the last datagram was accepted."""
+
         self.sample_rate_hz = sample_rate_hz
         self.full_scale_mv = full_scale_mv
         self.policy = policy if policy is not None else WindowPolicy()
+        self._recent_valid: deque[bool] = deque(maxlen=self.policy.recent_windows)
         self.counters = MemsCounters()
         self._tracker = _SequenceTracker()
         self._cap = capacity_slots
@@ -332,14 +463,19 @@ class MemsUdpReceiver:
         """Validate, count and store one datagram; None when it was discarded."""
         self.counters.datagrams += 1
         try:
-            dgram = decode_datagram(data, self.channels)
+            dgram = decode_datagram(data, self.channels, self.chids)
         except DatagramError as error:
             if error.kind == "truncated":
                 self.counters.truncated += 1
             else:
                 self.counters.corrupted += 1
             LOG.warning("MEMS datagram discarded (%s): %s", error.kind, error)
+            if isinstance(error, ChidMismatchError):
+                self._note_foreign(error.observed)
             return None
+        self._foreign = (None, 0)
+        self.chid_diagnosis = None
+        self.last_accepted_s = time.monotonic()
         seen = self._tracker.see(dgram.sequence, self.counters)
         if seen is None:
             LOG.warning("MEMS stream restarted (sequence %d after %s): buffer cleared",
@@ -359,6 +495,11 @@ class MemsUdpReceiver:
             LOG.warning("%d stale samples (NEW clear) in datagram %d", int(stale.sum()),
                         dgram.sequence)
         self.counters.overflow_samples += int(dgram.overflow.sum())
+        supply = int(dgram.supply.sum())
+        if supply:
+            self.counters.supply_samples += supply
+            LOG.warning("%d samples flagged SUPPLY (ADC supply out of range) in datagram %d",
+                        supply, dgram.sequence)
         n = dgram.counts.shape[1]
         slots = self.slot_of(dgram.timestamp_us) + np.arange(n)
         idx = slots % self._cap
@@ -370,6 +511,50 @@ class MemsUdpReceiver:
         last = int(slots[-1])
         self.latest_slot = last if self.latest_slot is None else max(self.latest_slot, last)
         return dgram
+
+    def _note_foreign(self, observed: tuple[int, ...] | None) -> None:
+        """Count consecutive datagrams with the same foreign CHIDs; diagnose after a few."""
+        pattern, count = self._foreign
+        count = count + 1 if observed is not None and observed == pattern else 1
+        self._foreign = (observed, count)
+        if observed is None or count < self.CHID_DIAGNOSIS_AFTER or self.chid_diagnosis:
+            return
+        if observed == SINGLE_ENDED_CHIDS[:len(observed)]:
+            hint = "is the board wired single-ended?"
+        elif observed == tuple(range(len(observed))):
+            hint = "does the sender number the channels by position, not by ADS1258 CHID?"
+        elif set(observed) <= set(DIFFERENTIAL_CHIDS):
+            hint = "is the board wired differentially?"
+        else:
+            hint = "is the board wired as the map says?"
+        self.chid_diagnosis = (f"every datagram carries CHIDs {describe_chids(observed)}; "
+                               f"expected {describe_chids(self.chids)}: {hint} see --chid-map")
+        LOG.error("MEMS stream: %s", self.chid_diagnosis)
+
+    def silence_error(self, waited_s: float) -> MemsLinkError:
+        """The fault of a wait of ``waited_s`` in which no datagram was accepted."""
+        what = (self.chid_diagnosis if self.chid_diagnosis is not None else
+                f"is the sensor (or the emulator) sending there? counters: "
+                f"{_nonzero(self.counters.as_dict())}")
+        return MemsLinkError(f"no MEMS datagram accepted within {waited_s:g} s on "
+                             f"{self.transport.address}; {what}")
+
+    def check(self, duration_s: float) -> str:
+        """Listen for ``duration_s`` and summarise the stream (a bring-up check).
+
+        Raises:
+            MemsLinkError: no datagram was accepted (the CHID diagnosis when that is why).
+        """
+        before = dict(self.counters.as_dict())
+        deadline = time.monotonic() + duration_s
+        while (remaining := deadline - time.monotonic()) > 0:
+            self.poll(min(remaining, 0.05))
+        seen = {k: v - before[k] for k, v in self.counters.as_dict().items()}
+        accepted = seen["mems_datagrams"] - seen["mems_truncated"] - seen["mems_corrupted"]
+        if accepted <= 0:
+            raise self.silence_error(duration_s)
+        return (f"{accepted} datagrams accepted in {duration_s:g} s on {self.transport.address}"
+                f" (CHIDs {describe_chids(self.chids)}; {_nonzero(seen)})")
 
     def poll(self, timeout_s: float = 0.0) -> int:
         """Handle every datagram waiting (the first may be waited for ``timeout_s``);
@@ -396,17 +581,16 @@ class MemsUdpReceiver:
         """The slot after the newest one received (waits for the stream to start)."""
         self.poll(0.0)
         if self.latest_slot is None and not self.wait_for_slot(-(2**62), timeout_s):
-            raise MemsWindowError(f"no MEMS datagram arrived within {timeout_s} s on "
-                                  f"{self.transport.address}; is the sensor (or the emulator)"
-                                  f" sending there?")
+            raise self.silence_error(timeout_s)
         assert self.latest_slot is not None
         return self.latest_slot + 1
 
     def window(self, start_slot: int, n: int) -> MemsWindow:
-        """The [C, n] window starting at ``start_slot``, repaired by the rule or refused.
+        """The [C, n] window starting at ``start_slot``: complete, repaired by the rule, or
+        invalid (NaN where missing, counted as ``windows_invalid``).
 
         Raises:
-            MemsWindowError: too much is missing (counted as ``windows_invalid``).
+            MemsLinkError: the link rule (module doc) says the link is failing.
         """
         slots = start_slot + np.arange(n)
         idx = slots % self._cap
@@ -415,31 +599,49 @@ class MemsUdpReceiver:
         self.counters.windows += 1
         missing = int((~present).sum())
         if missing == 0:
+            self._recent_valid.append(True)
             return MemsWindow(values, start_slot, 0)
         worst_fraction = float((~present).mean(axis=1).max())
         longest = max(_longest_run(~row) for row in present)
         if (worst_fraction > self.policy.max_missing_fraction
                 or longest > self.policy.max_gap_samples):
             self.counters.windows_invalid += 1
-            raise MemsWindowError(
-                f"MEMS window at slot {start_slot} misses {missing} of {present.size} samples "
-                f"(worst channel {worst_fraction:.0%}, longest gap {longest} samples); the rule "
-                f"repairs at most {self.policy.max_missing_fraction:.0%} per channel and gaps "
-                f"of {self.policy.max_gap_samples}. Counters: {self.counters.as_dict()}")
+            self._recent_valid.append(False)
+            LOG.warning("MEMS window at slot %d invalid: misses %d of %d samples (worst channel "
+                        "%.0f%%, longest gap %d samples; the rule repairs at most %.0f%% per "
+                        "channel and gaps of %d)", start_slot, missing, present.size,
+                        100 * worst_fraction, longest, 100 * self.policy.max_missing_fraction,
+                        self.policy.max_gap_samples)
+            self._check_link()
+            values[~present] = np.nan
+            return MemsWindow(values, start_slot, missing, valid=False)
         positions = np.arange(n)
         for ch in range(self.channels):
             hole = ~present[ch]
             if hole.any():
                 values[ch, hole] = np.interp(positions[hole], positions[~hole],
                                              values[ch, ~hole])
+        self._recent_valid.append(True)
         self.counters.windows_repaired += 1
         self.counters.samples_repaired += missing
         LOG.warning("MEMS window at slot %d repaired: %d samples interpolated (longest gap %d)",
                     start_slot, missing, longest)
         return MemsWindow(values, start_slot, missing)
 
+    def _check_link(self) -> None:
+        invalid = self._recent_valid.count(False)
+        if invalid > self.policy.max_invalid_windows:
+            raise MemsLinkError(
+                f"the MEMS link is failing: {invalid} of the last {len(self._recent_valid)} "
+                f"windows invalid (the rule allows {self.policy.max_invalid_windows} of "
+                f"{self.policy.recent_windows}); counters: {_nonzero(self.counters.as_dict())}")
+
     def close(self) -> None:
         self.transport.close()
+
+
+def _nonzero(counters: dict[str, int]) -> str:
+    return " ".join(f"{k}={v}" for k, v in counters.items() if v) or "none"
 
 
 def _longest_run(mask: NDArray[np.bool_]) -> int:

@@ -4,10 +4,15 @@ Wire format: a command is an optional node number, letters, an optional signed i
 CR (``b"1LA-1200\\r"``); every reply is one line ended by CR LF. Node 1 drives the MCP, node 2
 the PDIP tendon; no node prefix addresses every node on the bus.
 
-After ``ANSW1`` (sent by :meth:`SerialMotionController.open_session`) every command is
-answered: a query (``POS``, ``GRC``, ``TEM``, ``OST``) by an integer, any other command by
-``OK``, and a failed command by one of the error lines of :data:`ERROR_REPLIES`, raised here
-as a named exception.
+Confirmation, as the controllers' manual states it: a query (``POS``, ``GRC``, ``TEM``,
+``OST``) always answers an integer line; a setting command (``EN``, ``DI``, ``LCC``, ``LA``,
+``M``, ...) answers ``OK`` only after ``ANSW2`` ("all commands with confirmation"), and nothing
+at all after ``ANSW0``/``ANSW1`` when it succeeds. :meth:`SerialMotionController.open_session`
+therefore sends ``ANSW2`` to every node (accepting ``OK`` or silence to that command itself,
+since the manual does not say which mode's rule applies to it) and then a ``POS`` query, which
+proves the node is there. A failed command answers one of the manual's error lines
+(:data:`ERROR_REPLIES`), matched by its leading words (firmware versions differ in the suffix
+and the dash: ``Overtemperature - drive disabled``) and raised as a named exception.
 
 Retry rule (:class:`RetryPolicy`): a command whose reply does not arrive within
 ``timeout_s`` or is garbage (not ASCII, not the expected form) is sent again after the input
@@ -54,8 +59,13 @@ class InvalidParameterError(ControllerReplyError):
     """Reply ``Invalid parameter``: the value is out of the controller's range."""
 
 
+class CommandNotAvailableError(ControllerReplyError):
+    """Reply ``Command not available``: the command exists but not in this mode or firmware."""
+
+
 class OvertemperatureError(ControllerReplyError):
-    """Reply ``Overtemperature``: the motor is too hot; it must cool before running again."""
+    """Reply ``Overtemperature - drive disabled``: the motor is too hot and was disabled; it
+    must cool before running again."""
 
 
 class MotionTimeoutError(MotionError):
@@ -69,9 +79,29 @@ class GarbageReplyError(MotionError):
 ERROR_REPLIES: dict[bytes, type[ControllerReplyError]] = {
     b"Unknown command": UnknownCommandError,
     b"Invalid parameter": InvalidParameterError,
+    b"Command not available": CommandNotAvailableError,
     b"Overtemperature": OvertemperatureError,
 }
-"""The controller's error lines and the exception each raises."""
+"""The leading words of the manual's error lines and the exception each raises (a reply that
+starts with them, in any case, is that error: ``Overtemperature - drive disabled`` included)."""
+CONFIRM_ALL = 2
+"""``ANSW2``: every command is confirmed (a setting command by ``OK``)."""
+
+
+def error_reply(body: bytes) -> bytes | None:
+    """The :data:`ERROR_REPLIES` key a reply line starts with, or None.
+
+    Examples:
+        >>> error_reply(b"Overtemperature - drive disabled")
+        b'Overtemperature'
+        >>> error_reply(b"OK") is None
+        True
+    """
+    lowered = body.strip().lower()
+    for words in ERROR_REPLIES:
+        if lowered.startswith(words.lower()):
+            return words
+    return None
 
 
 @dataclass(frozen=True)
@@ -166,8 +196,13 @@ class SerialMotionController:
         return self._ports[self.nodes[0] if node is None else node]
 
     # ---- one command -----------------------------------------------------------------------
-    def command(self, node: int | None, name: str, value: int | None = None) -> bytes:
+    def command(self, node: int | None, name: str, value: int | None = None, *,
+                silence_ok: bool = False) -> bytes:
         """Send a command and return its reply line without CR LF (retry rule: module doc).
+
+        Args:
+            silence_ok: no reply within the timeout is a success (returns ``b""``, no retry):
+                for ``ANSW`` itself, whose own confirmation the manual leaves open.
 
         Raises:
             ControllerReplyError: a named subclass for each error line.
@@ -189,6 +224,8 @@ class SerialMotionController:
             except PortLostError:
                 self.counters.port_lost += 1
                 raise
+            if not line and silence_ok:
+                return b""
             if not line.endswith(b"\r\n"):
                 self.counters.timeouts += 1
                 last = "timeout"
@@ -196,11 +233,12 @@ class SerialMotionController:
                             self.retry.timeout_s, attempt + 1, self.retry.max_attempts, line)
                 continue
             body = line[:-2]
-            if body in ERROR_REPLIES:
-                text = body.decode("ascii")
-                self.counters.error_replies[text] = self.counters.error_replies.get(text, 0) + 1
+            words = error_reply(body)
+            if words is not None:
+                key, text = words.decode("ascii"), body.decode("ascii", errors="replace")
+                self.counters.error_replies[key] = self.counters.error_replies.get(key, 0) + 1
                 LOG.error("controller answered %s with %r", what, text)
-                raise ERROR_REPLIES[body](f"controller answered {what} with {text!r}")
+                raise ERROR_REPLIES[words](f"controller answered {what} with {text!r}")
             if self._well_formed(name, body):
                 return body
             self.counters.garbage += 1
@@ -208,9 +246,11 @@ class SerialMotionController:
             LOG.warning("garbage reply %r to %s (attempt %d/%d)", body, what, attempt + 1,
                         self.retry.max_attempts)
         if last == "timeout":
+            hint = ("check the cable, power and baud rate" if name in QUERIES else
+                    "a setting command answers OK only after ANSW2: was the controller "
+                    "power-cycled? Otherwise check the cable, power and baud rate")
             raise MotionTimeoutError(f"no reply to {what} within {self.retry.timeout_s} s, "
-                                     f"{self.retry.max_attempts} attempts; check the cable, "
-                                     f"power and baud rate")
+                                     f"{self.retry.max_attempts} attempts; {hint}")
         raise GarbageReplyError(f"garbage replies to {what}, {self.retry.max_attempts} attempts;"
                                 f" check the baud rate (8N1) and that nothing else uses the port")
 
@@ -228,9 +268,11 @@ class SerialMotionController:
 
     # ---- the command set -------------------------------------------------------------------
     def open_session(self) -> None:
-        """``ANSW1`` on every node: from now on every command is answered."""
+        """``ANSW2`` on every node (from now on every command is confirmed), then ``POS``
+        (always answered), so a node that is not there fails here with a timeout."""
         for node in self.nodes:
-            self.command(node, "ANSW", 1)
+            self.command(node, "ANSW", CONFIRM_ALL, silence_ok=True)
+            self.position(node)
 
     def enable(self, node: int) -> None:
         self.command(node, "EN")

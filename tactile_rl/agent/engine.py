@@ -248,6 +248,8 @@ class EpisodeRunner:
         record, stack, state, action = self._record, self._stack, self._state, self._action
         self._action = None
         self._t += 1
+        if not observation.valid:
+            return self._observe_lost(observation)
         cluster = -1 if self.abstractor is None else int(self.abstractor(observation.sensor))
         reward = observation.external_reward
         goal = reward > 0.0
@@ -265,6 +267,27 @@ class EpisodeRunner:
         record.clusters.append(cluster)
         record.external_reward += reward
         record.goals += int(goal)
+        self._unwind(record, stack, self._state)
+        return not stack
+
+    # ---- a step whose sensor reading was lost (Observation.valid False; issue 15) -------
+    def _observe_lost(self, observation: Observation) -> bool:
+        """A lost step: it counts for the calls' durations and tau_z and moves the state, but
+        gives no cluster (no inSkill event), no primitive sample (the model does not learn
+        its (s, a, s')) and nothing for the abstractor's update. Its frame's last (s, a) is
+        then unknown, so a tau_z ending right after it penalises no sample."""
+        record, stack = self._record, self._stack
+        stack[-1].last_sample = -1
+        reward = observation.external_reward
+        for f in stack:
+            f.steps += 1
+            f.external_reward += reward
+            f.goal |= reward > 0.0
+        self._state = observation.state
+        record.visited.append(self._state)
+        record.clusters.append(-1)
+        record.external_reward += reward
+        record.goals += int(reward > 0.0)
         self._unwind(record, stack, self._state)
         return not stack
 

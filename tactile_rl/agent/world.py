@@ -23,12 +23,17 @@ class Observation:
         truth: what the abstractor's ``update`` learns from (the chain walk's true state;
             the sensor itself elsewhere).
         external_reward: the task's reward for this step (0 in curious mode).
+        valid: False when the step's sensor reading was lost (the real finger's MEMS window
+            had too much missing data): the step happened and ``state`` is real, but
+            ``sensor`` and ``truth`` must not be used (no cluster, no abstractor update, no
+            primitive sample in the model).
     """
 
     state: int
     sensor: Tensor
     truth: Tensor
     external_reward: float = 0.0
+    valid: bool = True
 
 
 class World(Protocol):
