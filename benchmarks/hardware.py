@@ -13,7 +13,10 @@ By default the emulator is its own ``tactile-rl emulate`` process, as a user run
 ``--in-process`` makes it a thread of the benchmark's process (then it competes with the env
 for the GIL, which this measures too).
 
-Run: ``python benchmarks/hardware.py [steps] [--world] [--in-process]``.
+``--faults SPEC`` gives the emulator a fault spec (e.g. ``drop=0.05,duplicate=0.01,reorder=0.01``,
+the lossy link of issue 15); the benchmark then also reports the lost windows.
+
+Run: ``python benchmarks/hardware.py [steps] [--world] [--in-process] [--faults SPEC]``.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from envs.finger_world import FingerWorldConfig
 from envs.hardware.calibration import EncoderCalibration
 from envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from envs.hardware.faults import FaultSpec
 from envs.hardware.mems_udp import SAMPLE_RATE_HZ, MemsUdpReceiver
 from envs.hardware.motion import SerialMotionController
 from envs.hardware.transport import SerialTransport, UdpTransport
@@ -45,7 +49,8 @@ SURFACE = "coarse_textile"
 
 
 @contextlib.contextmanager
-def emulator_link(udp_address: tuple[str, int], in_process: bool) -> Iterator[str]:
+def emulator_link(udp_address: tuple[str, int], in_process: bool,
+                  faults: str = "") -> Iterator[str]:
     """The emulator at 1x sending to ``udp_address``; yields its serial path.
 
     By default it is a separate ``tactile-rl emulate`` process, as a user runs it (and as the
@@ -54,7 +59,8 @@ def emulator_link(udp_address: tuple[str, int], in_process: bool) -> Iterator[st
     """
     if in_process:
         emulator = FingerEmulator(EmulatorConfig(finger=FingerConfig(surface=SURFACE),
-                                                 speed=1.0, udp_target=udp_address)).start()
+                                                 speed=1.0, udp_target=udp_address,
+                                                 faults=FaultSpec.parse(faults))).start()
         try:
             yield emulator.serial_path
         finally:
@@ -64,7 +70,8 @@ def emulator_link(udp_address: tuple[str, int], in_process: bool) -> Iterator[st
         link = Path(folder) / "finger"
         process = subprocess.Popen(
             [sys.executable, "-m", "trainers.cli", "emulate", "--surface", SURFACE,
-             "--serial-link", str(link), "--udp", f"{udp_address[0]}:{udp_address[1]}"],
+             "--serial-link", str(link), "--udp", f"{udp_address[0]}:{udp_address[1]}",
+             "--faults", faults],
             stdout=subprocess.DEVNULL, env={**os.environ, "OMP_NUM_THREADS": "1"})
         try:
             deadline = time.monotonic() + 120
@@ -78,10 +85,11 @@ def emulator_link(udp_address: tuple[str, int], in_process: bool) -> Iterator[st
             process.wait(timeout=30)
 
 
-def main(steps: int = 30, world: bool = False, in_process: bool = False) -> None:
+def main(steps: int = 30, world: bool = False, in_process: bool = False,
+         faults: str = "") -> None:
     torch.set_num_threads(1)  # as explore runs the finger (DESIGN 4): threads only contend
     udp = UdpTransport("127.0.0.1", 0)
-    with emulator_link(udp.address, in_process) as serial_path:
+    with emulator_link(udp.address, in_process, faults) as serial_path:
         measure(udp, serial_path, steps, world, in_process)
 
 
@@ -125,7 +133,9 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
           f"{1e3 * (statistics.median(times) - nominal_s):+.1f} ms median; "
           f"time not waiting for samples: median {statistics.median(busy_ms):.1f} ms, "
           f"max {max(busy_ms):.1f} ms (target: overhead <= 5 ms)")
-    print("metrics:", env.hardware_metrics)
+    metrics = env.hardware_metrics
+    print(f"lost windows: {metrics['mems_windows_invalid']} of {metrics['mems_windows']}; "
+          f"metrics:", {k: v for k, v in metrics.items() if v})
 
 
 if __name__ == "__main__":
@@ -136,5 +146,7 @@ if __name__ == "__main__":
     parser.add_argument("--in-process", action="store_true",
                         help="run the emulator as a thread of this process (it then competes "
                              "with the env for the GIL)")
+    parser.add_argument("--faults", default="", metavar="SPEC",
+                        help="the emulator's fault spec, e.g. drop=0.05,duplicate=0.01")
     options = parser.parse_args()
-    main(options.steps, options.world, options.in_process)
+    main(options.steps, options.world, options.in_process, options.faults)

@@ -35,6 +35,7 @@ from envs.finger.simulation import PRIMITIVES
 from envs.finger_world import FingerWorldConfig
 from envs.hardware.calibration import EncoderCalibration
 from envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from envs.hardware.mems_udp import parse_chid_map
 from envs.hardware.motion import RetryPolicy
 from envs.hardware.transport import (
     DEFAULT_BAUDRATE,
@@ -42,7 +43,6 @@ from envs.hardware.transport import (
     DEFAULT_UDP_PORT,
     parse_host_port,
 )
-from envs.hardware.mems_udp import parse_chid_map
 from tactile_rl.agent.world import Observation
 
 LOG = logging.getLogger(__name__)

@@ -188,7 +188,7 @@ def test_lost_windows_are_marked_and_a_failing_link_stops_cleanly(rig):
     env = r.env
     td = env.reset()
     valid = [bool(td["window_valid"])]
-    with pytest.raises(MemsLinkError, match="4 of the last [4-6] windows invalid"):
+    with pytest.raises(MemsLinkError, match=r"4 of the last [4-6] windows invalid"):
         for k in range(10):
             td = env.step(td.set("action", torch.tensor(k % 8)))["next"]
             valid.append(bool(td["window_valid"]))
@@ -204,7 +204,7 @@ def test_both_links_down_is_named_as_both(rig):
     r = rig(timeout_s=0.1, attempts=1)
     td = r.env.reset()
     r.emulator.stop()  # the emulator (or the finger's supply) goes away
-    with pytest.raises(LinksDownError, match="both links failed.*(MEMS|controllers).*then"):
+    with pytest.raises(LinksDownError, match=r"both links failed.*(MEMS|controllers).*then"):
         r.env.step(td.set("action", torch.tensor(0)))
     assert r.env.disable_failures  # DI could not be confirmed, and the env says so
 

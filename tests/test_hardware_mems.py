@@ -141,7 +141,7 @@ def test_a_stream_numbered_by_position_is_diagnosed_in_one_line(caplog):
     assert rx.chid_diagnosis == ("every datagram carries CHIDs 0x00..0x0F; expected "
                                  "0x08..0x17: does the sender number the channels by position, "
                                  "not by ADS1258 CHID? see --chid-map")
-    with pytest.raises(MemsLinkError, match="expected 0x08..0x17.*see --chid-map"):
+    with pytest.raises(MemsLinkError, match=r"expected 0x08\.\.0x17.*see --chid-map"):
         rx.next_slot(0.01)
     assert sum("see --chid-map" in r.message for r in caplog.records) == 1
     positional = receiver(chids=parse_chid_map("0..15"))  # the map that stream needs
@@ -237,7 +237,7 @@ def test_the_link_rule_stops_on_more_invalid_windows_than_allowed():
     outcomes = [rx.window(0, 10).valid, rx.window(100, 10).valid, rx.window(0, 10).valid,
                 rx.window(200, 10).valid]
     assert outcomes == [True, False, True, False]  # 2 of the last 4: still allowed
-    with pytest.raises(MemsLinkError, match="3 of the last 4 windows invalid.*allows 2 of 4"):
+    with pytest.raises(MemsLinkError, match=r"3 of the last 4 windows invalid.*allows 2 of 4"):
         rx.window(300, 10)
 
 

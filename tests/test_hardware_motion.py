@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+from typing import ClassVar
 
 import pytest
 
@@ -103,8 +104,8 @@ class ManualPeer:
     one of the manual's lines. Power-on mode ``ANSW1``; ``answer_own_answ``: whether the ANSW
     command is confirmed by the mode it sets (the manual does not say)."""
 
-    QUERIES = {"POS": 98956, "GRC": 12, "TEM": 38, "OST": 1}
-    SETTINGS = {"EN", "DI", "LCC", "LPC", "LA", "M", "V", "ANSW"}
+    QUERIES: ClassVar[dict[str, int]] = {"POS": 98956, "GRC": 12, "TEM": 38, "OST": 1}
+    SETTINGS: ClassVar[set[str]] = {"EN", "DI", "LCC", "LPC", "LA", "M", "V", "ANSW"}
 
     def __init__(self, answer_own_answ: bool = True, error: bytes | None = None) -> None:
         self.mode = {1: 1, 2: 1}

@@ -280,9 +280,8 @@ class FingerEmulator:
             if value not in (0, 1, CONFIRM_ALL):
                 return INVALID
             self.answer_mode = value
-        elif name in ("LCC", "LPC", "V") and not 0 <= value <= 100000:
-            return INVALID
-        elif name == "LA" and not -(2**31) <= value < 2**31:
+        elif ((name in ("LCC", "LPC", "V") and not 0 <= value <= 100000)
+              or (name == "LA" and not -(2**31) <= value < 2**31)):
             return INVALID
         elif name == "M" and not all(self.motors[node].enabled for node in nodes):
             return NOT_AVAILABLE

@@ -259,7 +259,10 @@ class FingerHardwareEnv(EnvBase):
         try:
             start = self.receiver.next_slot(c.window_timeout_s)
         except MemsLinkError as silent:
-            raise self._links_down(silent) from silent
+            fault = self._links_down(silent)
+            if fault is silent:
+                raise
+            raise fault from silent
         commanded_s = time.monotonic()
         for node, limits in ((MCP_NODE, c.mcp_current_ma), (PDIP_NODE, c.pdip_current_ma)):
             self._set_limits(node, limits)

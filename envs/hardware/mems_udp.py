@@ -170,7 +170,8 @@ def parse_chid_map(text: str, channels: int = N_CHANNELS) -> tuple[int, ...]:
         raise ValueError(f"--chid-map {text!r} gives {len(chids)} channels; the stream has "
                          f"{channels}")
     if any(not 0 <= c <= CHID_MAX for c in chids) or len(set(chids)) != len(chids):
-        raise ValueError(f"--chid-map {text!r}: CHIDs must be distinct and in 0x00..0x{CHID_MAX:02X}")
+        raise ValueError(f"--chid-map {text!r}: CHIDs must be distinct and in "
+                         f"0x00..0x{CHID_MAX:02X}")
     return chids
 
 
