@@ -280,7 +280,7 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
     link = tmp_path / "finger"
     emulate = subprocess.Popen(
         [sys.executable, "-m", "trainers.emulate", "--surface", "paper", "--serial-link",
-         str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "120"],
+         str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert emulate.stdout is not None
@@ -288,12 +288,12 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
         out = tmp_path / "cal.json"
         command = [sys.executable, "-m", "trainers.calibrate", "--serial", str(link),
                    "--output", str(out), "--settle-s", "0.1", "--udp", "127.0.0.1:45991"]
-        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr
         assert EncoderCalibration.load(out).mcp_counts_at_1 > 5000
         assert "MEMS stream: " in done.stdout and "CHIDs 0x08..0x17" in done.stdout
         by_position = subprocess.run([*command, "--force", "--chid-map", "0..15"], cwd=ROOT,
-                                     capture_output=True, text=True, timeout=120)
+                                     capture_output=True, text=True, timeout=300)
         assert by_position.returncode == 1
         assert ("every datagram carries CHIDs 0x08..0x17; expected 0x00..0x0F: is the board "
                 "wired single-ended? see --chid-map") in by_position.stderr

@@ -294,6 +294,7 @@ def test_the_process_exits_non_zero_with_the_message_and_no_traceback(bench: Ben
      "simulated-finger fields"),
     (["--env", "finger-sim", "--serial", "/dev/ttyUSB0"], "--serial: real-finger options"),
     (["--env", "finger-hw", "--serial", "x", "--reply-timeout-s", "0"], "timeout_s must be"),
+    (["--env", "finger-hw", "--serial", "x", "--chid-map", "0..7"], "--chid-map '0..7' gives 8"),
 ])
 def test_bad_finger_hw_options_are_named(capsys, argv: list[str], words: str):
     assert tactile_rl.main(["explore", *argv]) == 2

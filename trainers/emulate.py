@@ -1,8 +1,8 @@
 """``tactile-rl emulate``: serve the simulated finger over the real finger's wire protocols.
 
 It prints the pseudo-terminal's path (and makes ``--serial-link`` point to it), streams the
-MEMS datagrams to ``--udp HOST:PORT`` and runs until Ctrl-C (or ``--duration-s``); at the end
-it prints the faults it injected.
+MEMS datagrams to ``--udp HOST:PORT`` and runs until Ctrl-C, SIGTERM (or ``--duration-s``); at
+the end it prints the faults it injected.
 
 Examples:
     tactile-rl emulate --surface grating320 --serial-link /tmp/finger --udp 127.0.0.1:5005 \\
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 
 from envs.finger.simulation import FingerConfig
@@ -51,6 +52,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after this many wall seconds (default: until Ctrl-C)")
 
 
+def _stop_on_sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     target = parse_host_port(args.udp)
     faults = FaultSpec.parse(args.faults)
@@ -63,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     link = f" (link {args.serial_link})" if args.serial_link else ""
     print(f"emulated finger on {emulator.serial_path}{link}, MEMS to {target[0]}:{target[1]} "
           f"(CHIDs {describe_chids(chids)}), {args.speed}x real time", flush=True)
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)  # `kill` ends it as Ctrl-C does
     try:
         emulator.serve(args.duration_s)
     except KeyboardInterrupt:

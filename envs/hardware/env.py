@@ -34,13 +34,13 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import Any, NoReturn
+from typing import Any, NoReturn, cast
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Categorical
+from torchrl.data import Categorical, Composite
 from torchrl.envs import EnvBase
 
 from envs.finger.env import set_finger_specs
@@ -197,7 +197,7 @@ class FingerHardwareEnv(EnvBase):
 
     def _make_spec(self) -> None:
         set_finger_specs(self, self.config.n_bins**2, self.config.window_samples)
-        spec = self.observation_spec.clone()
+        spec = cast(Composite, self.full_observation_spec).clone()
         spec["window_valid"] = Categorical(2, shape=(1,), dtype=torch.bool, device=self.device)
         self.observation_spec = spec
 

@@ -246,7 +246,7 @@ class SerialMotionController:
             LOG.warning("garbage reply %r to %s (attempt %d/%d)", body, what, attempt + 1,
                         self.retry.max_attempts)
         if last == "timeout":
-            hint = ("check the cable, power and baud rate" if name in QUERIES else
+            hint = ("check the cable, power and baud rate" if name in (*QUERIES, "ANSW") else
                     "a setting command answers OK only after ANSW2: was the controller "
                     "power-cycled? Otherwise check the cable, power and baud rate")
             raise MotionTimeoutError(f"no reply to {what} within {self.retry.timeout_s} s, "
