@@ -112,7 +112,9 @@ class CalibrationError(RuntimeError):
             motors = ("Both motors were sent DI." if enabled else
                       "No motor had been enabled (DI was sent anyway).")
         else:
-            motors = ("DI could NOT be confirmed (" + "; ".join(disable_failures) + ")"
+            nodes = ", ".join(failure.partition(":")[0] for failure in disable_failures)
+            first = disable_failures[0].partition(": ")[2]
+            motors = (f"DI could NOT be confirmed on {nodes} ({first})"
                       + (": the motors may still be powered; switch off their supply."
                          if enabled else "; no motor had been enabled."))
         super().__init__(f"calibration stopped while {stage}: {type(error).__name__}: {error}. "

@@ -191,6 +191,8 @@ class SerialMotionController:
         for port in self._ports.values():
             port.timeout_s = self.retry.timeout_s
         self.counters = MotionCounters()
+        self.confirmed: set[int] = set()
+        """The nodes :meth:`open_session` put in ``ANSW2`` mode (and that answered POS)."""
 
     def _port(self, node: int | None) -> SerialTransport:
         return self._ports[self.nodes[0] if node is None else node]
@@ -246,9 +248,10 @@ class SerialMotionController:
             LOG.warning("garbage reply %r to %s (attempt %d/%d)", body, what, attempt + 1,
                         self.retry.max_attempts)
         if last == "timeout":
-            hint = ("check the cable, power and baud rate" if name in (*QUERIES, "ANSW") else
-                    "a setting command answers OK only after ANSW2: was the controller "
-                    "power-cycled? Otherwise check the cable, power and baud rate")
+            hint = ("a setting command answers OK only after ANSW2: was the controller "
+                    "power-cycled? Otherwise check the cable, power and baud rate"
+                    if name not in (*QUERIES, "ANSW") and node in self.confirmed
+                    else "check the cable, power and baud rate")
             raise MotionTimeoutError(f"no reply to {what} within {self.retry.timeout_s} s, "
                                      f"{self.retry.max_attempts} attempts; {hint}")
         raise GarbageReplyError(f"garbage replies to {what}, {self.retry.max_attempts} attempts;"
@@ -273,6 +276,7 @@ class SerialMotionController:
         for node in self.nodes:
             self.command(node, "ANSW", CONFIRM_ALL, silence_ok=True)
             self.position(node)
+            self.confirmed.add(node)
 
     def enable(self, node: int) -> None:
         self.command(node, "EN")
