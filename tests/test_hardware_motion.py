@@ -168,13 +168,19 @@ def test_session_against_the_manuals_confirmation_rule(answer_own_answ: bool):
     assert ctl.counters.timeouts == 0 and ctl.counters.retries == 0
 
 
-def test_a_setting_command_before_answ2_is_silent_and_the_error_says_so():
+def test_a_setting_command_outside_answ2_is_silent_and_the_error_says_so():
     peer = ManualPeer()  # power-on ANSW1: a successful EN answers nothing
     ctl = SerialMotionController(peer, retry=RetryPolicy(timeout_s=0.01))  # type: ignore[arg-type]
-    with pytest.raises(MotionTimeoutError, match="OK only after ANSW2"):
-        ctl.enable(1)
+    with pytest.raises(MotionTimeoutError, match="check the cable, power and baud rate"):
+        ctl.enable(1)  # no session yet: nothing says the node is even there
     assert peer.transcript == [(b"1EN\r", b"")] * 3
     assert ctl.position(2) == 98956  # queries answer in every mode
+    ctl.open_session()
+    ctl.enable(1)
+    peer.mode[1] = 1  # the controller restarts into its power-on mode mid-run
+    with pytest.raises(MotionTimeoutError, match="OK only after ANSW2: was the controller "
+                                                 "power-cycled"):
+        ctl.enable(1)
 
 
 @pytest.mark.parametrize(("line", "error", "counter"), [
