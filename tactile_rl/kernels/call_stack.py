@@ -232,7 +232,8 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried
     """Record every agent's primitive step ``t``, then end the frames whose condition holds.
 
     A step whose sensor window was lost (``valid`` False) still takes its time on every
-    frame and moves the state, but produces no cluster and no sample of its own.
+    frame and moves the state, but produces no cluster and no sample of its own; the top
+    frame's last (s, a) is then unknown, so a tau_z ending right after it penalises nothing.
     """
     k = rules[R_K]
     B = depth.shape[0]
@@ -250,6 +251,8 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried
             last[b, top] = _add_sample(b, s, a, s2, 1.0, hit, r, reached, module[b, top], rules,
                                        sample_s, sample_a, sample_s2, sample_d, sample_r,
                                        sample_z, count)
+        else:  # the top frame's last (s, a) has no sample: a tau_z ending penalises none
+            last[b, top] = -1
         drawn = False
         for f in range(depth[b]):
             steps[b, f] += 1
