@@ -14,6 +14,7 @@ import torch
 from tactile_rl.agent import AgentConfig
 from trainers.checkpoint import CheckpointError, load_checkpoint, records, save_checkpoint
 from trainers.explore import RunConfig, explore
+from trainers.run import RunFolderError
 
 
 def flat_tensors(tree, prefix=""):
@@ -55,7 +56,8 @@ def test_an_existing_run_is_not_overwritten_and_a_foreign_config_not_resumed(tmp
     explore(RunConfig(episodes=2), tmp_path)
     with pytest.raises(FileExistsError, match="--resume"):
         explore(RunConfig(episodes=2), tmp_path)
-    with pytest.raises(CheckpointError, match="another configuration"):
+    with pytest.raises(RunFolderError, match=r"another configuration: seed \(--seed\) is 0 in "
+                                             r"the run, 9 now"):
         explore(RunConfig(episodes=4, seed=9), tmp_path, resume=True)
 
 

@@ -7,10 +7,11 @@ emulator (``--env finger-hw --serial PATH --udp HOST:PORT``: the same agent, abs
 observation processing over the hardware env; :mod:`trainers.hardware_run` adds the hardware
 counters, the run log and the clean stop on a fault).
 
-A run directory (default ``checkpoints/runs/<env>-k<k>-seed<seed>``) holds ``config.json``,
-``metrics.csv`` (one row per episode), ``checkpoint-<episode>.pt`` every
-``--checkpoint-every`` episodes and ``last.pt``. ``--resume`` continues from ``last.pt``
-bit-exactly: the agent, its generator, the abstractor, the model and the world's generator are
+A run folder (default ``./runs/<env>-k<k>-seed<seed>``; its layout, lock, checkpoint
+retention and resume checks: :mod:`trainers.run`) holds ``config.json``, ``metrics.csv`` (one
+row per episode), the newest ``checkpoint-<episode>.pt`` (every ``--checkpoint-every``
+episodes, ``--keep-checkpoints`` of them) and ``last.pt``. ``--resume`` continues from
+``last.pt`` bit-exactly: the agent, its generator, the abstractor, the model and the world's generator are
 all in the checkpoint (on the finger also the physics, the sensor stream and the filter
 state), and metrics rows written after it are dropped before continuing. On the real finger
 the physical world cannot be restored: resume is exact for the learner (agent, abstractor,
@@ -22,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import dataclasses
 import json
 import sys
@@ -41,24 +41,44 @@ from envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
 from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
 from tactile_rl.config import ModelConfig
-from trainers.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from trainers.checkpoint import load_checkpoint
 from trainers.config_cli import add_config_arguments, overrides_from_args
 from trainers.hardware_run import (
     EXIT_FAULT,
-    EXIT_INTERRUPTED,
     SETUP_FAULTS,
     HardwareMonitor,
     HardwareStopError,
     calibration_for,
     counter_columns,
-    resume_command,
     run_log,
+)
+from trainers.run import (
+    ABSTRACTOR_SEED_OFFSET,
+    AGENT_SEED_OFFSET,
+    CONFIG_FILE,
+    DEFAULT_KEEP,
+    EXIT_INTERRUPTED,
+    EXPLORATION,
+    RUNS_ROOT,
+    MetricsLog,
+    RunFolder,
+    RunInterrupted,
+    add_run_arguments,
+    check_budget,
+    check_keep,
+    check_same_config,
+    metrics_up_to,
+    open_run,
+    read_metrics,
+    require_kind,
+    resume_command,
+    save_run_checkpoint,
+    write_config,
 )
 from trainers.stabilisation import stabilisation
 
 ENVS = ("chain-walk", "finger-sim", "finger-hw")
 FINGER_ENVS = ("finger-sim", "finger-hw")
-RUNS_ROOT = Path("checkpoints/runs")
 ENV_ABSTRACTORS: dict[str, tuple[str, ...]] = {
     "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder"),
     "finger-hw": ("kmeans", "autoencoder")}
@@ -150,9 +170,9 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
             world = FingerWorld(config.finger, seed=config.seed)
         abstractor = make_abstractor(config.abstractor_kind, config.agent.k,
                                      num_features=world.num_features,
-                                     seed=config.seed + 2_000_003)
+                                     seed=config.seed + ABSTRACTOR_SEED_OFFSET)
     agent = CuriousAgent(world.n_states, world.n_primitives, config.agent, abstractor,
-                         seed=config.seed + 1_000_003)
+                         seed=config.seed + AGENT_SEED_OFFSET)
     return agent, world
 
 
@@ -228,38 +248,58 @@ def inskill_classes(agent: CuriousAgent, world: World) -> list[str] | None:
     return nearest_movements(agent.abstractor.centres(), observer.references)[0]
 
 
-def read_metrics(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with path.open(newline="") as handle:
-        return list(csv.DictReader(handle))
+def _setup_line(config: RunConfig) -> str | None:
+    """What the start-up of a run does before its first episode, if it takes a while."""
+    if config.env not in FINGER_ENVS:
+        return None
+    connect = "connecting to the finger, then " if config.env == "finger-hw" else ""
+    return (f"setting up: {connect}recording the calibration on {config.finger.surface} "
+            f"({config.finger.calibration_repetitions} scripted repetitions of free, tap and "
+            f"slide) to choose the channels and the references ...")
 
 
-def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
-            quiet: bool = True) -> CuriousAgent:
-    """Run (or continue) curious exploration; returns the trained agent.
+def explore(config: RunConfig, run_dir: Path, *, resume: bool = False, quiet: bool = True,
+            keep: int = DEFAULT_KEEP) -> CuriousAgent:
+    """Run (or continue) curious exploration in the run folder ``run_dir`` (locked for the
+    run, see :mod:`trainers.run`); returns the trained agent.
+
+    Args:
+        config: the run (on resume: the saved one, ``episodes`` and ``hardware`` aside).
+        run_dir: the run folder; a new run needs one that holds no run.
+        resume: continue from ``last.pt``.
+        quiet: no progress bar and no set-up line.
+        keep: periodic checkpoints kept besides ``last.pt``.
 
     Raises:
         HardwareStopError: on the real finger, an unrecoverable fault or Ctrl-C stopped the
             run cleanly (motors disabled, ``last.pt`` at the last completed episode).
+        RunInterrupted: Ctrl-C elsewhere (``last.pt`` at the last checkpoint).
+        RunFolderError: the folder cannot be used as asked (in use, holds another run, ...).
     """
-    run_dir.mkdir(parents=True, exist_ok=True)
-    metrics_path = run_dir / "metrics.csv"
-    last = run_dir / "last.pt"
-    checkpoint: dict[str, Any] | None = None
-    if resume:
-        checkpoint = load_checkpoint(last)
-        saved = RunConfig.from_dict(checkpoint["config"])
-        if dataclasses.replace(saved, episodes=config.episodes,
-                               hardware=config.hardware) != config:
-            raise CheckpointError(f"{last} was made with another configuration; resume with "
-                                  f"the saved one (see {run_dir / 'config.json'})")
-    elif last.exists():
-        raise FileExistsError(f"{run_dir} already holds a run: pass --resume to continue it, "
-                              f"or choose another --run-dir")
+    check_keep(keep)
+    with open_run(run_dir, resume=resume) as folder:
+        checkpoint: dict[str, Any] | None = None
+        if resume:
+            checkpoint = load_checkpoint(folder.last)
+            require_kind(checkpoint, folder.last, (EXPLORATION,), "explore --resume")
+            saved = RunConfig.from_dict(checkpoint["config"]).to_dict()
+            wanted = config.to_dict()
+            for free in ("episodes", "hardware"):  # a resume may change these
+                saved.pop(free), wanted.pop(free)
+            check_same_config(folder, saved, wanted)
+            check_budget(folder, int(checkpoint["episode"]), config.episodes)
+        return _explore(config, folder, checkpoint, quiet, keep)
+
+
+def _explore(config: RunConfig, folder: RunFolder, checkpoint: dict[str, Any] | None,
+             quiet: bool, keep: int) -> CuriousAgent:
+    run_dir = folder.path
     with contextlib.ExitStack() as stack:
         if config.env == "finger-hw":
             stack.enter_context(run_log(run_dir))  # from the calibration on
+        setup = None if quiet else _setup_line(config)
+        if setup:
+            print(setup, flush=True)
         agent, world = build(config, run_dir)
         monitor = None
         if isinstance(world, HardwareFingerWorld):
@@ -267,28 +307,26 @@ def explore(config: RunConfig, run_dir: Path, *, resume: bool = False,
             monitor = HardwareMonitor(world, run_dir, checkpointed)
             stack.callback(monitor.close)  # DI and release however the run ends, logged
         rows: list[dict[str, str]] = []
+        fields = metric_fields(agent, config.env)
         if checkpoint is not None:
+            rows = metrics_up_to(folder, int(checkpoint["episode"]), fields)
             agent.load_state_dict(checkpoint["agent"])
             world.load_state_dict(checkpoint["world"])
-            rows = read_metrics(metrics_path)[: int(agent.episode)]
-        (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
-        _run_episodes(config, agent, world, run_dir, rows, monitor, quiet)
+        write_config(folder, config.to_dict())
+        with MetricsLog(folder, fields, rows) as log:
+            _run_episodes(config, agent, world, folder, log, rows, monitor, quiet, keep,
+                          None if checkpoint is None else int(checkpoint["episode"]))
     return agent
 
 
-def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, run_dir: Path,
-                  rows: list[dict[str, str]], monitor: HardwareMonitor | None,
-                  quiet: bool) -> None:
+def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, folder: RunFolder,
+                  log: MetricsLog, rows: list[dict[str, str]], monitor: HardwareMonitor | None,
+                  quiet: bool, keep: int, checkpointed: int | None) -> None:
     """The episode loop: a metrics row per episode, checkpoints every ``checkpoint_every``
     (and ``last.pt`` after every episode on the real finger)."""
-    last = run_dir / "last.pt"
     furthest = max((int(r["furthest_so_far"]) for r in rows), default=-1)
-    with (run_dir / "metrics.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=metric_fields(agent, config.env))
-        writer.writeheader()
-        writer.writerows(rows)
-        handle.flush()
-        remaining = range(int(agent.episode), config.episodes)
+    remaining = range(int(agent.episode), config.episodes)
+    try:
         for _ in tqdm(remaining, disable=quiet, desc=config.default_name(), unit="episode"):
             guard = (monitor.episode(int(agent.episode) + 1) if monitor is not None
                      else contextlib.nullcontext())
@@ -299,19 +337,19 @@ def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, run_dir:
                               inskill_classes(agent, world))
             if monitor is not None:
                 row.update(monitor.last_counters)
-            writer.writerow(row)
-            handle.flush()
+            log.append(row)
             episode = int(agent.episode)
             periodic = episode % config.checkpoint_every == 0 or episode == config.episodes
             if periodic or monitor is not None:
                 payload = {"config": config.to_dict(), "agent": agent.state_dict(),
                            "world": world.state_dict(), "episode": episode,
                            "abstractor": getattr(agent.abstractor, "kind", None)}
-                if periodic:
-                    save_checkpoint(run_dir / f"checkpoint-{episode}.pt", payload)
-                save_checkpoint(last, payload)
+                save_run_checkpoint(folder, payload, episode, periodic=periodic, keep=keep)
+                checkpointed = episode
                 if monitor is not None:
                     monitor.checkpointed(episode)
+    except KeyboardInterrupt:
+        raise RunInterrupted(int(agent.episode) + 1, folder.path, checkpointed) from None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -319,7 +357,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--inskills", type=int, default=None,
                         help="k, the number of inSkills (default: 4 chain walk, 5 finger)")
     parser.add_argument("--episodes", type=int, default=None,
-                        help="episodes to run (default: 200 chain walk, 100 finger)")
+                        help="episodes to run (default: 200 chain walk, 100 finger; "
+                             "with --resume: the run's own)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--checkpoint-every", type=int, default=None,
                         help="default: 50 chain walk, 25 finger")
@@ -330,10 +369,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"a tiny budget for tests: {QUICK_EPISODES} episodes (and a "
                              f"{QUICK_CALIBRATION_REPETITIONS}-repetition calibration on the "
                              f"finger) unless given")
-    parser.add_argument("--run-dir", type=Path, default=None,
-                        help="default: checkpoints/runs/<env>[-<surface>]-k<k>-seed<seed>")
-    parser.add_argument("--resume", action="store_true", help="continue from last.pt")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_run_arguments(parser, "<env>[-<surface>]-k<k>-seed<seed>")
     parser.add_argument("--literal", action="store_true",
                         help="the literal reading of the paper (DESIGN 2.0) instead of the "
                              "pinned choices")
@@ -353,6 +389,10 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     model_overrides = overrides_from_args(args, ModelConfig)
     model = ModelConfig.finger(**model_overrides) if finger_env else ModelConfig(**model_overrides)
     k = args.inskills if args.inskills is not None else (5 if finger_env else 4)
+    if k < 1:
+        raise ValueError(f"--inskills must be >= 1 for curious exploration (it learns the "
+                         f"inSkills), got {k}; `tactile-rl exploit --inskills 0` runs a task "
+                         f"without them")
     agent_values = {"k": k, "model": model, **overrides_from_args(args, AgentConfig)}
     agent = AgentConfig.finger(**agent_values) if finger_env else AgentConfig(**agent_values)
     if args.literal:
@@ -389,20 +429,36 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                      hardware=HardwareLink(**link_overrides), abstractor=args.abstractor or "")
 
 
+def saved_episodes(run_dir: Path) -> int | None:
+    """The episodes the run in ``run_dir`` was asked for (its ``config.json``), if readable."""
+    try:
+        return int(json.loads((run_dir / CONFIG_FILE).read_text())["episodes"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     run_dir = args.run_dir or RUNS_ROOT / config.default_name()
+    if args.resume and args.episodes is None:  # continue to the run's own budget
+        episodes = saved_episodes(run_dir)
+        if episodes is not None:
+            config = dataclasses.replace(config, episodes=episodes)
     torch.manual_seed(config.seed)  # nothing should draw from it; seeded in case a library does
     if config.env in FINGER_ENVS:
         torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
     try:
-        agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet)
-    except HardwareStopError as stop:
+        agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet,
+                        keep=args.keep_checkpoints)
+    except (HardwareStopError, RunInterrupted) as stop:
         parser = argparse.ArgumentParser()
         add_arguments(parser)
-        print(f"tactile-rl explore: {stop.describe(resume_command(parser, args, run_dir))}",
+        print(f"tactile-rl explore: "
+              f"{stop.describe(resume_command('explore', parser, args, run_dir))}",
               file=sys.stderr)
-        return EXIT_INTERRUPTED if stop.interrupted else EXIT_FAULT
+        if isinstance(stop, HardwareStopError) and not stop.interrupted:
+            return EXIT_FAULT
+        return EXIT_INTERRUPTED
     except SETUP_FAULTS as error:  # connecting or calibrating
         print(f"tactile-rl explore: hardware fault before the first episode: "
               f"{type(error).__name__}: {error}. No session was opened (a calibration sends "
@@ -415,9 +471,11 @@ def run(args: argparse.Namespace) -> int:
         stable = stabilisation(rows, agent_config.k, agent_config.r_x,
                                agent_config.tau_e)["explorer_takeover_from"]
         print(f"{len(rows)} episodes in {run_dir} ({config.finger.surface}, "
-              f"{config.abstractor_kind}); the explorer took over (the inSkills stabilised) "
-              f"from episode {stable if stable is not None else 'never'}; "
-              f"last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})")
+              f"{config.abstractor_kind}); "
+              + (f"the explorer took over (the inSkills stabilised) from episode {stable}"
+                 if stable is not None else
+                 "the inSkills did not stabilise (the explorer did not take over)")
+              + f"; last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})")
         if config.env == "finger-hw":
             totals = {name: sum(int(r[name]) for r in rows) for name in counter_columns()}
             print("hardware counters over the run's episodes: "
@@ -426,7 +484,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     covered = next((int(r["episode"]) for r in rows
                     if int(r["furthest_so_far"]) == config.chain_walk.n_states - 1), None)
-    print(f"{len(rows)} episodes in {run_dir}; whole chain first reached in episode "
-          f"{covered if covered is not None else 'never'}; last checkpoint "
+    reached = (f"the whole chain was first reached in episode {covered}" if covered is not None
+               else "the whole chain was not reached")
+    print(f"{len(rows)} episodes in {run_dir}; {reached}; last checkpoint "
           f"{run_dir / 'last.pt'} (episode {int(agent.episode)})")
     return 0

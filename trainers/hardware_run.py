@@ -13,15 +13,14 @@
   is dropped, ``last.pt`` stays at the last completed episode (written after every episode,
   atomically), the fault and the dropped episode's counters go to ``hardware-faults.csv`` and
   the log, and :class:`HardwareStopError` says what happened. The command line turns it into
-  a message with the exact command that resumes the run (:func:`resume_command`).
+  a message with the exact command that resumes the run
+  (:func:`trainers.run.resume_command`).
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import logging
-import shlex
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -33,6 +32,7 @@ from envs.hardware.mems_udp import MemsWindowError
 from envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
 from envs.hardware.transport import SerialTransport, TransportError
 from envs.hardware_world import HardwareFingerWorld, HardwareLink
+from trainers.run import resume_hint
 
 LOG = logging.getLogger(__name__)
 HARDWARE_FAULTS: tuple[type[BaseException], ...] = (MotionError, TransportError,
@@ -46,7 +46,6 @@ CALIBRATION_FILE = "calibration.json"
 LOG_FILE = "hardware.log"
 FAULTS_FILE = "hardware-faults.csv"
 EXIT_FAULT = 1
-EXIT_INTERRUPTED = 130
 REMEDIES: dict[str, str] = {
     "OvertemperatureError": "Let the motors cool down",
     "PortLostError": "Reconnect the serial adapter (or restart the emulator)",
@@ -105,14 +104,7 @@ class HardwareStopError(RuntimeError):
         else:
             lines.append("DI could NOT be confirmed (" + "; ".join(self.disable_failures)
                          + "): the motors may still be powered; switch off their supply.")
-        if self.checkpoint_episode is None:
-            lines.append(f"No episode was completed, so there is nothing to resume: "
-                         f"{self.remedy.lower()}, then run the same command again (without "
-                         f"--resume).")
-        else:
-            lines.append(f"The run is checkpointed at episode {self.checkpoint_episode} "
-                         f"({self.run_dir / 'last.pt'}). {self.remedy}, then resume with:")
-            lines.append("  " + (resume or "the same command with --resume"))
+        lines += resume_hint(self.run_dir, self.checkpoint_episode, self.remedy, resume)
         return "\n".join(lines)
 
 
@@ -236,24 +228,3 @@ class HardwareMonitor:
 
 def _nonzero(counters: dict[str, int]) -> str:
     return " ".join(f"{k}={v}" for k, v in counters.items() if v) or "no counts"
-
-
-def resume_command(parser: argparse.ArgumentParser, args: argparse.Namespace,
-                   run_dir: Path) -> str:
-    """The ``tactile-rl explore`` command that resumes the run ``args`` describe: every
-    option given (not at its default) again, ``--run-dir`` made explicit, and ``--resume``."""
-    words = ["tactile-rl", "explore"]
-    for action in parser._actions:  # argparse keeps no public list of its options
-        if not action.option_strings or action.dest in ("help", "resume", "run_dir"):
-            continue
-        value = getattr(args, action.dest, None)
-        if value is None or value is False or value == action.default:
-            continue
-        flag = action.option_strings[-1]
-        if value is True:
-            words.append(flag)
-        elif isinstance(value, (list, tuple)):
-            words += [flag, *map(str, value)]
-        else:
-            words += [flag, str(value)]
-    return shlex.join([*words, "--run-dir", str(run_dir), "--resume"])
