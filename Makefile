@@ -15,6 +15,8 @@ $(STAMP): pyproject.toml
 	# The CPU wheel first: an unpinned torch would pull a CUDA build of several GB.
 	$(BIN)/python -m pip install --quiet torch==2.13.0
 	$(BIN)/python -m pip install --quiet -e '.[test,dev]'
+	# Cache the command line's option tables, so every --help answers at once.
+	$(BIN)/python -m trainers.cli_cache
 	touch $(STAMP)
 
 demo: install
@@ -35,6 +37,7 @@ bench: install
 	$(BIN)/python benchmarks/update.py
 	$(BIN)/python benchmarks/hardware.py 60
 	$(BIN)/python benchmarks/fig5.py
+	$(BIN)/python benchmarks/cli.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -3,7 +3,7 @@
 By default (sections 3.2.2-3.2.3 of the paper):
 
 1. curious exploration of the simulated finger on the coarse textile (5 inSkills, 100
-   episodes, seed 0; its run, with checkpoints and metrics, goes to ``checkpoints/runs/``,
+   episodes, seed 0; its run, with checkpoints and metrics, goes to ``./runs/``,
    and a second ``demo`` reuses it);
 2. Figures 9 and 10 of that run in ``figures/``: each inSkill's intrinsic reward over the
    episodes, and its cluster's mean spectrum with its Q-values and greedy actions;
@@ -40,9 +40,10 @@ from trainers.experiments import fig3, fig4, fig9, fig10
 from trainers.experiments.chain_walk_run import trained_run
 from trainers.experiments.finger_run import add_run_arguments
 from trainers.explore import read_metrics
+from trainers.locations import released_skill_set
 
 SURFACE = "coarse-textile"
-SKILLS = Path("checkpoints/pretrained") / f"finger-{SURFACE}.pt"
+SKILLS = released_skill_set(f"finger-{SURFACE}")
 
 ARROWS = {"left": "<", "right": ">"}
 
@@ -117,9 +118,12 @@ def run_finger(args: argparse.Namespace) -> int:
     print(f"2. The surface-classification task with the released skill set {SKILLS}")
     parser = argparse.ArgumentParser()
     exploit.add_arguments(parser)
+    run_dir = exploit.default_run_dir("classify-surface", SURFACE, SKILLS, args.seed)
+    again = ["--resume"] if (run_dir / "last.pt").is_file() else []  # a second demo reuses it
     exploit.run(parser.parse_args(["--skills", str(SKILLS), "--task", "classify-surface",
                                    "--surface", SURFACE, "--episodes", "10",
-                                   "--seed", str(args.seed)]))
+                                   "--seed", str(args.seed), "--run-dir", str(run_dir),
+                                   *again]))
     print(f"figures: {args.out / 'fig9.png'} (intrinsic reward per inSkill), "
           f"{args.out / 'fig10.png'} (each inSkill's spectrum, Q-values and greedy actions); "
           f"the numbers are beside them as JSON")

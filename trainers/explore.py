@@ -11,9 +11,9 @@ A run folder (default ``./runs/<env>-k<k>-seed<seed>``; its layout, lock, checkp
 retention and resume checks: :mod:`trainers.run`) holds ``config.json``, ``metrics.csv`` (one
 row per episode), the newest ``checkpoint-<episode>.pt`` (every ``--checkpoint-every``
 episodes, ``--keep-checkpoints`` of them) and ``last.pt``. ``--resume`` continues from
-``last.pt`` bit-exactly: the agent, its generator, the abstractor, the model and the world's generator are
-all in the checkpoint (on the finger also the physics, the sensor stream and the filter
-state), and metrics rows written after it are dropped before continuing. On the real finger
+``last.pt`` bit-exactly: the agent, its generator, the abstractor, the model and the world's
+generator are all in the checkpoint (on the finger also the physics, the sensor stream and the
+filter state), and metrics rows written after it are dropped before continuing. On the real finger
 the physical world cannot be restored: resume is exact for the learner (agent, abstractor,
 model, generators) and repositions the finger at the next episode's start; ``last.pt`` is
 written after every episode there.
@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,7 +54,6 @@ from trainers.hardware_run import (
 from trainers.run import (
     ABSTRACTOR_SEED_OFFSET,
     AGENT_SEED_OFFSET,
-    CONFIG_FILE,
     DEFAULT_KEEP,
     EXIT_INTERRUPTED,
     EXPLORATION,
@@ -73,6 +71,7 @@ from trainers.run import (
     require_kind,
     resume_command,
     save_run_checkpoint,
+    saved_episodes,
     write_config,
 )
 from trainers.stabilisation import stabilisation
@@ -427,14 +426,6 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                      agent=agent, chain_walk=ChainWalkConfig(**chain_overrides),
                      finger=FingerWorldConfig(**finger_overrides),
                      hardware=HardwareLink(**link_overrides), abstractor=args.abstractor or "")
-
-
-def saved_episodes(run_dir: Path) -> int | None:
-    """The episodes the run in ``run_dir`` was asked for (its ``config.json``), if readable."""
-    try:
-        return int(json.loads((run_dir / CONFIG_FILE).read_text())["episodes"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from collections.abc import Sequence
 
 FIGURES: dict[str, tuple[str, str]] = {
     "fig3": ("trainers.experiments.fig3",
@@ -23,7 +24,8 @@ FIGURES: dict[str, tuple[str, str]] = {
     "finger-skills": ("trainers.experiments.finger_skills",
                       "which inSkills are nearest free/tap/slide on each surface (JSON)"),
     "chain-walk-study": ("trainers.experiments.chain_walk_study",
-                         "issue 3's acceptance study: 20 seeds, pinned vs literal readings"),
+                         "the chain walk over 20 seeds: when the whole chain is reached, "
+                         "the pinned choices against the literal reading (DESIGN 2.0)"),
     "fig6": ("trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
     "fig7": ("trainers.experiments.fig7",
@@ -40,11 +42,17 @@ FIGURES: dict[str, tuple[str, str]] = {
 """figure name -> (module, one-line help)."""
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_arguments(parser: argparse.ArgumentParser,
+                  argv: Sequence[str] | None = None) -> None:
+    """The figures, each with its options; with ``argv`` (the words after ``reproduce``)
+    only the figure it names is imported, the others are listed."""
     figures = parser.add_subparsers(dest="figure", metavar="FIGURE", required=True)
+    chosen = argv[0] if argv else None
     for name, (module_name, help_text) in FIGURES.items():
-        module = importlib.import_module(module_name)
         figure = figures.add_parser(name, help=help_text, description=help_text)
+        if argv is not None and name != chosen:
+            continue
+        module = importlib.import_module(module_name)
         module.add_arguments(figure)
         figure.set_defaults(figure_run=module.run)
 

@@ -45,8 +45,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-RUNS_ROOT = Path("runs")
-"""Where runs go without ``--run-dir``: ``./runs`` under the folder the command runs in."""
+from trainers.locations import RUNS_ROOT
+
 DEFAULT_KEEP = 3
 """Periodic checkpoints kept besides ``last.pt`` (``--keep-checkpoints``)."""
 LOCK_FILE = ".lock"
@@ -60,7 +60,8 @@ EXIT_INTERRUPTED = 130
 AGENT_SEED_OFFSET = 1_000_003
 """An exploration agent's decision stream: seeded ``seed + AGENT_SEED_OFFSET``."""
 ABSTRACTOR_SEED_OFFSET = 2_000_003
-"""A learned abstractor's initialisation (k-means, autoencoder): ``seed + ABSTRACTOR_SEED_OFFSET``."""
+"""A learned abstractor's initialisation (k-means, autoencoder): seeded
+``seed + ABSTRACTOR_SEED_OFFSET``."""
 TASK_WORLD_SEED_OFFSET = 7919
 """A task's world (``exploit``): ``seed + TASK_WORLD_SEED_OFFSET``, apart from the agent's."""
 
@@ -263,6 +264,14 @@ def check_same_config(folder: RunFolder, saved: dict[str, Any], wanted: dict[str
                              f"({folder.config})")
 
 
+def saved_episodes(path: Path) -> int | None:
+    """The episodes the run in folder ``path`` was asked for (its ``config.json``), if any."""
+    try:
+        return int(json.loads((path / CONFIG_FILE).read_text())["episodes"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def check_budget(folder: RunFolder, checkpoint_episode: int, episodes: int) -> None:
     """Refuse ``--episodes`` below what the run has already done (and change nothing)."""
     if checkpoint_episode > episodes:
@@ -296,7 +305,7 @@ def metrics_up_to(folder: RunFolder, episode: int, fields: Sequence[str]) -> lis
         reader = csv.DictReader(handle)
         if episode and list(reader.fieldnames or []) != list(fields):
             raise RunFolderError(f"{where}: its columns are not this run's")
-        rows = []
+        rows: list[dict[str, str]] = []
         for row in reader:
             if len(rows) == episode:
                 break

@@ -1,4 +1,4 @@
-"""The chain-walk acceptance study of issue 3 (DESIGN 2.0): many seeds, both readings.
+"""The chain-walk study (DESIGN 2.0): many seeds, both readings.
 
 For every run (k inSkills, 200 episodes, one seed) it measures:
 

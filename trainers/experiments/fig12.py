@@ -43,6 +43,7 @@ from trainers.checkpoint import load_checkpoint
 from trainers.experiments import map_jobs, run_as_script
 from trainers.exploit import RECORDINGS_CACHE, ExploitConfig, metrics_row, saved_run, task_agent
 from trainers.explore import module_name
+from trainers.locations import RELEASED_SKILLS
 
 AGENTS: dict[str, tuple[bool, str]] = {
     "saved skills": (True, "primitives+explorer+inskills"),
@@ -51,9 +52,9 @@ AGENTS: dict[str, tuple[bool, str]] = {
 }
 """agent -> (loads the saved skills, the exSkill's action set)."""
 WITH_SKILLS = "saved skills"
-DEFAULT_SKILLS_DIR = Path("checkpoints/pretrained")
+DEFAULT_SKILLS_DIR = RELEASED_SKILLS
 FIRST = 10
-"""The issue's measure: the mean reward over episodes 1-10."""
+"""The measure reported: the mean reward over episodes 1-10."""
 Job = tuple[str, str, int, int, int, str | None, str | None, int, float]
 
 

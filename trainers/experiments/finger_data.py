@@ -1,7 +1,8 @@
 """Shared by the finger figures (6, 7, 11): scripted recordings, spectra, k-means accuracy.
 
 The recordings come from :func:`envs.finger.scripted.record_scripted` (cached under
-``checkpoints/runs/finger-recordings`` unless ``--no-cache``). Channels are chosen
+the user's cache folder, :func:`trainers.locations.recordings_cache`, unless
+``--no-cache``). Channels are chosen
 automatically by :func:`tactile_rl.transforms.channel_selection.select_channels` from the
 recordings themselves (contact = tap and slide windows, no contact = free windows), the
 paper's "three best performing channels". Spectra come from ``SpectrumTransform`` run over each
@@ -31,8 +32,9 @@ from envs.finger.surfaces import SURFACES
 from tactile_rl.abstractors.lloyd import fit_from_scratch
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
+from trainers.locations import recordings_cache
 
-DEFAULT_CACHE = Path("checkpoints/runs/finger-recordings")
+DEFAULT_CACHE = recordings_cache()
 PAPER_PEAKS_HZ: dict[str, float | None] = {
     "grating320": 55.0, "grating480": 30.0, "paper": None,
     "fine_textile": 25.0, "coarse_textile": 12.0}

@@ -2,7 +2,7 @@
 
 A finished run made by ``tactile-rl explore --env finger-sim`` can be plotted by passing its
 folder as ``--run-dir``: its own saved configuration is used. Without ``--run-dir`` the run
-lives in ``checkpoints/runs/figures-<name>-<episodes>`` and is made on first use.
+lives in ``./runs/figures-<name>-<episodes>`` and is made on first use.
 
 Each inSkill is named by its nearest scripted movement class: the Euclidean distance of its
 cluster centre (a flattened spectrum) to the mean spectrum of the scripted free, tap and slide

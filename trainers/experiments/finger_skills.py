@@ -1,7 +1,7 @@
-"""The issue's finger acceptance study: which skills curious exploration finds on each surface.
+"""The finger study: which skills curious exploration finds on each surface.
 
 For every surface (seed ``--seed``): a finger exploration run of ``--episodes`` episodes
-(made, timed, or reused from ``checkpoints/runs/finger-skills-<surface>-seed<seed>`` when
+(made, timed, or reused from ``./runs/finger-skills-<surface>-seed<seed>`` when
 finished), each inSkill named by its nearest scripted movement class, whether free, tap and
 slide each have an inSkill, the stabilisation episode (from which the explorer holds the
 majority of the progressor's steps, ``trainers.stabilisation``) with the other stabilisation

@@ -36,9 +36,10 @@ from trainers.checkpoint import load_checkpoint, records, save_checkpoint
 from trainers.experiments import run_as_script
 from trainers.explore import RunConfig, config_from_args, explore, read_metrics
 from trainers.explore import add_arguments as add_explore_arguments
+from trainers.locations import RELEASED_SKILLS
 from trainers.stabilisation import stabilisation
 
-RELEASE_DIR = Path("checkpoints/pretrained")
+RELEASE_DIR = RELEASED_SKILLS
 SEED = 0
 FINGER_EPISODES, CHAIN_WALK_EPISODES = 100, 200
 CHAIN_WALK_K = (4, 7, 10)

@@ -1,0 +1,63 @@
+"""How fast the command line answers: ``--help`` and argument errors, target < 1 s each.
+
+Each command runs as a user runs it (``tactile-rl ...`` in a fresh process, from a folder
+outside the checkout, with a fresh cache folder). First the option tables are cached (the
+first ``--help`` of each subcommand, or ``make install``), then every form is timed
+``--repeats`` times and its median reported, beside ``python -c pass`` (the interpreter's own
+start-up) and one cold ``explore --help`` (before the cache: what it cost before the cache).
+
+Run: ``python benchmarks/cli.py [--repeats 3]``; it exits 1 if any median is 1 s or more.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+TACTILE_RL = Path(sys.executable).with_name("tactile-rl")
+FORMS = [["--help"], ["explore", "--help"], ["exploit", "--help"], ["demo", "--help"],
+         ["emulate", "--help"], ["calibrate", "--help"], ["reproduce", "--help"],
+         ["reproduce", "fig3", "--help"], ["reproduce", "fig12", "--help"],
+         ["explore", "--inskills", "x"], ["exploit", "--task", "nothing"],
+         ["explore", "--no-such-option"], ["no-such-command"]]
+LIMIT_S = 1.0
+
+
+def timed(argv: list[str], env: dict[str, str], cwd: str) -> float:
+    start = time.perf_counter()
+    subprocess.run(argv, env=env, cwd=cwd, capture_output=True, check=False)
+    return time.perf_counter() - start
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "XDG_CACHE_HOME": str(Path(tmp) / "cache")}
+        env.pop("TACTILE_RL_CACHE", None)
+        cold = timed([str(TACTILE_RL), "explore", "--help"], env, tmp)
+        subprocess.run([sys.executable, "-m", "trainers.cli_cache"], env=env, cwd=tmp,
+                       check=True, capture_output=True)
+        baseline = statistics.median(timed([sys.executable, "-c", "pass"], env, tmp)
+                                     for _ in range(args.repeats))
+        print(f"python -c pass: {baseline:.2f} s; explore --help before the cache: "
+              f"{cold:.2f} s")
+        slow = 0
+        for form in FORMS:
+            median = statistics.median(timed([str(TACTILE_RL), *form], env, tmp)
+                                       for _ in range(args.repeats))
+            slow += median >= LIMIT_S
+            print(f"tactile-rl {' '.join(form):<32} {median:.2f} s")
+    print(f"{len(FORMS) - slow} of {len(FORMS)} forms under {LIMIT_S:.0f} s")
+    return 1 if slow else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
