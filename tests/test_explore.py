@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import itertools
 import json
 import os
 import subprocess
@@ -157,3 +159,25 @@ def test_cli_figures_quick(tmp_path, figure):
     assert (tmp_path / "out" / f"{figure}.png").stat().st_size > 1000
     data = json.loads((tmp_path / "out" / f"{figure}.json").read_text())
     assert data["run"] == str(tmp_path / "run")
+    drawn = drawn_figure(figure, data, tmp_path / "again.png")
+    drawn.canvas.draw()
+    for ax in drawn.axes:  # whole episodes and states on the axes
+        assert all(tick == int(tick) for tick in ax.get_xticks()), ax.get_title()
+    if figure == "fig3":  # module labels upright and readable; the x-labels apart
+        labels = [t for ax in drawn.axes for t in ax.texts]
+        assert all(t.get_rotation() == 0 and t.get_fontsize() >= 7 for t in labels)
+        boxes = [ax.xaxis.label.get_window_extent() for ax in drawn.axes
+                 if ax.get_xlabel()]
+        assert len(boxes) == 5 and not any(a.overlaps(b) for a, b in
+                                           itertools.combinations(boxes, 2))
+        assert drawn.legends[0].get_texts()[0].get_text().startswith("greedy")
+
+
+def drawn_figure(figure: str, data: dict, path: Path):
+    """The matplotlib figure ``reproduce FIGURE`` draws from ``data`` (left open)."""
+    module = importlib.import_module(f"trainers.experiments.{figure}")
+    kept = []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(module.plt, "close", kept.append)
+        module.plot(data, path)
+    return kept[0]

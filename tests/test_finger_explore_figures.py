@@ -6,6 +6,7 @@ import argparse
 import json
 
 from envs.finger.scripted import MOVEMENTS
+from envs.finger.simulation import PRIMITIVE_NAMES
 from trainers.experiments import fig9, fig10
 
 
@@ -36,3 +37,11 @@ def test_fig9_and_fig10_quick_write_png_and_json_from_one_run(tmp_path):
     assert len(skill["mean_spectrum_db"]) == 3 and len(skill["mean_spectrum_db"][0]) == 63
     assert set(skill["distances"]) == set(MOVEMENTS)
     assert skill["name"] == min(skill["distances"], key=skill["distances"].get)
+
+
+def test_fig10_has_a_key_for_every_action_code():
+    key = fig10.action_key()
+    for code, name in zip(fig10.PRIMITIVE_LABELS, PRIMITIVE_NAMES, strict=True):
+        assert f"{code} {name}" in key
+    assert "fr flex+release" in key and "-r release" in key  # (+1, -1) and (0, -1)
+    assert "X calls the explorer" in key

@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from envs.finger.scripted import MOVEMENTS
-from envs.finger.simulation import PRIMITIVES
+from envs.finger.simulation import PRIMITIVE_NAMES, PRIMITIVES
 from trainers.experiments import run_as_script
 from trainers.experiments.finger_run import (
     FingerRun,
@@ -37,6 +37,14 @@ _MCP = {1: "f", -1: "e", 0: "-"}
 _PDIP = {1: "p", -1: "r", 0: "-"}
 PRIMITIVE_LABELS = tuple(_MCP[m] + _PDIP[p] for m, p in PRIMITIVES)
 """Two-letter labels of the primitives: MCP (f/e/-) then PDIP (p/r/-)."""
+
+
+def action_key() -> str:
+    """The legend of the greedy-action codes: each primitive's code and name, the modules."""
+    codes = ", ".join(f"{code} {name}" for code, name in
+                      zip(PRIMITIVE_LABELS, PRIMITIVE_NAMES, strict=True))
+    return (f"greedy actions: MCP (f flex, e extend, - hold) then PDIP tendon (p pull, "
+            f"r release, - hold): {codes}; X calls the explorer, Ij inSkill j")
 
 
 def action_label(run: FingerRun, action: int) -> str:
@@ -111,7 +119,8 @@ def plot(data: dict[str, Any], path: Path) -> None:
         right.set_ylabel("MCP bin")
         fig.colorbar(image, ax=right, fraction=0.046)
     fig.suptitle(f"inSkills after {data['episodes']} episodes on {data['surface']}")
-    fig.tight_layout()
+    fig.text(0.5, 0.005, action_key(), ha="center", va="bottom", fontsize=8, wrap=True)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
 

@@ -17,6 +17,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import torch
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
 
 from tactile_rl.agent import CuriousAgent
 from trainers.experiments import run_as_script
@@ -58,23 +60,32 @@ def figure_data(agent: CuriousAgent) -> dict:
 
 def plot(data: dict, path) -> None:
     modules = data["modules"]
-    fig, axes = plt.subplots(3, len(modules), figsize=(3.2 * len(modules), 7), squeeze=False)
+    fig, axes = plt.subplots(3, len(modules), figsize=(3.6 * len(modules), 8), squeeze=False)
     colours = {"left": "tab:blue", "right": "tab:red"}
     for c, name in enumerate(modules):
         states = range(1, len(data["reward"][c]) + 1)
         axes[0, c].bar(states, data["reward"][c], color="grey")
-        axes[0, c].set_title(f"{name}: reward")
+        axes[0, c].set_title(f"{name}: reward", fontsize=10)
         for r, label in ((1, "primitives_only"), (2, "with_modules")):
             row = data[label][c]
             bar_colours = [colours.get(g, "tab:green") for g in row["greedy"]]
             axes[r, c].bar(states, row["max_q"], color=bar_colours)
-            for s, g in zip(states, row["greedy"], strict=True):
-                if g not in colours:
-                    axes[r, c].text(s, 0, g, rotation=90, fontsize=6, ha="center", va="bottom")
-            axes[r, c].set_title(f"{name}: max Q ({label.replace('_', ' ')})", fontsize=9)
+            for s, g, value in zip(states, row["greedy"], row["max_q"], strict=True):
+                if g not in colours:  # the module the greedy action calls, above its bar
+                    axes[r, c].annotate(g, (s, max(value, 0.0)), xytext=(0, 1),
+                                        textcoords="offset points", ha="center",
+                                        va="bottom", fontsize=7)
+            axes[r, c].margins(y=0.12)
+            axes[r, c].set_title(f"{name}: max Q ({label.replace('_', ' ')})", fontsize=10)
+    for ax in axes.flat:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     for ax in axes[-1]:
-        ax.set_xlabel("state (red: right, blue: left, green: a module)")
-    fig.tight_layout()
+        ax.set_xlabel("state")
+    key = [Patch(color=colours["right"], label="greedy action: right"),
+           Patch(color=colours["left"], label="left"),
+           Patch(color="tab:green", label="a module (named above the bar)")]
+    fig.legend(handles=key, loc="lower center", ncol=3, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -14,6 +14,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib.ticker import MaxNLocator
 
 from trainers.experiments import run_as_script
 from trainers.experiments.chain_walk_run import add_run_arguments, trained_run
@@ -48,6 +49,8 @@ def plot(data: dict, path) -> None:
     bottom.set_ylabel("cluster boundaries (state)")
     bottom.set_xlabel("episode")
     bottom.legend(fontsize=8)
+    for axis in (bottom.xaxis, bottom.yaxis):  # episodes and states are whole numbers
+        axis.set_major_locator(MaxNLocator(integer=True))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
