@@ -35,4 +35,4 @@ def trained_run(args: argparse.Namespace) -> tuple[CuriousAgent, RunConfig, Path
             agent.load_state_dict(checkpoint["agent"])
             return agent, config, run_dir
         raise ValueError(f"{run_dir} holds another run; pass another --run-dir")
-    return explore(config, run_dir), config, run_dir
+    return explore(config, run_dir, quiet=False), config, run_dir  # with a bar

@@ -100,7 +100,7 @@ def trained_run(args: argparse.Namespace) -> FingerRun:
     loaded = load_run(run_dir)
     if loaded is not None:
         return loaded
-    explore(config, run_dir)
+    explore(config, run_dir, quiet=False)  # a bar: it takes a while
     made = load_run(run_dir)
     assert made is not None
     return made
