@@ -28,8 +28,14 @@ except SystemExit as done:
 """
 
 
+def plain_environment() -> dict[str, str]:
+    """The environment without what ``cli.main`` sets (an earlier in-process test ran it)."""
+    return {key: value for key, value in os.environ.items()
+            if key not in ("RL_LOGGING_LEVEL", "TORCHRL_CONSOLE_STREAM")}
+
+
 def python(code: str, *args: str, cache: Path, cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "TACTILE_RL_CACHE": str(cache)}
+    env = {**plain_environment(), "PYTHONPATH": str(ROOT), "TACTILE_RL_CACHE": str(cache)}
     return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=300)
 
@@ -92,7 +98,7 @@ def test_torchrl_info_stays_off_stdout(tmp_path):
     assert done.stdout == "done\n"  # no '[torchrl][INFO] Initialized LazyTensorStorage'
     loud = subprocess.run([sys.executable, "-c", code.replace("quiet_libraries()", "pass")],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+                          env={**plain_environment(), "PYTHONPATH": str(ROOT)})
     assert "LazyTensorStorage" in loud.stdout  # what it printed before
 
 

@@ -15,6 +15,7 @@ import pytest
 import torch
 
 from envs.chain_world import ChainWalkWorld
+from envs.finger_world import FingerWorld
 from trainers import cli
 from trainers.checkpoint import load_checkpoint, save_checkpoint
 from trainers.exploit import ExploitConfig, exploit
@@ -195,20 +196,23 @@ def test_cli_errors_name_the_option(tmp_path, capsys):
     assert "chain-walk-study" in help_text and "issue" not in help_text.lower()
 
 
-def test_ctrl_c_on_the_chain_walk_gives_the_resume_command(tmp_path, capsys, monkeypatch):
-    step = ChainWalkWorld.step
+@pytest.mark.parametrize(("world", "options", "steps"), [
+    (ChainWalkWorld, ("--episodes", "6"), 25),
+    (FingerWorld, ("--env", "finger-sim", "--quick", "--episodes", "3"), 20)])
+def test_ctrl_c_gives_the_resume_command_on_every_env(world, options, steps, tmp_path, capsys,
+                                                      monkeypatch):
+    step = world.step
     calls = {"n": 0}
 
     def interrupted(self, action):
         calls["n"] += 1
-        if calls["n"] == 60:  # in episode 3 (25 steps per episode)
+        if calls["n"] == 2 * steps + 10:  # in episode 3
             raise KeyboardInterrupt
         return step(self, action)
 
-    monkeypatch.setattr(ChainWalkWorld, "step", interrupted)
+    monkeypatch.setattr(world, "step", interrupted)
     run = tmp_path / "R"
-    argv = ["explore", "--episodes", "6", "--checkpoint-every", "2", "--quiet", "--run-dir",
-            str(run)]
+    argv = ["explore", *options, "--checkpoint-every", "2", "--quiet", "--run-dir", str(run)]
     assert cli.main(argv) == 130
     message = capsys.readouterr().err
     assert "interrupted (Ctrl-C) in episode 3" in message and "Traceback" not in message
@@ -216,6 +220,6 @@ def test_ctrl_c_on_the_chain_walk_gives_the_resume_command(tmp_path, capsys, mon
     command = next(line.strip() for line in message.splitlines()
                    if line.strip().startswith("tactile-rl explore "))
     assert command.endswith(f"--run-dir {run} --resume")
-    monkeypatch.setattr(ChainWalkWorld, "step", step)
+    monkeypatch.setattr(world, "step", step)
     assert cli.main(command.split()[1:]) == 0
-    assert episodes_of(run) == [1, 2, 3, 4, 5, 6]
+    assert episodes_of(run) == list(range(1, int(options[-1]) + 1))
