@@ -443,7 +443,13 @@ def resume_command(command: str, parser: argparse.ArgumentParser, args: argparse
 
 def add_run_arguments(parser: argparse.ArgumentParser, default_dir: str) -> None:
     """The options every training command shares: ``--run-dir``, ``--resume``,
-    ``--checkpoint-every`` is the command's own, ``--keep-checkpoints``, ``--quiet``."""
+    ``--keep-checkpoints`` and ``--quiet`` (``--checkpoint-every`` is each command's own, for
+    its default).
+
+    Args:
+        parser: the command's parser.
+        default_dir: the default folder's name under ``./runs``, for the help.
+    """
     parser.add_argument("--run-dir", type=Path, default=None,
                         help=f"the run folder (default: {RUNS_ROOT}/{default_dir} under the "
                              f"current folder)")

@@ -120,7 +120,7 @@ def plot(data: dict[str, Any], path: Path) -> None:
         fig.colorbar(image, ax=right, fraction=0.046)
     fig.suptitle(f"inSkills after {data['episodes']} episodes on {data['surface']}")
     fig.text(0.5, 0.005, action_key(), ha="center", va="bottom", fontsize=8, wrap=True)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.tight_layout(rect=(0, 0.45 / fig.get_figheight(), 1, 1))  # room for the key
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
