@@ -13,6 +13,7 @@ parser before it runs, so the cache can only make a message faster, never change
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -146,7 +147,9 @@ def _fresh(sources: dict[str, list[int]]) -> bool:
 
 
 def _path(key: str) -> Path:
-    return cache_dir() / "cli" / f"{key}-v{VERSION}.json"
+    """One file per key and checkout (two checkouts keep their own tables)."""
+    checkout = hashlib.sha1(str(PROJECT).encode()).hexdigest()[:10]
+    return cache_dir() / "cli" / f"{key}-{checkout}-v{VERSION}.json"
 
 
 def load(key: str) -> dict[str, Any] | None:
