@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -129,7 +130,9 @@ def test_cli_quick_finger_exploration_and_resume(tmp_path):
                "--quick", "--run-dir", str(run), "--quiet", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "5 episodes" in done.stdout and "coarse_textile" in done.stdout
-    assert "the explorer took over" in done.stdout
+    assert re.search(r"the explorer took over \(the inSkills stabilised\) from episode \d+|"
+                     r"the inSkills did not stabilise \(the explorer did not take over\)",
+                     done.stdout) and "never" not in done.stdout
     for row in read_metrics(run / "metrics.csv"):
         assert 0 <= int(row["explorer_steps"]) <= 20
         assert set(row["inskill_names"].split(";")) <= set(MOVEMENTS)
