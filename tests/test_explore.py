@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import itertools
 import json
 import os
 import subprocess
@@ -15,6 +17,7 @@ import torch
 from tactile_rl.agent import AgentConfig
 from trainers.checkpoint import CheckpointError, load_checkpoint, records, save_checkpoint
 from trainers.explore import RunConfig, explore
+from trainers.run import RunFolderError
 
 
 def flat_tensors(tree, prefix=""):
@@ -57,7 +60,8 @@ def test_an_existing_run_is_not_overwritten_and_a_foreign_config_not_resumed(tmp
     explore(RunConfig(episodes=2), tmp_path)
     with pytest.raises(FileExistsError, match="--resume"):
         explore(RunConfig(episodes=2), tmp_path)
-    with pytest.raises(CheckpointError, match="another configuration"):
+    with pytest.raises(RunFolderError, match=r"another configuration: seed \(--seed\) is 0 in "
+                                             r"the run, 9 now"):
         explore(RunConfig(episodes=4, seed=9), tmp_path, resume=True)
 
 
@@ -157,6 +161,28 @@ def test_cli_figures_quick(tmp_path, figure):
     assert (tmp_path / "out" / f"{figure}.png").stat().st_size > 1000
     data = json.loads((tmp_path / "out" / f"{figure}.json").read_text())
     assert data["run"] == str(tmp_path / "run")
+    drawn = drawn_figure(figure, data, tmp_path / "again.png")
+    drawn.canvas.draw()
+    for ax in drawn.axes:  # whole episodes and states on the axes
+        assert all(tick == int(tick) for tick in ax.get_xticks()), ax.get_title()
+    if figure == "fig3":  # module labels upright and readable; the x-labels apart
+        labels = [t for ax in drawn.axes for t in ax.texts]
+        assert all(t.get_rotation() == 0 and t.get_fontsize() >= 7 for t in labels)
+        boxes = [ax.xaxis.label.get_window_extent() for ax in drawn.axes
+                 if ax.get_xlabel()]
+        assert len(boxes) == 5 and not any(a.overlaps(b) for a, b in
+                                           itertools.combinations(boxes, 2))
+        assert drawn.legends[0].get_texts()[0].get_text().startswith("greedy")
+
+
+def drawn_figure(figure: str, data: dict, path: Path):
+    """The matplotlib figure ``reproduce FIGURE`` draws from ``data`` (left open)."""
+    module = importlib.import_module(f"trainers.experiments.{figure}")
+    kept = []
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(module.plt, "close", kept.append)
+        module.plot(data, path)
+    return kept[0]
 
 
 def test_a_gymnasium_env_explores_and_resumes_bit_exactly(tmp_path):
