@@ -11,8 +11,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
-ProgressForm = Literal["max", "sum", "mean"]
-PROGRESS_FORMS: tuple[str, ...] = ("max", "sum", "mean")
+ProgressForm = Literal["max", "sum", "mean", "per-state"]
+PROGRESS_FORMS: tuple[str, ...] = ("max", "sum", "mean", "per-state")
 
 
 def check_unit_interval(name: str, value: float, *, open_low: bool = False) -> None:
@@ -52,8 +52,10 @@ class ModelConfig:
     """Failure penalty added to r_j(s, a, .) when module j ends by reaching tau_z."""
     progress: ProgressForm = "max"
     """Form of an inSkill's progress (DESIGN 2.3): ``max`` over (s, a) of sum_s' |p dq|
-    (default), ``sum`` over all (s, a, s') as Eq. 10 is printed, or ``mean`` over supported
-    (s, a)."""
+    (default), ``sum`` over all (s, a, s') as Eq. 10 is printed, ``mean`` over supported
+    (s, a), or ``per-state``: r_j(s) = sum over a, s' of |p dq|, the progressor's reward for
+    calling inSkill j in state s, with max_s r_j(s) as the inSkill's intrinsic reward (stable
+    when below r_x)."""
 
     def __post_init__(self) -> None:
         for name in ("w_d", "w_q", "w_r", "w_z", "w_p"):

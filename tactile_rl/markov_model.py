@@ -233,7 +233,8 @@ class AugmentedMarkovModel(nn.Module):
     @staticmethod
     def _form_code(form: str) -> int:
         if form not in kernel.PROGRESS_FORMS:
-            raise ValueError(f"progress form must be one of max, sum, mean; got {form!r}")
+            raise ValueError(f"progress form must be one of {', '.join(kernel.PROGRESS_FORMS)}; "
+                             f"got {form!r}")
         return kernel.PROGRESS_FORMS.index(form)
 
     def progress(self, form: str | None = None) -> Tensor:
@@ -241,10 +242,20 @@ class AugmentedMarkovModel(nn.Module):
 
         ``max`` (default): max over (s, a) of sum_s' |p(s'|s,a) dq_j(s,a,s')|;
         ``sum``: Eq. 10 as printed, the sum over all (s, a, s');
-        ``mean``: the sum divided by the number of supported (s, a).
+        ``mean``: the sum divided by the number of supported (s, a);
+        ``per-state``: max over s of :meth:`state_progress`.
         """
         p = self._flat("p")
         out = np.empty((p.shape[0], self.n_modules))
         kernel.progress(p, self._flat("dq"), self.n_states,
                         self._form_code(form or self.config.progress), out)
         return torch.from_numpy(out).reshape(*self.batch_shape, self.n_modules)
+
+    def state_progress(self) -> Tensor:
+        """Each tracked module's progress per state from the last q update, ``[*B, S, M]``:
+        r_j(s) = sum over a, s' of |p(s'|s,a) dq_j(s,a,s')| (the ``per-state`` form; under it
+        the progressor's reward for calling inSkill j in state s)."""
+        p = self._flat("p")
+        out = np.empty((p.shape[0], self.n_states, self.n_modules))
+        kernel.state_progress(p, self._flat("dq"), self.n_states, out)
+        return torch.from_numpy(out).reshape(*self.batch_shape, self.n_states, self.n_modules)

@@ -9,6 +9,7 @@ from envs.chain_world import ChainWalkWorld
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.solve import solve_modules
+from tactile_rl.config import ModelConfig
 from tactile_rl.lspi import model_terms, policy_iteration
 from tactile_rl.markov_model import AugmentedMarkovModel
 
@@ -51,6 +52,31 @@ def test_the_module_solver_equals_the_generic_fast_path(literal):
     warm = solve_modules(agent.model, layout, config, progress, start_policy=solved.policy)
     assert int(warm.iterations.max()) == 1  # a converged policy is stable at once
     torch.testing.assert_close(warm.q, reference.q, rtol=0, atol=1e-9)
+
+
+def test_per_state_progress_pays_the_progressor_r_j_of_the_calling_state():
+    # The generic solver with the progressor's reward for calling inSkill j in state s set by
+    # hand to r_j(s) = sum over a, s' of |p dq_j|, computed here from the model's tensors.
+    config = AgentConfig(k=4, model=ModelConfig(progress="per-state"))
+    agent = trained_agent(config, seed=5)
+    config, layout = agent.config, agent.layout
+    k, P = config.k, layout.n_primitives
+    model = agent.model
+    r_j = (model.p.unsqueeze(0) * model.dq[:k]).abs().sum(dim=(-2, -1))  # [k, S]
+    torch.testing.assert_close(model.state_progress()[:, :k].T, r_j, rtol=0, atol=1e-15)
+    assert float(r_j.std(dim=1).min()) > 0  # the reward differs between states
+    reward, termination = agent.module_rewards()
+    for j in range(k):
+        reward[layout.progressor, :, P + j, :] = r_j[j][:, None]
+    rate = [m == layout.progressor for m in range(layout.n_modules)]
+    optimistic = [m == layout.explorer for m in range(layout.n_modules)]
+    expected = model_terms(model.p, model.d, reward, termination, gamma=config.gamma,
+                           rate=rate, optimistic=optimistic, primitive=layout.primitive_mask())
+    reference = policy_iteration(expected, layout.static_actions().unsqueeze(1),
+                                 max_iterations=200)
+    solved = solve_modules(model, layout, config, model.progress()[:k])
+    torch.testing.assert_close(solved.q, reference.q, rtol=0, atol=1e-9)
+    assert torch.equal(solved.policy, reference.policy)
 
 
 def test_the_module_solver_checks_its_inputs():

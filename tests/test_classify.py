@@ -189,8 +189,27 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 0, done.stderr
     data = json.loads((tmp_path / "fig" / "fig12.json").read_text())
-    assert set(data["agents"]) == {"saved skills", "primitives only", "primitives + explorer"}
+    assert set(data["agents"]) == {"saved skills", "untrained inSkills", "primitives only",
+                                   "primitives + explorer"}
     for summary in data["agents"].values():
         assert len(summary["mean"]) == 3 and summary["per_surface"].keys() == {"coarse_textile"}
-    assert len(data["runs"]) == 3 and len(data["runs"][0]["inskill_classes_before"]) == 5
+        assert summary["mean_1_3"] == pytest.approx(sum(summary["mean"]) / 3)
+    runs = {r["agent"]: r for r in data["runs"]}
+    assert len(data["runs"]) == 4 and len(runs["saved skills"]["inskill_classes_before"]) == 5
+    # The baseline has as many inSkills (untrained); the k = 0 agents have none.
+    assert len(runs["untrained inSkills"]["inskill_classes_before"]) == 5
+    assert runs["primitives only"]["inskill_classes_before"] == []
+    assert data["per_surface_claims"] is False  # 1 repeat: no per-surface claims
     assert (tmp_path / "fig" / "fig12.png").stat().st_size > 1000
+    # Every finished run was kept as it came; --resume reuses them all and runs none.
+    kept = (tmp_path / "fig" / "fig12.runs.jsonl").read_text().splitlines()
+    assert len(kept) == 5 and json.loads(kept[0])["settings"]["episodes"] == 3
+    again = subprocess.run(
+        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+         "--out", str(tmp_path / "fig"), "--resume"],
+        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert again.returncode == 0, again.stderr
+    assert "fig12: 0 runs in" in again.stdout
+    resumed = json.loads((tmp_path / "fig" / "fig12.json").read_text())
+    assert resumed["runs_resumed"] == 4 and resumed["agents"] == data["agents"]

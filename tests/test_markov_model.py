@@ -105,6 +105,27 @@ def test_q_delta_q_and_the_three_progress_forms():
                                                                   dtype=torch.float64))
 
 
+def test_the_per_state_progress_sums_over_actions_and_next_states():
+    model = AugmentedMarkovModel(2, 2, 1, ModelConfig(progress="per-state"))
+    # State 0: both actions tried, (0,0) -> 1 and (0,1) -> 0, reward 1 each; state 1: (1,1)
+    # -> 0 with reward 1, then -> 1 with reward 0.
+    progress = model.update_episode(samples([
+        (0, 0, 1, 1, 1, 0),
+        (0, 1, 0, 1, 1, 0),
+        (1, 1, 0, 1, 1, 0),
+        (1, 1, 1, 1, 0, 0),
+    ]))
+    # r = 0.2 on the rewarded entries, q = 0.2 r, so dq = 0.04 there; p(0|1,1) = 1 / 1.33.
+    r_0 = 1.0 * 0.04 + 1.0 * 0.04  # r_j(0): sum over a = 0, 1
+    r_1 = (1 / 1.33) * 0.04 + (0.33 / 1.33) * 0.0
+    torch.testing.assert_close(model.state_progress(),
+                               torch.tensor([[r_0], [r_1]], dtype=torch.float64))
+    torch.testing.assert_close(progress, torch.tensor([r_0], dtype=torch.float64))
+    torch.testing.assert_close(model.progress("per-state"), progress)
+    # The max form keeps the largest (s, a) alone: 0.04, half of r_j(0).
+    torch.testing.assert_close(model.progress("max"), torch.tensor([0.04], dtype=torch.float64))
+
+
 def test_batched_agents_match_single_agents():
     torch.manual_seed(0)
     n_agents, n, S, A, M = 3, 40, 5, 3, 2

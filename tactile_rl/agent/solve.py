@@ -6,7 +6,9 @@ Each module's problem (DESIGN 2.1, 2.4) is built from the model's tensors direct
 * the explorer: reward exp(-c(s')) from the primitives' arrival counts, no termination, and
   with optimism an untried primitive worth 1;
 * the progressor: a reward per called module (the inSkill's progress, r_x for the explorer),
-  paid per primitive step of the call (or once, the literal reading), no termination.
+  paid per primitive step of the call (or once, the literal reading), no termination; under
+  the ``per-state`` progress form the reward for calling inSkill j in state s is r_j(s)
+  (:func:`call_rewards`).
 
 All modules share the model's supported transitions, so the terms of Eqs. 8-9 are kept per
 supported entry and module (``R_sa = sum_s' p scale(d) r``, ``T = p gamma^d (1 - z)``), and
@@ -35,13 +37,31 @@ from tactile_rl.markov_model import AugmentedMarkovModel
 log = logging.getLogger(__name__)
 
 
+def call_rewards(model: AugmentedMarkovModel, progress: Tensor, k: int) -> np.ndarray:
+    """``[n, S, k]``: the progressor's reward for calling inSkill j in state s.
+
+    Under the ``per-state`` progress form it is r_j(s) (``model.state_progress()``, whose max
+    over s is the inSkill's intrinsic reward ``progress``); under the other forms it is the
+    inSkill's one intrinsic reward ``progress`` ``[*B, k]`` in every state.
+    """
+    n = int(np.prod(model.batch_shape, dtype=np.int64))
+    if model.config.progress == "per-state":
+        per_state = model.state_progress()[..., :k]
+    else:
+        per_state = progress.detach().unsqueeze(-2).expand(*progress.shape[:-1],
+                                                           model.n_states, k)
+    return np.ascontiguousarray(per_state.numpy(), dtype=np.float64).reshape(n, model.n_states,
+                                                                             k)
+
+
 def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
                   progress: Tensor, start_policy: Tensor | None = None,
                   primitives_only: bool = False) -> LspiResult:
     """Exact tabular LSPI (policy iteration) for every module of every agent at once.
 
     Args:
-        progress: ``[*B, k]`` the inSkills' intrinsic rewards.
+        progress: ``[*B, k]`` the inSkills' intrinsic rewards (under the ``per-state`` form
+            the progressor's rewards come from the model per state, :func:`call_rewards`).
         start_policy: ``[*B, M, S]`` the previous solve's greedy actions (a warm start);
             default greedy on the one-step reward.
         primitives_only: every module that may use primitives uses nothing else.
@@ -68,7 +88,7 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
                  model.counts.numpy().reshape(n, S, A, S),
                  model.r_by_entry.numpy().reshape(n, S, A, S, T),
                  model.z_by_entry.numpy().reshape(n, S, A, S, T),
-                 np.ascontiguousarray(progress.detach().numpy(), dtype=np.float64).reshape(n, k),
+                 call_rewards(model, progress, k),
                  layout.static_actions(primitives_only).numpy(), start, use_start,
                  layout.n_primitives, k, float(config.gamma), float(config.r_x),
                  bool(config.progressor_reward_per_step), bool(config.explorer_optimism),

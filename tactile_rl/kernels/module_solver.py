@@ -64,7 +64,7 @@ def solve_agents(
     counts: np.ndarray,  # [n, S, A, S]
     r: np.ndarray,  # [n, S, A, S, T] tracked rewards (inSkills, then exSkills)
     z: np.ndarray,  # [n, S, A, S, T] tracked terminations
-    progress: np.ndarray,  # [n, k] the inSkills' intrinsic rewards
+    progress: np.ndarray,  # [n, S, k] the progressor's reward for calling inSkill j in s
     allowed: np.ndarray,  # [M, A] bool, each module's action set
     start_policy: np.ndarray,  # [n, M, S] int64 (read when use_start)
     use_start: bool,
@@ -115,12 +115,14 @@ def solve_agents(
                     arrivals += counts[b, s, a, s2]
             novelty[s2] = np.exp(-arrivals)  # the explorer: exp(-c(s'))
         per_call[:] = 0.0
-        for j in range(k):
-            per_call[P + j] = progress[b, j]
         per_call[P + k] = r_x
         R[:, :] = 0.0
         E = 0
         for s in range(S):
+            # Calling inSkill j in s: its progress r_j(s) (the per-state form) or its one
+            # intrinsic reward, the same in every state (the other forms).
+            for j in range(k):
+                per_call[P + j] = progress[b, s, j]
             for a in range(A):
                 sa = s * A + a
                 row_start[sa] = E

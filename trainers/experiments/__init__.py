@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TypeVar
 
 import torch
@@ -24,6 +24,32 @@ def run_as_script(add_arguments: Callable[[argparse.ArgumentParser], None],
     parser = argparse.ArgumentParser(description=(doc or "").splitlines()[0] if doc else None)
     add_arguments(parser)
     return int(run(parser.parse_args(argv)))
+
+
+def iter_jobs(function: Callable[[Job], Result], jobs: Sequence[Job],
+              workers: int) -> Iterator[tuple[int, Result]]:
+    """``(index, function(jobs[index]))`` for every job, in the order they finish, in
+    ``workers`` spawned processes of one torch thread each when more than one (as
+    :func:`map_jobs`), so that a long experiment can keep each result as it comes."""
+    if workers <= 1:
+        for index, job in enumerate(jobs):
+            yield index, function(job)
+        return
+    with multiprocessing.get_context("spawn").Pool(
+            workers, initializer=torch.set_num_threads, initargs=(1,)) as pool:
+        yield from pool.imap_unordered(_Indexed(function), list(enumerate(jobs)), chunksize=1)
+        pool.close()
+        pool.join()
+
+
+class _Indexed:
+    """``(index, job) -> (index, function(job))``, picklable for the spawned workers."""
+
+    def __init__(self, function: Callable[[Job], Result]) -> None:
+        self.function = function
+
+    def __call__(self, item: tuple[int, Job]) -> tuple[int, Result]:
+        return item[0], self.function(item[1])
 
 
 def map_jobs(function: Callable[[Job], Result], jobs: Sequence[Job],

@@ -1,26 +1,35 @@
 """``tactile-rl reproduce fig12``: surface classification with and without saved skills (Fig. 12).
 
-Three agents learn the classification task (``exploit --task classify-surface``, section
+Four agents learn the classification task (``exploit --task classify-surface``, section
 3.2.3; :mod:`envs.finger_task`) on each of the five surfaces, 30 episodes of 20 primitives,
-3 repeats each:
+10 repeats each (``--repeats``):
 
 - ``saved skills``: the skill set ``finger-<surface>.pt`` of ``--skills-dir`` (an exploration
   checkpoint of ``explore --env finger-sim --surface S --inskills 5``; the released ones are
   made by ``tactile-rl reproduce pretrained``); the exSkill may use the primitives, the
   explorer and the inSkills, and the inSkills keep learning with the external reward added
   to those on the call stack when it came;
+- ``untrained inSkills``: the paper's baseline, "a learning agent without such
+  previously-learned skills": the same agent with as many inSkills (k = 5) untrained, that is
+  ``exploit --inskills 5`` without ``--skills``, with the same action set;
 - ``primitives only`` and ``primitives + explorer``: no inSkills (k = 0), the exSkill with
   only the primitives, or with the primitives and the explorer.
 
 Repeat r runs with task seed ``--seed + r`` for every agent (the same finger start positions
 where the runs coincide), and every agent on a surface classifies against the same seven
-references (recorded with the skill set's calibration repetitions and seed). The measure is
-the external reward per episode (correct classifications; each one repositions the finger),
-averaged over repeats and surfaces; the JSON gives it per surface and per repeat, the mean
-over episodes 1-10 and over all episodes, and the ratio of the saved-skill agent's episodes
-1-10 mean to each other agent's. It also records, per run, the modules the exSkill called and
-the class (of the seven references) nearest each inSkill's cluster centre before and after
-the task.
+references (recorded with the skill set's calibration repetitions and seed; the slides made by
+the finger's own primitives, or with ``--slide-references scripted`` the scripted ramp). The
+measure is the external reward per episode (correct classifications; each one repositions the
+finger), averaged over repeats and surfaces; the JSON gives it per surface and per repeat, the
+means (and s.e.m. over runs) over episodes 1-10 and over all episodes and in the windows 1-5,
+6-10, 11-20 and 21-30, the mean per-episode slope of each run's reward (does it rise during
+the task?), and the saved-skill agent's ratios over episodes 1-10 and over all episodes to
+each other agent. Per-surface numbers are marked as claims only with 10 or more repeats. It
+also records, per run, the modules the exSkill called and the class (of the seven references)
+nearest each inSkill's cluster centre before and after the task.
+
+Each finished run is appended to ``<out>/<name>.runs.jsonl`` at once; ``--resume`` reuses the
+runs there that match the settings and runs only the rest.
 """
 
 from __future__ import annotations
@@ -30,6 +39,7 @@ import json
 import statistics
 import time
 from collections import Counter
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,21 +50,61 @@ from envs.finger_task import CLASSES, nearest_class, scripted_recordings, slide_
 from envs.finger_world import surface_name
 from tactile_rl.agent import TASK
 from trainers.checkpoint import load_checkpoint
-from trainers.experiments import map_jobs, run_as_script
-from trainers.exploit import RECORDINGS_CACHE, ExploitConfig, metrics_row, saved_run, task_agent
+from trainers.experiments import iter_jobs, run_as_script
+from trainers.exploit import (
+    RECORDINGS_CACHE,
+    SLIDE_REFERENCES,
+    ExploitConfig,
+    metrics_row,
+    saved_run,
+    task_agent,
+)
 from trainers.explore import module_name
 
-AGENTS: dict[str, tuple[bool, str]] = {
-    "saved skills": (True, "primitives+explorer+inskills"),
-    "primitives only": (False, "primitives"),
-    "primitives + explorer": (False, "primitives+explorer"),
-}
-"""agent -> (loads the saved skills, the exSkill's action set)."""
 WITH_SKILLS = "saved skills"
+UNTRAINED = "untrained inSkills"
+AGENTS: dict[str, tuple[str, str]] = {
+    WITH_SKILLS: ("saved", "primitives+explorer+inskills"),
+    UNTRAINED: ("untrained", "primitives+explorer+inskills"),
+    "primitives only": ("none", "primitives"),
+    "primitives + explorer": ("none", "primitives+explorer"),
+}
+"""agent -> (its inSkills: the saved skill set's, as many untrained, or none; the exSkill's
+action set)."""
 DEFAULT_SKILLS_DIR = Path("checkpoints/pretrained")
 FIRST = 10
-"""The issue's measure: the mean reward over episodes 1-10."""
-Job = tuple[str, str, int, int, int, str | None, str | None, int, float]
+"""The first measure: the mean reward over episodes 1-10."""
+WINDOWS = ((1, 5), (6, 10), (11, 20), (21, 30))
+"""Episode windows (1-based, inclusive) for whether the reward rises during the task."""
+MIN_REPEATS_PER_SURFACE = 10
+"""Per-surface differences are claimed only from this many repeats on each surface."""
+
+
+@dataclass(frozen=True)
+class Job:
+    """One repeat of one agent on one surface."""
+
+    agent: str
+    surface: str
+    repeat: int
+    seed: int
+    episodes: int
+    skills: str | None
+    """The saved skill set (also for the untrained agent: its k and calibration)."""
+    cache: str | None
+    repetitions: int
+    epsilon: float
+    slide_references: str
+
+
+def output_name(slide_references: str) -> str:
+    """The stem of the PNG, JSON and runs file of one variant of the experiment.
+
+    The lead's ``--epsilon-actions primitives`` variant (issue 13's
+    ``AgentConfig.epsilon_actions``) adds its own suffix here and its field to ``Job`` and
+    ``ExploitConfig``; until then every run is the literal reading (epsilon over all actions).
+    """
+    return "fig12" if slide_references == "primitive" else f"fig12-{slide_references}-slides"
 
 
 def skill_path(skills_dir: Path, surface: str) -> Path:
@@ -71,14 +121,21 @@ def skill_path(skills_dir: Path, surface: str) -> Path:
 
 def one_run(job: Job) -> dict[str, Any]:
     """One repeat of one agent on one surface: per-episode reward and what it used."""
-    name, surface, repeat, seed, episodes, skills, cache, repetitions, epsilon = job
-    _, actions = AGENTS[name]
-    config = ExploitConfig(task="classify-surface", episodes=episodes, seed=seed + repeat,
-                           skills=skills, ex_skill_actions=actions,  # type: ignore[arg-type]
-                           ex_skill_epsilon=epsilon, surface=surface,
-                           reference_repetitions=repetitions)
-    checkpoint = None if skills is None else load_checkpoint(skills)
-    agent, world = task_agent(config, checkpoint, None if cache is None else Path(cache))
+    inskills, actions = AGENTS[job.agent]
+    checkpoint = None if job.skills is None else load_checkpoint(job.skills)
+    k = 0
+    if inskills == "untrained":
+        assert checkpoint is not None
+        k = saved_run(checkpoint, "classify-surface").agent.k
+    config = ExploitConfig(task="classify-surface", episodes=job.episodes,
+                           seed=job.seed + job.repeat,
+                           skills=job.skills if inskills == "saved" else None, inskills=k,
+                           ex_skill_actions=actions,  # type: ignore[arg-type]
+                           ex_skill_epsilon=job.epsilon, surface=job.surface,
+                           reference_repetitions=job.repetitions,
+                           slide_references=job.slide_references)
+    agent, world = task_agent(config, checkpoint if inskills == "saved" else None,
+                              None if job.cache is None else Path(job.cache))
     references = world.references  # type: ignore[attr-defined]
 
     def centre_classes() -> list[str]:
@@ -89,12 +146,12 @@ def one_run(job: Job) -> dict[str, Any]:
 
     before = centre_classes()
     rows, calls = [], Counter[str]()
-    for episode in range(1, episodes + 1):
+    for episode in range(1, job.episodes + 1):
         record = agent.run_episode(world, mode=TASK).record
         rows.append(metrics_row(episode, agent, world, record))
         calls.update(module_name(agent, called) for caller, called, _, _ in record.calls
                      if caller == agent.layout.ex_skill(0))
-    return {"agent": name, "surface": surface, "repeat": repeat,
+    return {"agent": job.agent, "surface": job.surface, "repeat": job.repeat,
             "rewards": [float(r["external_reward"]) for r in rows],
             "ex_skill_calls": dict(sorted(calls.items())),
             "inskill_classes_before": before, "inskill_classes_after": centre_classes()}
@@ -104,10 +161,47 @@ def mean(values: list[float]) -> float:
     return float(statistics.fmean(values)) if values else 0.0
 
 
+def sem(values: list[float]) -> float:
+    """Standard error of the mean (0 for fewer than two values)."""
+    return statistics.stdev(values) / len(values) ** 0.5 if len(values) > 1 else 0.0
+
+
+def slope(rewards: list[float]) -> float:
+    """The least-squares slope of one run's reward against its episode number."""
+    n = len(rewards)
+    if n < 2:
+        return 0.0
+    centre = (n - 1) / 2
+    return (sum((e - centre) * r for e, r in enumerate(rewards))
+            / sum((e - centre) ** 2 for e in range(n)))
+
+
+def windows_of(episodes: int) -> list[tuple[int, int]]:
+    """``WINDOWS`` clipped to the run's length (empty windows dropped)."""
+    return [(a, min(b, episodes)) for a, b in WINDOWS if a <= episodes]
+
+
+def _measures(repeats: list[list[float]], episodes: int) -> dict[str, Any]:
+    """Means and s.e.m. over runs of one group of runs (each a list of per-episode rewards)."""
+    first = min(FIRST, episodes)
+    out: dict[str, Any] = {"runs": len(repeats),
+                           "mean": [mean([r[e] for r in repeats]) for e in range(episodes)]}
+    spans = [(1, first), (1, episodes)] + windows_of(episodes)
+    for a, b in spans:
+        per_run = [mean(r[a - 1:b]) for r in repeats]
+        out[f"mean_{a}_{b}"] = mean(per_run)
+        out[f"sem_{a}_{b}"] = sem(per_run)
+    slopes = [slope(r) for r in repeats]
+    out["slope_per_episode"] = mean(slopes)
+    out["slope_sem"] = sem(slopes)
+    return out
+
+
 def summarise(runs: list[dict[str, Any]], surfaces: list[str], episodes: int
               ) -> dict[str, Any]:
-    """Per agent: mean reward per episode (over repeats and surfaces), per surface, and the
-    means over episodes 1-10 and all episodes; then the saved-skill agent's ratios."""
+    """Per agent and per surface: the measures of ``_measures``; then the saved-skill
+    agent's ratios over episodes 1-10 and over all episodes. Runs are weighted alike, so with
+    as many repeats per surface the overall mean is the mean of the surfaces' means."""
     first = min(FIRST, episodes)
     agents: dict[str, Any] = {}
     for name in AGENTS:
@@ -117,14 +211,9 @@ def summarise(runs: list[dict[str, Any]], surfaces: list[str], episodes: int
         per_surface: dict[str, dict[str, Any]] = {}
         for surface in surfaces:
             repeats = [r["rewards"] for r in mine if r["surface"] == surface]
-            curve = [mean([rep[e] for rep in repeats]) for e in range(episodes)]
-            per_surface[surface] = {"mean": curve, "repeats": repeats,
-                                    f"mean_1_{first}": mean(curve[:first]),
-                                    "mean_all": mean(curve)}
-        curve = [mean([per_surface[s]["mean"][e] for s in surfaces]) for e in range(episodes)]
-        agents[name] = {"mean": curve, f"mean_1_{first}": mean(curve[:first]),
-                        "mean_all": mean(curve), "per_surface": per_surface}
-    key = f"mean_1_{first}"
+            per_surface[surface] = {**_measures(repeats, episodes), "repeats": repeats}
+        agents[name] = {**_measures([r["rewards"] for r in mine], episodes),
+                        "per_surface": per_surface}
     ratios: dict[str, Any] = {}
     if WITH_SKILLS in agents:
         skilled = agents[WITH_SKILLS]
@@ -132,10 +221,16 @@ def summarise(runs: list[dict[str, Any]], surfaces: list[str], episodes: int
             if name == WITH_SKILLS:
                 continue
             ratios[name] = {
-                "overall": _ratio(skilled[key], summary[key]),
-                "per_surface": {s: _ratio(skilled["per_surface"][s][key],
-                                          summary["per_surface"][s][key]) for s in surfaces}}
-    return {"agents": agents, f"ratio_1_{first}_saved_skills_over": ratios}
+                span: {"overall": _ratio(skilled[key], summary[key]),
+                       "per_surface": {s: _ratio(skilled["per_surface"][s][key],
+                                                 summary["per_surface"][s][key])
+                                       for s in surfaces}}
+                for span, key in ((f"1_{first}", f"mean_1_{first}"),
+                                  (f"1_{episodes}", f"mean_1_{episodes}"))}
+    least = min((len(s["repeats"]) for a in agents.values()
+                 for s in a["per_surface"].values()), default=0)
+    return {"agents": agents, "ratios_saved_skills_over": ratios,
+            "per_surface_claims": least >= MIN_REPEATS_PER_SURFACE}
 
 
 def _ratio(a: float, b: float) -> float | None:
@@ -148,11 +243,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "ones, made by `tactile-rl reproduce pretrained`)")
     parser.add_argument("--surfaces", nargs="+", default=None,
                         help="a subset of the five surfaces (default: all)")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=10,
+                        help=f"repeats per agent and surface (per-surface claims need "
+                             f">= {MIN_REPEATS_PER_SURFACE})")
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--seed", type=int, default=12_000, help="task seed of repeat 0")
     parser.add_argument("--task-epsilon", type=float, default=0.1,
                         help="epsilon of every module in the task (the paper keeps it on)")
+    parser.add_argument("--slide-references", default="primitive", choices=SLIDE_REFERENCES,
+                        help="slide references from the finger's own primitives (default) or "
+                             "the scripted ramp (the paper's previously recorded slides)")
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the finished runs of <out>/<name>.runs.jsonl")
     parser.add_argument("--quick", action="store_true",
                         help="1 repeat, 3 episodes, one process (for tests)")
     parser.add_argument("--workers", type=int, default=2, help="processes")
@@ -160,6 +262,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="folder of cached scripted recordings (the references)")
     parser.add_argument("--no-cache", action="store_true", help="record the references afresh")
     parser.add_argument("--out", type=Path, default=Path("figures"))
+
+
+def _finished_runs(path: Path, settings: dict[str, Any], resume: bool
+                   ) -> list[dict[str, Any]]:
+    """The runs already in ``path`` (with ``--resume``), after checking they were made with
+    ``settings``; otherwise a fresh file that starts with the settings."""
+    if resume and path.is_file():
+        lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        if not lines or lines[0].get("settings") != settings:
+            raise ValueError(f"--resume: {path} was made with other settings "
+                             f"({lines[0].get('settings') if lines else 'none'}); run without "
+                             f"--resume to start afresh")
+        return lines[1:]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"settings": settings}) + "\n")
+    return []
 
 
 def run(args: argparse.Namespace) -> int:
@@ -187,32 +305,69 @@ def run(args: argparse.Namespace) -> int:
             slide_recordings(n, 0, cache)
     # Every agent on a surface classifies against the same references: those of the skill
     # set's calibration (the released sets: 20 repetitions, the finger's default).
-    jobs: list[Job] = [
-        (name, surface, r, args.seed, episodes,
-         skills[surface]["path"] if with_skills else None,
-         None if cache is None else str(cache), skills[surface]["calibration_repetitions"],
-         args.task_epsilon)
-        for name, (with_skills, _) in AGENTS.items() for surface in surfaces
-        for r in range(repeats)]
+    jobs = [Job(name, surface, r, args.seed, episodes, skills[surface]["path"],
+                None if cache is None else str(cache),
+                skills[surface]["calibration_repetitions"], args.task_epsilon,
+                args.slide_references)
+            for name in AGENTS for surface in surfaces for r in range(repeats)]
+    name = output_name(args.slide_references)
+    settings = {"seed": args.seed, "episodes": episodes, "task_epsilon": args.task_epsilon,
+                "slide_references": args.slide_references, "skills": skills}
+    progress = args.out / f"{name}.runs.jsonl"
+    runs = _finished_runs(progress, settings, args.resume)
+    done = {(r["agent"], r["surface"], r["repeat"]) for r in runs}
+    todo = [j for j in jobs if (j.agent, j.surface, j.repeat) not in done]
     start = time.perf_counter()
-    runs = map_jobs(one_run, jobs, workers)
+    with progress.open("a") as handle:
+        for count, (index, result) in enumerate(iter_jobs(one_run, todo, workers), 1):
+            handle.write(json.dumps(result) + "\n")
+            handle.flush()
+            runs.append(result)
+            job = todo[index]
+            print(f"fig12: {count}/{len(todo)} {job.agent}, {job.surface}, repeat "
+                  f"{job.repeat}: {sum(result['rewards']):.0f} correct "
+                  f"({time.perf_counter() - start:.0f} s)", flush=True)
     seconds = time.perf_counter() - start
+    wanted = {(j.agent, j.surface, j.repeat) for j in jobs}
+    runs = sorted((r for r in runs if (r["agent"], r["surface"], r["repeat"]) in wanted),
+                  key=lambda r: (list(AGENTS).index(r["agent"]), surfaces.index(r["surface"]),
+                                 r["repeat"]))
     data = {"episodes": episodes, "repeats": repeats, "surfaces": surfaces,
             "steps_per_episode": 20, "task_epsilon": args.task_epsilon, "seed": args.seed,
-            "classes": list(CLASSES), "skills": skills,
-            "wall_time_s": seconds, "workers": workers,
-            **summarise(runs, surfaces, episodes), "runs": runs}
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "fig12.json").write_text(json.dumps(data, indent=1) + "\n")
-    plot(data, args.out / "fig12.png")
-    first = min(FIRST, episodes)
+            "slide_references": args.slide_references, "classes": list(CLASSES),
+            "skills": skills, "wall_time_s": seconds, "runs_resumed": len(done & wanted),
+            "workers": workers, **summarise(runs, surfaces, episodes), "runs": runs}
+    (args.out / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
+    plot(data, args.out / f"{name}.png")
+    report(data)
+    print(f"fig12: {len(todo)} runs in {seconds:.1f} s; wrote {args.out / (name + '.png')}")
+    return 0
+
+
+def report(data: dict[str, Any]) -> None:
+    """Print the overall means, windows, ratios and (with enough repeats) the surfaces."""
+    episodes, first = data["episodes"], min(FIRST, data["episodes"])
+    spans = windows_of(episodes)
+    for name, summary in data["agents"].items():
+        windows = " / ".join(f"{summary[f'mean_{a}_{b}']:.2f}" for a, b in spans)
+        print(f"fig12: {name:22s} episodes 1-{first}: {summary[f'mean_1_{first}']:.2f} "
+              f"+- {summary[f'sem_1_{first}']:.2f}, 1-{episodes}: "
+              f"{summary[f'mean_1_{episodes}']:.2f} +- {summary[f'sem_1_{episodes}']:.2f}; "
+              f"windows {', '.join(f'{a}-{b}' for a, b in spans)}: {windows}; slope "
+              f"{summary['slope_per_episode']:+.3f} +- {summary['slope_sem']:.3f} per episode")
+    for name, spans_ratio in data["ratios_saved_skills_over"].items():
+        text = ", ".join(f"episodes {span.replace('_', '-')}: "
+                         + ("n/a" if r["overall"] is None else f"{r['overall']:.2f}")
+                         for span, r in spans_ratio.items())
+        print(f"fig12: saved skills / {name}: {text}")
+    if not data["per_surface_claims"]:
+        print(f"fig12: per surface not reported: fewer than {MIN_REPEATS_PER_SURFACE} repeats "
+              f"(in the JSON all the same)")
+        return
     for name, summary in data["agents"].items():
         per = " ".join(f"{s}: {v[f'mean_1_{first}']:.2f}"
                        for s, v in summary["per_surface"].items())
-        print(f"fig12: {name:22s} episodes 1-{first}: {summary[f'mean_1_{first}']:.2f} "
-              f"all: {summary['mean_all']:.2f} ({per})")
-    print(f"fig12: {len(jobs)} runs in {seconds:.1f} s; wrote {args.out / 'fig12.png'}")
-    return 0
+        print(f"fig12: {name:22s} per surface, episodes 1-{first}: {per}")
 
 
 def plot(data: dict[str, Any], path: Path) -> None:
