@@ -25,3 +25,27 @@ def test_negative_repetitions_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="--repetitions"):
         run_as_script(fig7.add_arguments, fig7.run, None,
                       ["--repetitions", "0", "--out", str(tmp_path), "--no-cache"])
+
+
+@pytest.mark.parametrize("protocol, free_tap", [("all", 20), ("balanced", 5)])
+def test_fig11_protocols_count_the_windows_and_the_confusion(protocol, free_tap,
+                                                             tmp_path_factory):
+    # 4 repetitions of each movement on 5 surfaces: all windows give 20 free and 20 tap
+    # (4 per surface) and 4 slides per surface; balanced keeps 4 // 5 -> 1 free and 1 tap
+    # per surface.
+    cache = tmp_path_factory.getbasetemp() / "finger-cache"
+    out = tmp_path_factory.mktemp("fig11")
+    assert run_as_script(fig11.add_arguments, fig11.run, None,
+                         ["--quick", "--out", str(out), "--cache", str(cache),
+                          "--protocol", protocol, "--k", "7", "15"]) == 0
+    name = "fig11" if protocol == "all" else "fig11-balanced"
+    payload = json.loads((out / f"{name}.json").read_text())
+    assert payload["samples_per_class"] == [free_tap, free_tap, 4, 4, 4, 4, 4]
+    confusion = payload["confusion"]
+    assert [sum(row) for row in confusion] == payload["samples_per_class"]
+    n = sum(payload["samples_per_class"])
+    assert payload["accuracy"] == pytest.approx(sum(confusion[i][i] for i in range(7)) / n)
+    assert sorted(payload["accuracy_by_k"]) == ["10", "15", "7"]
+    for cell in payload["most_confused"]:
+        i, j = payload["classes"].index(cell["true"]), payload["classes"].index(cell["predicted"])
+        assert i != j and confusion[i][j] == cell["count"]

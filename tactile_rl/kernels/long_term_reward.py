@@ -77,7 +77,7 @@ def state_progress(p: np.ndarray, dq: np.ndarray, n_states: int,
     """Each module's progress per state into ``out`` ``[n, S, M]``: the ``per-state`` form
     ``r_j(s) = sum_{a, s'} |p(s'|s, a) dq_j(s, a, s')|`` (at most ``|A| w_q`` for rewards in
     [0, 1]); the progressor's reward for calling inSkill j in state s."""
-    n, F, M = dq.shape
+    n, F, _ = dq.shape
     entries = np.empty(F, dtype=np.int64)
     for b in range(n):
         E = _supported(p, b, entries)

@@ -8,9 +8,17 @@ For every run (k inSkills, 200 episodes, one seed) it measures:
   action moves toward the region, judged by the model's expected next state E[s' | s, a]
   (a primitive or a module call alike);
 * ``explorer_share``: the share of the last 50 episodes in which the progressor's greedy
-  choice at the start state was the explorer.
+  choice at the start state was the explorer;
+* when the inSkills stabilise (:mod:`trainers.stabilisation`): ``rewards_below_r_x_from``
+  (the paper's criterion: every inSkill's intrinsic reward below r_x to the end of the run),
+  ``explorer_takeover_from`` (the explorer holds the majority of the progressor's steps over
+  the last 10 episodes to the end) and the explorer's share of the steps in episodes 1-20.
 
-Run: ``python -m trainers.experiments.chain_walk_study [--seeds 20] [--out figures]``.
+``--progress`` sets the inSkills' progress form of the pinned reading (the literal reading
+always uses Eq. 10's sum, so it runs only with the default form).
+
+Run: ``python -m trainers.experiments.chain_walk_study [--seeds 20] [--progress per-state]
+[--out figures]``.
 """
 
 from __future__ import annotations
@@ -26,8 +34,13 @@ import torch
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
+from tactile_rl.config import PROGRESS_FORMS, ModelConfig
 from trainers.experiments import run_as_script
 from trainers.explore import RunConfig, explore, read_metrics
+from trainers.stabilisation import stabilisation
+
+EARLY = 20
+"""The first episodes, over which the explorer's share of the steps is reported."""
 
 
 def toward_share(agent: CuriousAgent) -> list[float]:
@@ -54,8 +67,9 @@ def toward_share(agent: CuriousAgent) -> list[float]:
     return shares
 
 
-def one_run(k: int, seed: int, episodes: int, literal: bool) -> dict[str, Any]:
-    agent_config = AgentConfig(k=k)
+def one_run(k: int, seed: int, episodes: int, literal: bool,
+            progress: str = "max") -> dict[str, Any]:
+    agent_config = AgentConfig(k=k, model=ModelConfig(progress=progress))
     if literal:
         agent_config = agent_config.literal()
     config = RunConfig(episodes=episodes, seed=seed, checkpoint_every=episodes,
@@ -69,12 +83,17 @@ def one_run(k: int, seed: int, episodes: int, literal: bool) -> dict[str, Any]:
     assert isinstance(agent.abstractor, EqualDivision)
     edges = agent.abstractor.boundaries().tolist()
     tail = rows[-50:]
+    measures = stabilisation(rows, k, agent_config.r_x, agent_config.tau_e)
+    share = measures["explorer_share"][:EARLY]
     return {
         "k": k, "seed": seed, "literal": literal, "covered": covered,
         "regions": [edges[j + 1] - edges[j] for j in range(k)],
         "direction": toward_share(agent),
         "explorer_share": sum(r["progressor_greedy"] == "X" for r in tail) / len(tail),
         "explorer_calls_last50": sum(int(r["explorer_calls"]) > 0 for r in tail) / len(tail),
+        "rewards_below_r_x_from": measures["rewards_below_r_x_from"],
+        "explorer_takeover_from": measures["explorer_takeover_from"],
+        f"explorer_share_1_{EARLY}": sum(share) / max(len(share), 1),
     }
 
 
@@ -96,29 +115,47 @@ def summarise(runs: list[dict[str, Any]], by_episode: int = 120) -> dict[str, An
                                   for j in range(runs[0]["k"])],
         "explorer_share_min": min(r["explorer_share"] for r in runs),
         "explorer_share_median": statistics.median(r["explorer_share"] for r in runs),
+        **{f"{key}_median": _median_or_none([r[key] for r in runs])
+           for key in ("rewards_below_r_x_from", "explorer_takeover_from")},
+        **{f"{key}_never": sum(r[key] is None for r in runs)
+           for key in ("rewards_below_r_x_from", "explorer_takeover_from")},
+        f"explorer_share_1_{EARLY}_mean": statistics.fmean(r[f"explorer_share_1_{EARLY}"]
+                                                          for r in runs),
     }
+
+
+def _median_or_none(values: list[int | None]) -> float | None:
+    """The median of the values that are not None (None if there are none)."""
+    found = [v for v in values if v is not None]
+    return statistics.median(found) if found else None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--extra-seeds", type=int, default=5, help="seeds for k = 7 and 10")
     parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
+                        help="the pinned reading's progress form (DESIGN 2.3; default max); "
+                             "with another form the literal reading is not run")
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:
     results: dict[str, Any] = {}
-    for literal in (False, True):
+    default = args.progress == ModelConfig().progress
+    for literal in (False, True) if default else (False,):
         label = "literal" if literal else "pinned"
         for k, seeds in ((4, args.seeds), (7, args.extra_seeds), (10, args.extra_seeds)):
-            runs = [one_run(k, seed, args.episodes, literal) for seed in range(seeds)]
+            runs = [one_run(k, seed, args.episodes, literal, args.progress)
+                    for seed in range(seeds)]
             summary = summarise(runs)
             results[f"{label}-k{k}"] = {"summary": summary, "runs": runs}
             shown = {key: round(v, 3) if isinstance(v, float) else v
                      for key, v in summary.items()}
             print(f"{label:8s} k={k:2d}: " + ", ".join(f"{key} {v}" for key, v in shown.items()))
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "chain_walk_study.json"
+    path = args.out / ("chain_walk_study.json" if default
+                       else f"chain_walk_study-progress-{args.progress}.json")
     path.write_text(json.dumps(results, indent=1) + "\n")
     print(f"wrote {path}")
     return 0

@@ -39,7 +39,7 @@ import json
 import statistics
 import time
 from collections import Counter
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -186,7 +186,7 @@ def _measures(repeats: list[list[float]], episodes: int) -> dict[str, Any]:
     first = min(FIRST, episodes)
     out: dict[str, Any] = {"runs": len(repeats),
                            "mean": [mean([r[e] for r in repeats]) for e in range(episodes)]}
-    spans = [(1, first), (1, episodes)] + windows_of(episodes)
+    spans = [(1, first), (1, episodes), *windows_of(episodes)]
     for a, b in spans:
         per_run = [mean(r[a - 1:b]) for r in repeats]
         out[f"mean_{a}_{b}"] = mean(per_run)
@@ -309,7 +309,9 @@ def run(args: argparse.Namespace) -> int:
                 None if cache is None else str(cache),
                 skills[surface]["calibration_repetitions"], args.task_epsilon,
                 args.slide_references)
-            for name in AGENTS for surface in surfaces for r in range(repeats)]
+            for r in range(repeats) for surface in surfaces for name in AGENTS]
+    # Repeat-major: the runs finished at any time are whole repeats of every agent and surface
+    # (a run stopped early and resumed with fewer --repeats still compares like with like).
     name = output_name(args.slide_references)
     settings = {"seed": args.seed, "episodes": episodes, "task_epsilon": args.task_epsilon,
                 "slide_references": args.slide_references, "skills": skills}

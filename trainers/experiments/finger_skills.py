@@ -5,7 +5,11 @@ For every surface (seed ``--seed``): a finger exploration run of ``--episodes`` 
 finished), each inSkill named by its nearest scripted movement class, whether free, tap and
 slide each have an inSkill, the stabilisation episode (from which the explorer holds the
 majority of the progressor's steps, ``trainers.stabilisation``) with the other stabilisation
-measures, and the run's wall time. Writes ``finger_skills.json`` and prints the table.
+measures (among them the paper's reward criterion, every inSkill's intrinsic reward below r_x
+to the end of the run), the explorer's share of the steps over episodes 1-20 (the paper: the
+inSkills were learned "without calling the explorer"), and the run's wall time. ``--seeds``
+runs several seeds and summarises them. Writes ``finger_skills[-seed...][-progress-...].json``
+and prints the table.
 """
 
 from __future__ import annotations
@@ -27,6 +31,9 @@ from trainers.experiments import run_as_script
 from trainers.experiments.finger_run import coverage, inskill_names, load_run
 from trainers.explore import RUNS_ROOT, RunConfig, explore, read_metrics
 from trainers.stabilisation import stabilisation
+
+EARLY = 20
+"""The first episodes, over which the explorer's share of the steps is reported."""
 
 
 def study_surface(surface: str, episodes: int, seed: int, root: Path,
@@ -54,12 +61,14 @@ def study_surface(surface: str, episodes: int, seed: int, root: Path,
     measures = stabilisation(rows, agent.k, agent.r_x, agent.tau_e)
     share = measures.pop("explorer_share")
     half = len(share) // 2
+    early = share[:EARLY]
     return {"surface": surface, "run": str(run_dir), "names": names,
             "distances": distances.tolist(), "coverage": coverage(names),
             "channels": list(run.world.channels),
             "stable_from": measures["explorer_takeover_from"], **measures,
             "explorer_share_first_half": sum(share[:half]) / max(half, 1),
             "explorer_share_second_half": sum(share[half:]) / max(len(share) - half, 1),
+            f"explorer_share_1_{EARLY}": sum(early) / max(len(early), 1),
             "explorer_episodes": sum(int(r["explorer_calls"]) > 0 for r in rows),
             "wall_time_s": wall}
 
@@ -67,6 +76,8 @@ def study_surface(surface: str, episodes: int, seed: int, root: Path,
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+                        help="several seeds, summarised together (default: --seed alone)")
     parser.add_argument("--surfaces", nargs="+", default=list(SURFACES))
     parser.add_argument("--calibration-repetitions", type=int, default=20)
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
@@ -77,32 +88,68 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
-    results = [study_surface(s, args.episodes, args.seed, args.root,
+    seeds = list(args.seeds) if args.seeds else [args.seed]
+    studies = [study_seed(args, seed) for seed in seeds]
+    args.out.mkdir(parents=True, exist_ok=True)
+    form = "" if args.progress == ModelConfig().progress else f"-progress-{args.progress}"
+    if len(seeds) == 1:
+        summary = studies[0]
+        path = args.out / f"finger_skills{'' if seeds[0] == 0 else f'-seed{seeds[0]}'}{form}.json"
+    else:
+        summary = {"episodes": args.episodes, "seeds": seeds, "progress": args.progress,
+                   "studies": studies, **across_seeds(studies)}
+        path = args.out / f"finger_skills-seeds{'-'.join(map(str, seeds))}{form}.json"
+        print(f"over seeds {seeds}: free / tap / slide found on "
+              f"{summary['runs_with_inskill']} of {summary['runs']} runs; rewards below r_x "
+              f"from {summary['rewards_below_r_x_from']}; the explorer took over from "
+              f"{summary['explorer_takeover_from']}; explorer's share of the steps in "
+              f"episodes 1-{EARLY}: {summary[f'explorer_share_1_{EARLY}_range']}")
+    path.write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"wrote {path}")
+    return 0
+
+
+def study_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
+    """Every surface of ``args.surfaces`` with one seed; prints its table."""
+    results = [study_surface(s, args.episodes, seed, args.root,
                              args.calibration_repetitions, args.progress)
                for s in args.surfaces]
     found = {m: sum(bool(r["coverage"][m]) for r in results) for m in MOVEMENTS}
-    summary = {"episodes": args.episodes, "seed": args.seed, "progress": args.progress,
+    summary = {"episodes": args.episodes, "seed": seed, "progress": args.progress,
                "surfaces": results, "surfaces_with_inskill": found,
                "each_on_at_least_4_of_5": all(v >= 4 for v in found.values()),
                "stable_from": {r["surface"]: r["stable_from"] for r in results}}
-    args.out.mkdir(parents=True, exist_ok=True)
-    suffix = ("" if args.seed == 0 else f"-seed{args.seed}") + (
-        "" if args.progress == ModelConfig().progress else f"-progress-{args.progress}")
-    (args.out / f"finger_skills{suffix}.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"seed {seed}, progress {args.progress}:")
     print("| surface | " + " | ".join(f"I{j + 1}" for j in range(len(results[0]["names"])))
           + " | free | tap | slide | stable from | names settled | all < r_x from "
-            "| explorer share 1st/2nd half | wall (s) |")
+            f"| explorer share 1-{EARLY} / 1st / 2nd half | wall (s) |")
     for r in results:
         cov = r["coverage"]
         wall = "reused" if r["wall_time_s"] is None else f"{r['wall_time_s']:.1f}"
         print(f"| {r['surface']} | " + " | ".join(r["names"]) + " | "
               + " | ".join(",".join(f"I{j}" for j in cov[m]) or "-" for m in MOVEMENTS)
               + f" | {r['stable_from']} | {r['names_settled_from']} | "
-              f"{r['rewards_below_r_x_from']} | {r['explorer_share_first_half']:.2f} / "
+              f"{r['rewards_below_r_x_from']} | {r[f'explorer_share_1_{EARLY}']:.2f} / "
+              f"{r['explorer_share_first_half']:.2f} / "
               f"{r['explorer_share_second_half']:.2f} | {wall} |")
     print(f"surfaces with an inSkill: {found}; the explorer took over (the inSkills "
           f"stabilised) from episode {summary['stable_from']}")
-    return 0
+    return summary
+
+
+def across_seeds(studies: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per measure, every (seed, surface) value by surface, and the counts over runs."""
+    runs = [r for study in studies for r in study["surfaces"]]
+    by_surface = {key: {r["surface"]: [x[key] for x in runs if x["surface"] == r["surface"]]
+                        for r in runs}
+                  for key in ("rewards_below_r_x_from", "explorer_takeover_from",
+                              f"explorer_share_1_{EARLY}")}
+    shares = [r[f"explorer_share_1_{EARLY}"] for r in runs]
+    return {"runs": len(runs),
+            "runs_with_inskill": {m: sum(bool(r["coverage"][m]) for r in runs)
+                                  for m in MOVEMENTS},
+            **by_surface,
+            f"explorer_share_1_{EARLY}_range": [round(min(shares), 3), round(max(shares), 3)]}
 
 
 if __name__ == "__main__":
