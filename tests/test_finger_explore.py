@@ -22,6 +22,7 @@ from trainers.stabilisation import (
     explorer_takeover_from,
     first_all_below,
     names_settled_from,
+    reward_mean_below_r_x_from,
     rewards_below_r_x_from,
     stabilisation,
     takeover_from,
@@ -197,3 +198,17 @@ def test_the_explorer_takeover_on_a_hand_made_series():
     assert stabilisation(old, 1, 0.2, 20)["explorer_takeover_from"] is None
     with pytest.raises(ValueError, match="explorer_steps"):
         explorer_takeover_from(old, tau_e=20)
+
+
+def test_the_reward_criterion_with_short_exceptions_on_a_hand_made_series():
+    # Two inSkills, r_x = 0.2: the largest reward per episode is 0.5, 0.3, 0.1, 0.1, 0.45
+    # (a single exception), 0.1, 0.1, 0.1.
+    largest = [0.5, 0.3, 0.1, 0.1, 0.45, 0.1, 0.1, 0.1]
+    rows = [{"episode": str(e + 1), "intrinsic_reward_0": str(v), "intrinsic_reward_1": "0.05"}
+            for e, v in enumerate(largest)]
+    assert rewards_below_r_x_from(rows, 2, 0.2) == 6  # every episode below: after the 0.45
+    # Trailing 3-episode means: 0.5, 0.4, 0.3, 0.167, 0.217, 0.217, 0.217, 0.1 -> from
+    # episode 8; with 4: 0.5, 0.4, 0.3, 0.25, 0.2375, 0.1875, 0.1875, 0.1875 -> from 6.
+    assert reward_mean_below_r_x_from(rows, 2, 0.2, window=3) == 8
+    assert reward_mean_below_r_x_from(rows, 2, 0.2, window=4) == 6
+    assert reward_mean_below_r_x_from(rows, 2, 0.05) is None

@@ -69,12 +69,18 @@ def takeover_from(share: Sequence[float], episodes: Sequence[int],
         >>> takeover_from([0, 0, 0, 1, 1, 0, 1, 1], range(1, 9), window=3)
         5
     """
+    means = running_means(share, window)
+    return holds_from([m >= threshold for m in means], list(episodes))
+
+
+def running_means(values: Sequence[float], window: int) -> list[float]:
+    """Per episode, the mean of ``values`` over the last ``window`` episodes (the current one
+    included; fewer at the start of the run)."""
     if window < 1:
         raise ValueError(f"window must be >= 1 episode, got {window!r}")
-    share = list(share)
-    means = [sum(share[max(0, t + 1 - window):t + 1]) / min(t + 1, window)
-             for t in range(len(share))]
-    return holds_from([m >= threshold for m in means], list(episodes))
+    values = list(values)
+    return [sum(values[max(0, t + 1 - window):t + 1]) / min(t + 1, window)
+            for t in range(len(values))]
 
 
 def explorer_takeover_from(rows: list[dict[str, str]], tau_e: int,
@@ -91,6 +97,21 @@ def rewards_below_r_x_from(rows: list[dict[str, str]], k: int, r_x: float) -> in
     above it)."""
     below = [all(float(r[f"intrinsic_reward_{j}"]) < r_x for j in range(k)) for r in rows]
     return holds_from(below, episodes_of(rows))
+
+
+def largest_reward(rows: list[dict[str, str]], k: int) -> list[float]:
+    """Per episode, the largest inSkill intrinsic reward (0 without inSkills)."""
+    return [max((float(r[f"intrinsic_reward_{j}"]) for j in range(k)), default=0.0)
+            for r in rows]
+
+
+def reward_mean_below_r_x_from(rows: list[dict[str, str]], k: int, r_x: float,
+                               window: int = TAKEOVER_WINDOW) -> int | None:
+    """The paper's reward criterion with its "few short exceptions": the first episode from
+    which the mean over the last ``window`` episodes of the largest inSkill intrinsic reward
+    stays below ``r_x`` to the end of the run."""
+    means = running_means(largest_reward(rows, k), window)
+    return holds_from([m < r_x for m in means], episodes_of(rows))
 
 
 def first_all_below(rows: list[dict[str, str]], k: int, r_x: float) -> int | None:
@@ -125,6 +146,7 @@ def stabilisation(rows: list[dict[str, str]], k: int, r_x: float, tau_e: int
         "takeover_window": TAKEOVER_WINDOW, "takeover_share": TAKEOVER_SHARE,
         "explorer_share": share,
         "rewards_below_r_x_from": rewards_below_r_x_from(rows, k, r_x),
+        "reward_mean_below_r_x_from": reward_mean_below_r_x_from(rows, k, r_x),
         "first_all_below_r_x": first_all_below(rows, k, r_x),
         "explorer_greedy_from": explorer_greedy_from(rows),
         "names_settled_from": names_settled_from(rows),

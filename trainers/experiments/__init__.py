@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
-from typing import TypeVar
+from typing import Generic, TypeVar
 
 import torch
 
@@ -42,7 +42,7 @@ def iter_jobs(function: Callable[[Job], Result], jobs: Sequence[Job],
         pool.join()
 
 
-class _Indexed:
+class _Indexed(Generic[Job, Result]):
     """``(index, job) -> (index, function(job))``, picklable for the spawned workers."""
 
     def __init__(self, function: Callable[[Job], Result]) -> None:

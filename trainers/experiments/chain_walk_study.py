@@ -41,6 +41,8 @@ from trainers.stabilisation import stabilisation
 
 EARLY = 20
 """The first episodes, over which the explorer's share of the steps is reported."""
+STABLE_FROM = ("rewards_below_r_x_from", "reward_mean_below_r_x_from", "explorer_takeover_from")
+"""The stabilisation measures summarised over seeds (:mod:`trainers.stabilisation`)."""
 
 
 def toward_share(agent: CuriousAgent) -> list[float]:
@@ -69,7 +71,7 @@ def toward_share(agent: CuriousAgent) -> list[float]:
 
 def one_run(k: int, seed: int, episodes: int, literal: bool,
             progress: str = "max") -> dict[str, Any]:
-    agent_config = AgentConfig(k=k, model=ModelConfig(progress=progress))
+    agent_config = AgentConfig(k=k, model=ModelConfig(progress=progress))  # type: ignore[arg-type]
     if literal:
         agent_config = agent_config.literal()
     config = RunConfig(episodes=episodes, seed=seed, checkpoint_every=episodes,
@@ -92,6 +94,7 @@ def one_run(k: int, seed: int, episodes: int, literal: bool,
         "explorer_share": sum(r["progressor_greedy"] == "X" for r in tail) / len(tail),
         "explorer_calls_last50": sum(int(r["explorer_calls"]) > 0 for r in tail) / len(tail),
         "rewards_below_r_x_from": measures["rewards_below_r_x_from"],
+        "reward_mean_below_r_x_from": measures["reward_mean_below_r_x_from"],
         "explorer_takeover_from": measures["explorer_takeover_from"],
         f"explorer_share_1_{EARLY}": sum(share) / max(len(share), 1),
     }
@@ -116,9 +119,8 @@ def summarise(runs: list[dict[str, Any]], by_episode: int = 120) -> dict[str, An
         "explorer_share_min": min(r["explorer_share"] for r in runs),
         "explorer_share_median": statistics.median(r["explorer_share"] for r in runs),
         **{f"{key}_median": _median_or_none([r[key] for r in runs])
-           for key in ("rewards_below_r_x_from", "explorer_takeover_from")},
-        **{f"{key}_never": sum(r[key] is None for r in runs)
-           for key in ("rewards_below_r_x_from", "explorer_takeover_from")},
+           for key in STABLE_FROM},
+        **{f"{key}_never": sum(r[key] is None for r in runs) for key in STABLE_FROM},
         f"explorer_share_1_{EARLY}_mean": statistics.fmean(r[f"explorer_share_1_{EARLY}"]
                                                           for r in runs),
     }

@@ -101,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
         path = args.out / f"finger_skills-seeds{'-'.join(map(str, seeds))}{form}.json"
         print(f"over seeds {seeds}: free / tap / slide found on "
               f"{summary['runs_with_inskill']} of {summary['runs']} runs; rewards below r_x "
-              f"from {summary['rewards_below_r_x_from']}; the explorer took over from "
+              f"from {summary['rewards_below_r_x_from']}, their 10-episode mean from "
+              f"{summary['reward_mean_below_r_x_from']}; the explorer took over from "
               f"{summary['explorer_takeover_from']}; explorer's share of the steps in "
               f"episodes 1-{EARLY}: {summary[f'explorer_share_1_{EARLY}_range']}")
     path.write_text(json.dumps(summary, indent=1) + "\n")
@@ -122,6 +123,7 @@ def study_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     print(f"seed {seed}, progress {args.progress}:")
     print("| surface | " + " | ".join(f"I{j + 1}" for j in range(len(results[0]["names"])))
           + " | free | tap | slide | stable from | names settled | all < r_x from "
+            "| 10-episode mean < r_x from "
             f"| explorer share 1-{EARLY} / 1st / 2nd half | wall (s) |")
     for r in results:
         cov = r["coverage"]
@@ -129,7 +131,8 @@ def study_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
         print(f"| {r['surface']} | " + " | ".join(r["names"]) + " | "
               + " | ".join(",".join(f"I{j}" for j in cov[m]) or "-" for m in MOVEMENTS)
               + f" | {r['stable_from']} | {r['names_settled_from']} | "
-              f"{r['rewards_below_r_x_from']} | {r[f'explorer_share_1_{EARLY}']:.2f} / "
+              f"{r['rewards_below_r_x_from']} | {r['reward_mean_below_r_x_from']} | "
+              f"{r[f'explorer_share_1_{EARLY}']:.2f} / "
               f"{r['explorer_share_first_half']:.2f} / "
               f"{r['explorer_share_second_half']:.2f} | {wall} |")
     print(f"surfaces with an inSkill: {found}; the explorer took over (the inSkills "
@@ -142,8 +145,8 @@ def across_seeds(studies: list[dict[str, Any]]) -> dict[str, Any]:
     runs = [r for study in studies for r in study["surfaces"]]
     by_surface = {key: {r["surface"]: [x[key] for x in runs if x["surface"] == r["surface"]]
                         for r in runs}
-                  for key in ("rewards_below_r_x_from", "explorer_takeover_from",
-                              f"explorer_share_1_{EARLY}")}
+                  for key in ("rewards_below_r_x_from", "reward_mean_below_r_x_from",
+                              "explorer_takeover_from", f"explorer_share_1_{EARLY}")}
     shares = [r[f"explorer_share_1_{EARLY}"] for r in runs]
     return {"runs": len(runs),
             "runs_with_inskill": {m: sum(bool(r["coverage"][m]) for r in runs)
