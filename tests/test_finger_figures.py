@@ -41,10 +41,11 @@ def test_fig11_protocols_count_the_windows_and_the_confusion(protocol, free_tap,
     name = "fig11" if protocol == "all" else "fig11-balanced"
     payload = json.loads((out / f"{name}.json").read_text())
     assert payload["samples_per_class"] == [free_tap, free_tap, 4, 4, 4, 4, 4]
-    confusion = payload["confusion"]
-    assert [sum(row) for row in confusion] == payload["samples_per_class"]
+    confusion = payload["confusion"]  # summed over the 10 clustering seeds
+    assert [sum(row) for row in confusion] == [10 * n for n in payload["samples_per_class"]]
     n = sum(payload["samples_per_class"])
-    assert payload["accuracy"] == pytest.approx(sum(confusion[i][i] for i in range(7)) / n)
+    assert sum(payload["accuracy_over_10_seeds"]) == pytest.approx(
+        sum(confusion[i][i] for i in range(7)) / n)
     assert sorted(payload["accuracy_by_k"]) == ["10", "15", "7"]
     for cell in payload["most_confused"]:
         i, j = payload["classes"].index(cell["true"]), payload["classes"].index(cell["predicted"])

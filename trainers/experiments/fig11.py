@@ -9,9 +9,11 @@ first ``repetitions / 5`` free and tap windows of each surface, so that all seve
 as many samples.
 
 Spectra (dB, the three automatically chosen channels) are clustered by k-means; each cluster
-predicts its majority class (paper: 92% overall with k = 10). The confusion matrix (k = 10,
-seed ``--seed``) counts true class (rows) against predicted class (columns); the overall
-accuracy is also given over 10 seeds for each k of ``--k`` (default 7, 10 and 15). The PNG and
+predicts its majority class (paper: 92% overall with k = 10). The confusion matrix (k = 10)
+counts true class (rows) against predicted class (columns), summed over the 10 clustering
+seeds ``--seed`` to ``--seed + 9`` (one seed can cluster every window right and show nothing
+of what is confused); the overall accuracy is given per seed for each k of ``--k`` (default
+7, 10 and 15). The PNG and
 JSON are ``fig11.*`` (all windows) or ``fig11-balanced.*``.
 """
 
@@ -102,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         for s in range(args.seed, args.seed + SEEDS):
             prediction = majority_prediction(kmeans(x, k, seed=s), y)
             accuracy[k].append(float((prediction == y).mean()))
-            if k == K and s == args.seed:
+            if k == K:
                 for t, p in zip(y, prediction, strict=True):
                     confusion[t, p] += 1
     share = confusion / np.maximum(confusion.sum(1, keepdims=True), 1)
@@ -117,8 +119,8 @@ def run(args: argparse.Namespace) -> int:
     ax.set_yticks(range(len(names)), names)
     ax.set_xlabel("predicted (majority class of the cluster)")
     ax.set_ylabel("true")
-    ax.set_title(f"{K}-means over 7 classes, {args.protocol} windows: accuracy "
-                 f"{accuracy[K][0]:.1%} (chance {1 / 7:.0%})", fontsize=10)
+    ax.set_title(f"{K}-means over 7 classes, {args.protocol} windows, {SEEDS} seeds: accuracy "
+                 f"{np.mean(accuracy[K]):.1%} (chance {1 / 7:.0%})", fontsize=10)
     fig.tight_layout()
     name = "fig11" if args.protocol == "all" else f"fig11-{args.protocol}"
     args.out.mkdir(parents=True, exist_ok=True)
@@ -134,10 +136,10 @@ def run(args: argparse.Namespace) -> int:
                                    "max": max(v), "over_10_seeds": v}
                           for k, v in accuracy.items()},
         "per_class_accuracy": dict(zip(names, np.diag(share).round(4).tolist(), strict=True)),
-        "most_confused": confused, "confusion": confusion.tolist()})
+        "confusion_seeds": SEEDS, "most_confused": confused, "confusion": confusion.tolist()})
     counts = np.bincount(y, minlength=len(names)).tolist()
     print(f"fig11: {args.protocol} windows ({', '.join(map(str, counts))} per class), "
-          f"confusion at k = {K}, seed {args.seed} (rows true, columns predicted):")
+          f"confusion at k = {K} summed over {SEEDS} seeds (rows true, columns predicted):")
     width = max(len(n) for n in names)
     print(" " * width + " " + " ".join(f"{j + 1:>5d}" for j in range(len(names))))
     for i, row in enumerate(confusion):
