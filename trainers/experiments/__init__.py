@@ -31,7 +31,7 @@ def iter_jobs(function: Callable[[Job], Result], jobs: Sequence[Job],
     """``(index, function(jobs[index]))`` for every job, in the order they finish, in
     ``workers`` spawned processes of one torch thread each when more than one (as
     :func:`map_jobs`), so that a long experiment can keep each result as it comes."""
-    if workers <= 1:
+    if workers <= 1 or not jobs:  # nothing to share: no pool to start
         for index, job in enumerate(jobs):
             yield index, function(job)
         return
