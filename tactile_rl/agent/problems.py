@@ -10,7 +10,7 @@ knows nothing of module kinds:
 |---|---|---|---|---|
 | inSkill I_j | the model's r_j (cluster j produced) | z_j | no | no |
 | explorer X | exp(-c(s')), c = primitive arrivals in s' | none | no | untried primitive: 1 |
-| progressor G | per call: the inSkill's progress, r_x for X | none | yes | no |
+| progressor G | per call: I_j's progress (per s: ``per-state``), r_x for X | none | yes | no |
 | exSkill E_i | the model's r (external reward) | z (goal) | no | no |
 
 The literal reading (``progressor_reward_per_step`` and ``explorer_optimism`` off) pays the
@@ -22,10 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from torch import Tensor
 
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.kernels import module_solver
+from tactile_rl.markov_model import AugmentedMarkovModel
 
 NOVELTY = -1
 """Reward source: exp(-c(s')) over the primitives' arrivals (the explorer's)."""
@@ -76,16 +78,35 @@ def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:
     return module_solver.novelty(np.ascontiguousarray(counts), n_primitives)
 
 
+def inskill_call_gains(model: AugmentedMarkovModel, progress: Tensor, k: int) -> np.ndarray:
+    """``[n, S, k]``: what calling inSkill j in state s pays the progressor.
+
+    Under the ``per-state`` progress form it is r_j(s) (``model.state_progress()``, whose max
+    over s is the inSkill's intrinsic reward); under the other forms it is the inSkill's one
+    intrinsic reward ``progress`` ``[*B, k]`` in every state (DESIGN 2.3).
+    """
+    n = int(np.prod(model.batch_shape, dtype=np.int64))
+    if model.config.progress == "per-state":
+        per_state = model.state_progress()[..., :k]
+    else:
+        per_state = progress.detach().unsqueeze(-2).expand(*progress.shape[:-1],
+                                                           model.n_states, k)
+    return np.ascontiguousarray(per_state.numpy(), dtype=np.float64).reshape(
+        n, model.n_states, k)
+
+
 def per_call_rewards(layout: ModuleLayout, config: AgentConfig,
-                     progress: np.ndarray) -> np.ndarray:
-    """The progressor's reward per action ``[n, A]``: calling I_j pays its progress (DESIGN
-    2.3), calling the explorer pays r_x; nothing else is in its action set.
+                     gains: np.ndarray) -> np.ndarray:
+    """The progressor's reward per state and action ``[n, S, A]``: calling I_j pays its gain
+    (:func:`inskill_call_gains`), calling the explorer pays r_x; nothing else is in its
+    action set.
 
     Args:
-        progress: ``[n, k]`` the inSkills' intrinsic rewards.
+        gains: ``[n, S, k]``.
     """
-    rewards = np.zeros((progress.shape[0], layout.n_actions))
-    P, k = layout.n_primitives, layout.k
-    rewards[:, P:P + k] = progress
-    rewards[:, layout.explorer_action] = config.r_x
+    n, S, k = gains.shape
+    rewards = np.zeros((n, S, layout.n_actions))
+    P = layout.n_primitives
+    rewards[:, :, P:P + k] = gains
+    rewards[:, :, layout.explorer_action] = config.r_x
     return rewards

@@ -22,7 +22,12 @@ from torch import Tensor
 
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.layout import ModuleLayout
-from tactile_rl.agent.problems import ModuleProblems, novelty, per_call_rewards
+from tactile_rl.agent.problems import (
+    ModuleProblems,
+    inskill_call_gains,
+    novelty,
+    per_call_rewards,
+)
 from tactile_rl.kernels.module_solver import solve_agents
 from tactile_rl.lspi import LspiResult
 from tactile_rl.lspi.common import TIE_TOLERANCE
@@ -37,7 +42,9 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     """Exact tabular LSPI (policy iteration) for every module of every agent at once.
 
     Args:
-        progress: ``[*B, k]`` the inSkills' intrinsic rewards.
+        progress: ``[*B, k]`` the inSkills' intrinsic rewards (under the ``per-state`` form
+            the progressor's rewards come from the model per state,
+            :func:`tactile_rl.agent.problems.inskill_call_gains`).
         start_policy: ``[*B, M, S]`` the previous solve's greedy actions (a warm start);
             default greedy on the one-step reward.
         primitives_only: every module that may use primitives uses nothing else.
@@ -62,7 +69,7 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     converged = np.empty((n, M), dtype=np.bool_)
     problems = ModuleProblems.of(layout, config)
     counts = model.counts.numpy().reshape(n, S, A, S)
-    gains = np.ascontiguousarray(progress.detach().numpy(), dtype=np.float64).reshape(n, k)
+    gains = inskill_call_gains(model, progress, k)  # [n, S, k]
     solve_agents(model.p.numpy().reshape(n, S, A, S), model.d.numpy().reshape(n, S, A, S),
                  model.r_by_entry.numpy().reshape(n, S, A, S, T),
                  model.z_by_entry.numpy().reshape(n, S, A, S, T),

@@ -81,7 +81,7 @@ def solve_agents(
     r: np.ndarray,  # [n, S, A, S, T] tracked rewards
     z: np.ndarray,  # [n, S, A, S, T] tracked terminations
     novelty: np.ndarray,  # [n, S] reward for arriving in s' (reward source NOVELTY)
-    per_call: np.ndarray,  # [n, A] reward per action (reward source PER_CALL)
+    per_call: np.ndarray,  # [n, S, A] reward per state and action (reward source PER_CALL)
     reward_source: np.ndarray,  # [M] tracked column, or -1 novelty, -2 per call
     termination_source: np.ndarray,  # [M] tracked column, or -1 none
     rate: np.ndarray,  # [M] bool, reward paid per primitive step
@@ -145,7 +145,7 @@ def solve_agents(
                         elif source == -1:
                             reward = novelty[b, s2]
                         else:
-                            reward = per_call[b, a]
+                            reward = per_call[b, s, a]
                         # Eq. 9: gamma^(d - 1), paid at the end; a rate: sum_{t<d} gamma^t.
                         scale = (1.0 - discount) * inverse_rest if rate[m] else delayed
                         R[sa, m] += pv * scale * reward
