@@ -261,6 +261,7 @@ class EpisodeRunner:
             cluster = np.full(B, -1, dtype=np.int64)
         else:
             cluster = self.classify(step.observation[self.sensor_key]).numpy().astype(np.int64)
+        if self.learn_key in step.observation:  # the abstractor's input (and the metrics')
             self.learned.append(step.observation[self.learn_key])
         reward = np.asarray(step.reward, dtype=np.float64).reshape(B)
         next_state = np.asarray(step.state, dtype=np.int64).reshape(B)
