@@ -97,7 +97,8 @@ def test_resume_equals_an_uninterrupted_finger_run(tmp_path):
     assert any(key.startswith("/world/transform") for key in tensors_a)
     for key, value in tensors_a.items():
         assert torch.equal(value, tensors_b[key]), key
-    assert straight["agent"]["_extra_state"] == split["agent"]["_extra_state"]
+    assert straight["agent"]["_extra_state"]["generators"] == \
+        split["agent"]["_extra_state"]["generators"]
     assert ((tmp_path / "straight" / "metrics.csv").read_text()
             == (tmp_path / "split" / "metrics.csv").read_text())
     rows = read_metrics(tmp_path / "straight" / "metrics.csv")

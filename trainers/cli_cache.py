@@ -99,7 +99,11 @@ def rebuild(spec: dict[str, Any], parser: argparse.ArgumentParser | None = None
                 kwargs.pop("dest")
             if action["kind"] in ("store", "append"):
                 kwargs.update(nargs=action["nargs"], choices=action["choices"],
-                              metavar=action["metavar"], default=action["default"],
+                              # argparse takes one metavar per value as a tuple
+                              metavar=(tuple(action["metavar"])
+                                       if isinstance(action["metavar"], list)
+                                       else action["metavar"]),
+                              default=action["default"],
                               type=TYPES[action["type"]] if action["type"] else None)
                 if action["options"]:
                     kwargs["required"] = action["required"]
