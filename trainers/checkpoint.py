@@ -15,14 +15,14 @@ to compare two checkpoints whatever zlib compressed them.
 from __future__ import annotations
 
 import io
-import os
 import pickle
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from trainers.atomic import write_bytes_atomically
 
 FORMAT_VERSION = 3
 """3: one batch-first agent (every agent tensor has a leading agent dimension, the decision
@@ -70,17 +70,9 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any], *,
     buffer = io.BytesIO()
     torch.save(data, buffer)
     archive = deflated(buffer.getvalue()) if compress else buffer.getvalue()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(archive)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_bytes_atomically(path, archive)
     return path
+
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:

@@ -34,17 +34,18 @@ import contextlib
 import csv
 import errno
 import fcntl
+import io
 import json
 import os
 import re
 import shlex
-import tempfile
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from trainers.atomic import write_bytes_atomically
 from trainers.locations import RUNS_ROOT
 
 DEFAULT_KEEP = 3
@@ -213,17 +214,9 @@ def open_run(path: Path, *, resume: bool, option: str = "--run-dir") -> Iterator
 
 # ---- config ----------------------------------------------------------------------------------
 def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` beside ``path`` and move it into place (never a half-written file)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``text`` (UTF-8) beside ``path`` and move it into place (never a half-written
+    file; :mod:`trainers.atomic`)."""
+    write_bytes_atomically(path, text.encode("utf-8"))
 
 
 def write_config(folder: RunFolder, values: dict[str, Any]) -> None:
@@ -338,18 +331,11 @@ class MetricsLog:
     def __init__(self, folder: RunFolder, fields: Sequence[str],
                  rows: Iterable[dict[str, Any]] = ()) -> None:
         self.fields = list(fields)
-        fd, tmp = tempfile.mkstemp(prefix=f".{METRICS_FILE}.", suffix=".tmp", dir=folder.path)
-        try:
-            with os.fdopen(fd, "w", newline="") as handle:
-                writer = csv.DictWriter(handle, fieldnames=self.fields)
-                writer.writeheader()
-                writer.writerows(rows)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, folder.metrics)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=self.fields)
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomically(folder.metrics, text.getvalue())
         self._handle = folder.metrics.open("a", newline="")
         self._writer = csv.DictWriter(self._handle, fieldnames=self.fields)
 
