@@ -1,10 +1,13 @@
-"""Worlds written only for the tests: scripted readings and rewards, B members."""
+"""Worlds and agents written only for the tests: scripted readings and rewards, B members,
+and an agent whose Q-values script its calls."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
 
+from tactile_rl.abstractors import EqualDivision
+from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.agent.world import WorldStep
 
 
@@ -41,3 +44,17 @@ class ScriptedWorld:
 
     def load_state_dict(self, state: dict) -> None:
         pass
+
+
+def scripted_agent(config: AgentConfig, n_ex_skills: int = 0) -> CuriousAgent:
+    """k = 2 inSkills over sensor values 0..9 (cluster 0: 0-4, cluster 1: 5-9), whose Q-values
+    make G call I1, I1 call I2, and I2 step right."""
+    abstractor = EqualDivision(2)
+    abstractor.update(torch.arange(10))
+    agent = CuriousAgent(10, 2, config, abstractor, n_ex_skills=n_ex_skills)
+    layout = agent.layout
+    agent.q.zero_()
+    agent.q[0, layout.progressor, :, layout.inskill_action(0)] = 1.0
+    agent.q[0, 0, :, layout.inskill_action(1)] = 1.0
+    agent.q[0, 1, :, 1] = 1.0
+    return agent

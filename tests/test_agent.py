@@ -7,26 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
-from scripted_world import ScriptedWorld
+from scripted_world import ScriptedWorld, scripted_agent
 
 from envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.kernels import call_stack
-
-
-def scripted_agent(config: AgentConfig, n_ex_skills: int = 0) -> CuriousAgent:
-    """k = 2 inSkills over sensor values 0..9 (cluster 0: 0-4, cluster 1: 5-9), whose Q-values
-    make G call I1, I1 call I2, and I2 step right."""
-    abstractor = EqualDivision(2)
-    abstractor.update(torch.arange(10))
-    agent = CuriousAgent(10, 2, config, abstractor, n_ex_skills=n_ex_skills)
-    layout = agent.layout
-    agent.q.zero_()
-    agent.q[0, layout.progressor, :, layout.inskill_action(0)] = 1.0
-    agent.q[0, 0, :, layout.inskill_action(1)] = 1.0
-    agent.q[0, 1, :, 1] = 1.0
-    return agent
 
 
 def run_scripted(agent: CuriousAgent, sensors: list[int], rewards: list[float] | None = None,

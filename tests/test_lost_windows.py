@@ -5,8 +5,7 @@ no primitive sample and nothing for the abstractor."""
 from __future__ import annotations
 
 import numpy as np
-import torch
-from scripted_world import ScriptedWorld
+from scripted_world import ScriptedWorld, scripted_agent
 
 from envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
@@ -27,22 +26,8 @@ class LossyScriptedWorld(ScriptedWorld):
         return step
 
 
-def scripted_agent(tau_z: int = 10) -> CuriousAgent:
-    """k = 2 inSkills over sensor values 0..9 (cluster 0: 0-4, 1: 5-9); the progressor calls
-    I1, I1 calls I2, I2 steps right."""
-    abstractor = EqualDivision(2)
-    abstractor.update(torch.arange(10))
-    agent = CuriousAgent(10, 2, AgentConfig(k=2, tau_e=4, tau_z=tau_z), abstractor)
-    layout = agent.layout
-    agent.q.zero_()
-    agent.q[0, layout.progressor, :, layout.inskill_action(0)] = 1.0
-    agent.q[0, 0, :, layout.inskill_action(1)] = 1.0
-    agent.q[0, 1, :, 1] = 1.0
-    return agent
-
-
 def run(lost: set[int], sensors=(2, 7, 7, 2), tau_z: int = 10):
-    agent = scripted_agent(tau_z)
+    agent = scripted_agent(AgentConfig(k=2, tau_e=4, tau_z=tau_z))
     tried = np.ones((1, 10, agent.layout.n_actions), dtype=bool)
     world = LossyScriptedWorld(list(sensors), lost)
     return agent.runner.run(world, agent.layout.progressor, agent.q.numpy(), tried, 0.0,
