@@ -1,17 +1,33 @@
 """Curious-agent speed: episodes per second of one agent (B = 1), k = 4, on the chain walk,
-and agent-episodes per second of a batch of B agents on the same engine.
+against the project's earlier single-agent engine in the same run, and agent-episodes per
+second of a batch of B agents.
 
 An episode is everything: 25 primitive steps through the call stack, then the model update,
-the abstractor update and LSPI for all 6 modules. Medians over several runs, at torch's
-default thread count and at one thread.
+the abstractor update and LSPI for all 6 modules.
 
-Run: ``python benchmarks/agent.py``.
+The baseline is the single-agent engine of commit ``2986231`` (the last before the one engine):
+the call stack stepped in Python and NumPy, one step at a time, around compiled end-of-episode
+updates; it measured about 570 episodes/s alone when it was current. Its tree is taken from
+git (``git archive``) into a cache folder and timed in a subprocess with the same Python and
+packages, alternating with the current engine, so that both see the same machine. Each rate
+is given by the wall clock and by the process's CPU time (which a loaded machine inflates
+less).
+
+Run: ``python benchmarks/agent.py [--baseline-rev REV] [--no-baseline]``.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
 import torch
 
@@ -19,30 +35,99 @@ from envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 
+ROOT = Path(__file__).resolve().parent.parent
+BASELINE_REV = "2986231"
 
-def episodes_per_second(seed: int, size: int = 1, episodes: int = 200) -> float:
-    """Agent-episodes per second of ``size`` agents learning together."""
+BASELINE_SCRIPT = """
+import json, sys, time
+from benchmarks.agent import episodes_per_second  # the old tree's own benchmark function
+episodes = int(sys.argv[1])
+cpu = time.process_time()
+wall = episodes_per_second(int(sys.argv[2]), episodes)
+print(json.dumps({"wall": wall, "cpu": episodes / (time.process_time() - cpu)}))
+"""
+
+
+def current_rates(seed: int, size: int = 1, episodes: int = 300) -> dict[str, float]:
+    """Agent-episodes per second of ``size`` agents learning together (wall and CPU time),
+    after one episode that loads the compiled kernels."""
     seeds = [seed * 1000 + b for b in range(size)]
     abstractor = EqualDivision(4, batch_shape=[size]) if size > 1 else EqualDivision(4)
     agent = CuriousAgent(20, 2, AgentConfig(k=4), abstractor, seeds=seeds, learn_key="state")
     world = ChainWalk(seeds=[s + 1_000_003 for s in seeds])
-    agent.run_episode(world)  # compiled kernels are loaded on the first call
-    start = time.perf_counter()
+    agent.run_episode(world)
+    wall, cpu = time.perf_counter(), time.process_time()
     for _ in range(episodes):
         agent.run_episode(world)
-    return size * episodes / (time.perf_counter() - start)
+    return {"wall": size * episodes / (time.perf_counter() - wall),
+            "cpu": size * episodes / (time.process_time() - cpu)}
+
+
+def baseline_tree(rev: str) -> Path:
+    """The project's tree at ``rev``, extracted once into the user's cache folder."""
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "tactile-rl"
+    target = cache / f"benchmark-baseline-{rev}"
+    if not (target / "tactile_rl").is_dir():
+        cache.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=cache) as scratch:
+            archive = Path(scratch) / "tree.tar"
+            subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), rev],
+                           check=True)
+            unpacked = Path(scratch) / "tree"
+            with tarfile.open(archive) as tar:
+                tar.extractall(unpacked, filter="data")
+            unpacked.rename(target)
+    return target
+
+
+def baseline_rates(tree: Path, seed: int, episodes: int, threads: int) -> dict[str, float]:
+    """The old engine's episodes per second, timed in a subprocess on its own tree."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": str(threads)}
+    done = subprocess.run([sys.executable, "-c", BASELINE_SCRIPT, str(episodes), str(seed)],
+                          cwd=tree, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def median_of(runs: list[dict[str, float]], key: str) -> float:
+    return statistics.median(run[key] for run in runs)
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline-rev", default=BASELINE_REV,
+                        help="the commit whose single-agent engine is the baseline")
+    parser.add_argument("--no-baseline", action="store_true", help="time the current engine only")
+    parser.add_argument("--runs", type=int, default=5)
+    args = parser.parse_args()
+    tree = None
+    if not args.no_baseline:
+        tree = baseline_tree(args.baseline_rev)
+        print(f"baseline: the single-agent engine of {args.baseline_rev} ({tree}); the first "
+              f"run compiles its kernels", flush=True)
+        baseline_rates(tree, 0, 3, torch.get_num_threads())  # compile once, untimed
     for threads in (torch.get_num_threads(), 1):
         torch.set_num_threads(threads)
-        rates = [episodes_per_second(seed) for seed in range(5)]
-        print(f"{threads} torch thread(s): single agent, k = 4, chain walk: "
-              f"{statistics.median(rates):.0f} episodes/s (median of 5 runs of 200 episodes; "
-              f"min {min(rates):.0f}, max {max(rates):.0f}; target >= 1000)", flush=True)
-        batch = [episodes_per_second(seed, size=100, episodes=40) for seed in range(3)]
-        print(f"{threads} torch thread(s): 100 agents, k = 4: {statistics.median(batch):.0f} "
-              f"agent-episodes/s (median of 3 runs of 40 episodes)", flush=True)
+        ours, old = [], []
+        for seed in range(args.runs):  # alternate, so that both see the same machine
+            ours.append(current_rates(seed))
+            if tree is not None:
+                old.append(baseline_rates(tree, seed, 300, threads))
+        line = (f"{threads} torch thread(s): single agent, k = 4, chain walk: "
+                f"{median_of(ours, 'wall'):.0f} episodes/s by the wall clock, "
+                f"{median_of(ours, 'cpu'):.0f} by CPU time (medians of {args.runs} runs of "
+                f"300 episodes; target >= 1000)")
+        print(line, flush=True)
+        if old:
+            print(f"{threads} torch thread(s): the engine of {args.baseline_rev}, alternating: "
+                  f"{median_of(old, 'wall'):.0f} episodes/s by the wall clock, "
+                  f"{median_of(old, 'cpu'):.0f} by CPU time; ratio "
+                  f"{median_of(ours, 'wall') / median_of(old, 'wall'):.2f}x (wall), "
+                  f"{median_of(ours, 'cpu') / median_of(old, 'cpu'):.2f}x (CPU); target >= 2x",
+                  flush=True)
+        batch = [current_rates(seed, size=100, episodes=40) for seed in range(3)]
+        print(f"{threads} torch thread(s): 100 agents, k = 4: {median_of(batch, 'wall'):.0f} "
+              f"agent-episodes/s by the wall clock, {median_of(batch, 'cpu'):.0f} by CPU time "
+              f"(medians of 3 runs of 40 episodes)", flush=True)
 
 
 if __name__ == "__main__":

@@ -6,11 +6,12 @@ reverse effect with probability ``p_reverse`` and no effect with probability ``p
 the ends reflect. The ``sensor`` reading (the abstractor's input) is the state, replaced
 with probability ``p_sensor_noise`` by a state drawn uniformly from all n.
 
-The dynamics are written once, :func:`chain_walk_step`, a pure function on batched arrays.
-:class:`ChainWalk` is B walks as the engine steps them (each walk draws from its own stream,
-so it follows the same trajectory whatever the batch around it), and :class:`ChainWalkEnv`,
-the TorchRL ``EnvBase``, steps a :class:`ChainWalk`: a TorchRL user sees exactly what the
-agent trains on.
+The dynamics are written once, as tables (:func:`chain_walk_tables`, a
+:class:`tactile_rl.agent.tabular_world.WorldTables`). :class:`ChainWalk` is B walks as the
+engine steps them (a :class:`tactile_rl.agent.tabular_world.TabularWorld`: each walk draws
+from its own stream, so it follows the same trajectory whatever the batch around it, and the
+engine runs its episodes compiled), and :class:`ChainWalkEnv`, the TorchRL ``EnvBase``, steps
+a :class:`ChainWalk`: a TorchRL user sees exactly what the agent trains on.
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ from torch import Tensor
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from tactile_rl.agent.streams import UniformStreams, pick
-from tactile_rl.agent.world import WorldStep
+from tactile_rl.agent.tabular_world import TabularWorld, WorldTables
 from tactile_rl.config import check_unit_interval
 
 LEFT, RIGHT = 0, 1
@@ -74,38 +74,33 @@ class ChainWalkConfig:
             raise ValueError(f"goal_states must lie in [0, {self.n_states}), got {bad}")
 
 
-def chain_walk_step(state: np.ndarray, action: np.ndarray, draws: np.ndarray,
-                    config: ChainWalkConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One primitive per walk: the chain's dynamics (section 3.1.1).
-
-    Args:
-        state, action: int64 ``[B]`` (action 0 = left, 1 = right).
-        draws: ``[3, B]`` uniforms in [0, 1): the move, whether the sensor is noisy, and the
-            noisy reading.
-
-    Returns:
-        ``(next_state, sensor, reward)``, each ``[B]``; reward 1.0 on arriving in a goal state.
-    """
-    move = np.where(action == RIGHT, 1, -1)
-    move = np.where(draws[0] < config.p_reverse, -move, move)
-    stay = (draws[0] >= config.p_reverse) & (draws[0] < config.p_reverse + config.p_stay)
-    move = np.where(stay, 0, move)
-    next_state = np.minimum(np.maximum(state + move, 0), config.n_states - 1)
-    noisy = draws[1] < config.p_sensor_noise
-    sensor = np.where(noisy, pick(draws[2], np.full(state.shape, config.n_states)), next_state)
-    return next_state, sensor, _goal_reward(config)[next_state]
+def chain_walk_tables(config: ChainWalkConfig) -> WorldTables:
+    """The chain's dynamics (section 3.1.1) as tables: from each state, a primitive has the
+    reverse effect, no effect, or its own effect (in this order, with probabilities
+    ``p_reverse``, ``p_stay`` and the rest), the ends reflecting; arriving in a goal state
+    pays 1."""
+    return _chain_walk_tables(config)
 
 
 @functools.lru_cache(maxsize=32)
-def _goal_reward(config: ChainWalkConfig) -> np.ndarray:
-    """``[n]`` the external reward for arriving in each state (1.0 in the goal region)."""
-    reward = np.zeros(config.n_states)
+def _chain_walk_tables(config: ChainWalkConfig) -> WorldTables:
+    n = config.n_states
+    next_state = np.empty((n, 2, 3), dtype=np.int64)
+    for s in range(n):
+        for action, move in ((LEFT, -1), (RIGHT, 1)):
+            for outcome, effect in enumerate((-move, 0, move)):
+                next_state[s, action, outcome] = min(max(s + effect, 0), n - 1)
+    cumulative = np.empty((n, 2, 3))
+    cumulative[..., 0] = config.p_reverse
+    cumulative[..., 1] = config.p_reverse + config.p_stay
+    cumulative[..., 2] = np.inf  # the remaining probability: the primitive's own effect
+    reward = np.zeros(n)
     reward[list(config.goal_states)] = 1.0
-    reward.setflags(write=False)
-    return reward
+    return WorldTables(next_state, cumulative, reward, config.p_sensor_noise,
+                       config.start_state)
 
 
-class ChainWalk:
+class ChainWalk(TabularWorld):
     """``len(seeds)`` chain walks stepped together (the engine's world, DESIGN 2.10).
 
     Observations: ``state`` (the true state) and ``sensor`` (the noisy reading), long
@@ -116,39 +111,7 @@ class ChainWalk:
 
     def __init__(self, config: ChainWalkConfig | None = None, seeds: Sequence[int] = (0,)) -> None:
         self.config = config if config is not None else ChainWalkConfig()
-        self.n_states = self.config.n_states
-        self.streams = UniformStreams(seeds)
-        self.batch_size = len(seeds)
-        self.state = np.full(self.batch_size, self.config.start_state, dtype=np.int64)
-        self._all = np.arange(self.batch_size)
-
-    def reset(self, rows: np.ndarray) -> WorldStep:
-        """Put walks ``rows`` back at the start state."""
-        self.state[rows] = self.config.start_state
-        state = self.state[rows].copy()
-        reading = torch.from_numpy(state)
-        return WorldStep(state, {"state": reading, "sensor": reading}, np.zeros(len(state)))
-
-    def step(self, action: np.ndarray) -> WorldStep:
-        """Apply one primitive per walk (``[B]``, 0 left, 1 right)."""
-        draws = self.streams.take_many(3)
-        self.state, sensor, reward = chain_walk_step(self.state, np.asarray(action), draws,
-                                                     self.config)
-        return WorldStep(self.state.copy(), {"state": torch.from_numpy(self.state.copy()),
-                                             "sensor": torch.from_numpy(sensor)}, reward)
-
-    def state_dict(self) -> dict[str, Any]:
-        streams = self.streams.state_dict()
-        return {"generators": streams["generators"],
-                "buffer": torch.from_numpy(streams["buffer"]),
-                "position": torch.from_numpy(streams["position"]),
-                "state": torch.from_numpy(self.state.copy())}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.streams.load_state_dict({"generators": state["generators"],
-                                      "buffer": state["buffer"].numpy(),
-                                      "position": state["position"].numpy()})
-        self.state[...] = state["state"].numpy()
+        super().__init__(chain_walk_tables(self.config), seeds)
 
 
 class ChainWalkEnv(EnvBase):
@@ -156,8 +119,8 @@ class ChainWalkEnv(EnvBase):
 
     Keys: ``state`` and ``sensor`` (long), ``reward`` ([*B, 1] float, the external reward),
     and ``done``/``terminated``/``truncated`` (always False: episodes are cut by the agent's
-    tau_e). The state travels in the tensordict; each step calls :func:`chain_walk_step`
-    through a :class:`ChainWalk` whose walk i draws from a stream seeded ``seed + i``, whose
+    tau_e). The state travels in the tensordict; each step steps a
+    :class:`ChainWalk` whose walk i draws from a stream seeded ``seed + i``, whose
     state ``state_dict`` saves.
 
     Examples:

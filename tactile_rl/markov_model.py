@@ -15,20 +15,22 @@ a time and, as Eq. 1 requires, sequential in time.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from tactile_rl.config import ModelConfig
 from tactile_rl.kernels import long_term_reward as kernel
 from tactile_rl.kernels.samples import apply_samples
+from tactile_rl.numpy_views import BufferViews
 
 SAMPLE_KEYS = ("state", "action", "next_state", "duration", "reward", "termination")
 """Keys every sample batch must carry; ``failure`` and ``valid`` are optional."""
 
 
-class AugmentedMarkovModel(nn.Module):
+class AugmentedMarkovModel(BufferViews):
     """Counts, p, d and per-module r, z, q with the paper's forgetting updates.
 
     Args:
@@ -144,7 +146,17 @@ class AugmentedMarkovModel(nn.Module):
             The progress of every tracked module, ``[*B, M]`` (see :meth:`progress`).
         """
         arrays = self._check_samples(samples)
-        self._apply_samples(*arrays)
+        return torch.from_numpy(self.update_arrays(*arrays)).reshape(*self.batch_shape,
+                                                                      self.n_modules)
+
+    def update_arrays(self, state: np.ndarray, action: np.ndarray, next_state: np.ndarray,
+                      duration: np.ndarray, reward: np.ndarray, termination: np.ndarray,
+                      failure: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """:meth:`update_episode` on NumPy arrays ``[agents, N]`` (``[agents, N, M]`` for
+        reward, termination and failure) of the right dtypes, unchecked: the engine's own
+        records, which are in range by construction. Returns the progress ``[agents, M]``."""
+        self._apply_samples(state, action, next_state, duration, reward, termination, failure,
+                            valid)
         return self._update_long_term_reward()
 
     def _check_samples(self, samples: Mapping[str, Tensor]) -> tuple[np.ndarray, ...]:
@@ -200,26 +212,37 @@ class AugmentedMarkovModel(nn.Module):
         valid: np.ndarray,  # [agents, N] bool
     ) -> None:
         cfg = self.config
-        n_agents = state.shape[0]
-        S, A, M = self.n_states, self.n_actions, self.n_modules
-        sas, sasm = (n_agents, S, A, S), (n_agents, S, A, S, M)
-        apply_samples(self.counts.numpy().reshape(sas), self.p.numpy().reshape(sas),
-                      self.d.numpy().reshape(sas), self.r_by_entry.numpy().reshape(sasm),
-                      self.z_by_entry.numpy().reshape(sasm),
-                      self.dq_by_entry.numpy().reshape(sasm),
-                      state, action, next_state, duration, reward, termination, failure, valid,
-                      float(cfg.w_p), float(cfg.w_d), float(cfg.w_r), float(cfg.w_z),
-                      float(cfg.w_f), float(cfg.w_o))
+        counts, p, d, r, z, dq = self.numpy_entries("counts", "p", "d", "r", "z", "dq")
+        apply_samples(counts, p, d, r, z, dq, state, action, next_state, duration, reward,
+                      termination, failure, valid, float(cfg.w_p), float(cfg.w_d),
+                      float(cfg.w_r), float(cfg.w_z), float(cfg.w_f), float(cfg.w_o))
+
+    def numpy_entries(self, *names: str) -> Any:
+        """NumPy views of buffers ``names`` as ``[agents, S, A, S]`` (``counts``, ``p``,
+        ``d``) or ``[agents, S, A, S, M]`` (``r``, ``z``, ``q``, ``dq``): one array for one
+        name, else a tuple."""
+        key = "entries:" + ",".join(names)
+        return self.numpy_view(key, lambda: self._entry_views(names))
+
+    def _entry_views(self, names: tuple[str, ...]) -> Any:
+        agents = self.batch_shape.numel()
+        shape = (agents, self.n_states, self.n_actions, self.n_states)
+        views = tuple(getattr(self, name).numpy().reshape(shape) if name in ("counts", "p", "d")
+                      else getattr(self, f"{name}_by_entry").numpy().reshape(*shape,
+                                                                           self.n_modules)
+                      for name in names)
+        return views[0] if len(views) == 1 else views
 
     def _flat(self, name: str) -> np.ndarray:
         """A NumPy view of buffer ``name`` as ``[agents, S * A * S]`` (``p``) or
         ``[agents, S * A * S, M]`` (the per-module buffers, ``r``, ``z``, ``q``, ``dq``)."""
-        size = self.n_states * self.n_actions * self.n_states
-        if name == "p":
-            return self.p.numpy().reshape(-1, size)
-        return getattr(self, f"{name}_by_entry").numpy().reshape(-1, size, self.n_modules)
+        def make() -> np.ndarray:
+            entries = self.numpy_entries(name)
+            size = self.n_states * self.n_actions * self.n_states
+            return entries.reshape(entries.shape[0], size, *entries.shape[4:])
+        return self.numpy_view(f"flat:{name}", make)
 
-    def _update_long_term_reward(self) -> Tensor:
+    def _update_long_term_reward(self) -> np.ndarray:
         """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
         elsewhere (pruning clears it); returns the progress (the config's form). One
         compiled pass over the supported entries."""
@@ -228,7 +251,7 @@ class AugmentedMarkovModel(nn.Module):
         kernel.update_long_term_reward(p, self._flat("r"), self._flat("q"), self._flat("dq"),
                                        float(self.config.w_q), self.n_states,
                                        self._form_code(self.config.progress), out)
-        return torch.from_numpy(out).reshape(*self.batch_shape, self.n_modules)
+        return out
 
     @staticmethod
     def _form_code(form: str) -> int:

@@ -8,7 +8,20 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_step
+from envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_tables
+from tactile_rl.kernels.tabular_episode import tabular_step
+
+
+def chain_walk_step(state, action, draws, config):
+    """One step of every walk from the given draws ``[3, B]`` (move, noisy?, reading)."""
+    tables = chain_walk_tables(config)
+    state = np.array(state, dtype=np.int64)
+    next_state, sensor = np.empty_like(state), np.empty_like(state)
+    reward = np.empty(state.shape[0])
+    tabular_step(tables.next_state, tables.cumulative, tables.reward, tables.noise, state,
+                 np.asarray(action, dtype=np.int64), np.ascontiguousarray(draws.T),
+                 np.zeros(state.shape[0], dtype=np.int64), next_state, sensor, reward)
+    return next_state, sensor, reward
 
 
 @pytest.mark.parametrize("n_agents", [1, 4])

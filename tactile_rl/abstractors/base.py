@@ -13,10 +13,12 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from tensordict.nn import TensorDictModule
-from torch import Tensor, nn
+from torch import Tensor
+
+from tactile_rl.numpy_views import BufferViews
 
 
-class Abstractor(nn.Module, ABC):
+class Abstractor(BufferViews, ABC):
     """Maps observations to cluster indices and adapts at every episode end.
 
     Subclasses set ``kind`` and implement :meth:`forward`, :meth:`update` and

@@ -9,6 +9,7 @@ import torch
 from torch import Tensor
 
 from tactile_rl.abstractors.base import Abstractor
+from tactile_rl.kernels.tabular_episode import equal_division, equal_division_update
 
 
 class EqualDivision(Abstractor):
@@ -41,32 +42,47 @@ class EqualDivision(Abstractor):
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
-        return tuple(self.low.shape)
+        return self._ranges()[0].shape
 
     def forward(self, x: Tensor) -> Tensor:
         """``x`` of shape ``[*B]`` or ``[*B, N]`` (then the range broadcasts over N).
 
-        Computed in NumPy on the buffers' memory: the agent classifies one reading per agent
-        at every step, where torch's per-op cost would dominate.
+        Computed by the compiled :func:`tactile_rl.kernels.tabular_episode.equal_division` (the
+        engine's compiled episode bins with it too) on the buffers' memory: the agent
+        classifies one reading per agent at every step, where torch's per-op cost would
+        dominate.
         """
-        values = x.detach().cpu().numpy().astype(np.float64)
-        low, high, seen = self.low.numpy(), self.high.numpy(), self.seen.numpy()
+        values = np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float64)
+        low, high, seen = self._ranges()
         if values.ndim > low.ndim:
             low, high, seen = low[..., None], high[..., None], seen[..., None]
-        clipped = np.minimum(np.maximum(values, low), high)
-        cluster = np.floor((clipped - low) * self.num_clusters / (high - low + 1.0))
-        cluster = np.minimum(np.maximum(cluster.astype(np.int64), 0), self.num_clusters - 1)
-        return torch.from_numpy(np.where(seen, cluster, 0))
+        flat = values.reshape(-1)
+        out = np.empty(flat.shape[0], dtype=np.int64)
+        spread = [np.ascontiguousarray(np.broadcast_to(buffer, values.shape)).reshape(-1)
+                  for buffer in (low, high, seen)]
+        equal_division(flat, spread[0], spread[1], spread[2], self.num_clusters, out)
+        return torch.from_numpy(out.reshape(values.shape))
+
+    def _ranges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """NumPy views of ``low``, ``high`` and ``seen``, made once."""
+        return (self.numpy_view("low", lambda: self.low.numpy()),
+                self.numpy_view("high", lambda: self.high.numpy()),
+                self.numpy_view("seen", lambda: self.seen.numpy()))
+
+    def bins(self, members: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``low``, ``high`` and ``seen`` as NumPy views ``[members]`` (the engine's compiled
+        episode classifies with them)."""
+        low, high, seen = self._ranges()
+        if low.size != members:
+            raise ValueError(f"the abstractor holds {low.size} ranges, not {members}")
+        return low.reshape(members), high.reshape(members), seen.reshape(members)
 
     def update(self, observations: Tensor) -> None:
         """Grow the range with true states of shape ``[*B, N]`` (or ``[N]`` unbatched)."""
-        obs = observations.to(torch.float64)
-        if obs.numel() == 0:
-            return
-        low, high = obs.amin(dim=-1), obs.amax(dim=-1)
-        self.low.copy_(torch.where(self.seen, torch.minimum(self.low, low), low))
-        self.high.copy_(torch.where(self.seen, torch.maximum(self.high, high), high))
-        self.seen.fill_(True)
+        values = np.asarray(observations.detach().cpu().numpy(), dtype=np.float64)
+        low, high, seen = self._ranges()
+        equal_division_update(values.reshape(low.size, -1), low.reshape(-1), high.reshape(-1),
+                              seen.reshape(-1))
 
     def boundaries(self) -> Tensor:
         """``[*B, k + 1]`` the region edges in state units (edge i starts region i)."""

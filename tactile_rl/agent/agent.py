@@ -17,17 +17,20 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor, nn
+from torch import Tensor
 
 from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.config import AgentConfig
 from tactile_rl.agent.engine import EpisodeRecord, EpisodeRunner
 from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.problems import ModuleProblems
 from tactile_rl.agent.solve import solve_modules
 from tactile_rl.agent.streams import UniformStreams
 from tactile_rl.agent.world import World
+from tactile_rl.kernels.samples import tried_actions
 from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
+from tactile_rl.numpy_views import BufferViews
 
 CURIOUS, TASK = "curious", "task"
 
@@ -58,7 +61,7 @@ def abstractor_batch_shape(abstractor: Abstractor) -> tuple[int, ...]:
     return tuple(getattr(abstractor, "batch_shape", ()))
 
 
-class CuriousAgent(nn.Module):
+class CuriousAgent(BufferViews):
     """Explorer, k inSkills, the progressor and optional exSkills on one model, for each of
     ``B = len(seeds)`` agents.
 
@@ -117,42 +120,51 @@ class CuriousAgent(nn.Module):
         self.register_buffer("episode", torch.zeros((), dtype=torch.long))
         self.streams = UniformStreams(seed_list)
         self.runner = EpisodeRunner(layout, config, B)
+        self.problems = ModuleProblems.of(layout, config)
 
     # ------------------------------------------------------------- acting
     def run_episode(self, world: World, mode: str = CURIOUS) -> EpisodeResult:
         """One episode of every agent (from a reset of every world member, started by the
         progressor, or by exSkill 0 in task mode), then the end-of-episode updates."""
         top, epsilon = top_module(self.layout, self.config, mode)
-        tried = (self.model.counts.sum(dim=-1) > 0).numpy().copy()  # [B, S, A]
-        record = self.runner.run(world, top, self.q.numpy(), tried, epsilon, self.streams,
+        tried = tried_actions(self.model.numpy_entries("counts"))  # [B, S, A]
+        record = self.runner.run(world, top, self._view("q"), tried, epsilon, self.streams,
                                  self.abstractor, self.sensor_key, self.learn_key)
         return self.end_episode(record)
 
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
         """Model, then abstractor, then LSPI for every module of every agent (3.1.1)."""
-        progress = self.model.update_episode(record.samples())[:, : self.config.k]
+        k = self.config.k
+        progress = self.model.update_arrays(*record.sample_arrays())[:, :k]  # [B, k]
         if self.abstractor is not None and record.learn is not None:
             self._update_abstractor(record.learn, record.valid)
         result = self.solve(progress)
-        self.q.copy_(result.q)
-        self.policy.copy_(result.policy)
-        self.progress.copy_(progress)
-        self.episode += 1
-        return EpisodeResult(record=record, progress=progress, lspi=result)
+        np.copyto(self._view("q"), result.q.numpy())
+        np.copyto(self._view("policy"), result.policy.numpy())
+        np.copyto(self._view("progress"), progress)
+        self._view("episode")[...] += 1
+        return EpisodeResult(record=record, progress=torch.from_numpy(progress.copy()),
+                             lspi=result)
+
+    def _view(self, name: str) -> np.ndarray:
+        """A NumPy view of buffer ``name``, made once."""
+        return self.numpy_view(name, lambda: getattr(self, name).numpy())
 
     def _update_abstractor(self, learn: Tensor, valid: np.ndarray) -> None:
         """Give the abstractor the episode's usable observations (``learn`` ``[B, T, ...]``)."""
         assert self.abstractor is not None
-        if abstractor_batch_shape(self.abstractor) == ():  # one agent's abstractor
-            self.abstractor.update(learn[0][torch.from_numpy(valid[0])])
-        elif valid.all():
+        every = bool(valid.all())
+        if self.size == 1 and abstractor_batch_shape(self.abstractor) == ():  # one agent's
+            self.abstractor.update(learn[0] if every else learn[0][torch.from_numpy(valid[0])])
+        elif every:
             self.abstractor.update(learn)
         else:
             raise ValueError("lost sensor windows in a batch of agents: a batched abstractor "
                              "cannot leave out one agent's observations; run B = 1")
 
     # ------------------------------------------------------------ solving
-    def solve(self, progress: Tensor | None = None, primitives_only: bool = False) -> LspiResult:
+    def solve(self, progress: Tensor | np.ndarray | None = None,
+              primitives_only: bool = False) -> LspiResult:
         """LSPI's fast path for every module of every agent (:func:`solve_modules`).
 
         Args:
@@ -162,9 +174,10 @@ class CuriousAgent(nn.Module):
         """
         if progress is None:
             progress = self.model.progress()[:, : self.config.k]
-        start = None if primitives_only else self.policy
+        start = None if primitives_only else self._view("policy")
         return solve_modules(self.model, self.layout, self.config, progress,
-                             start_policy=start, primitives_only=primitives_only)
+                             start_policy=start, primitives_only=primitives_only,
+                             problems=self.problems)
 
     # ---------------------------------------------------------- state dict
     def get_extra_state(self) -> dict[str, Any]:

@@ -31,10 +31,13 @@ import torch
 from torch import Tensor
 
 from tactile_rl.agent.config import AgentConfig
-from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.layout import ModuleLayout, allowed_actions
 from tactile_rl.agent.streams import UniformStreams
+from tactile_rl.agent.tabular_world import TabularWorld
 from tactile_rl.agent.world import World, WorldStep
 from tactile_rl.kernels import call_stack as kernel
+from tactile_rl.kernels import tabular_episode
+from tactile_rl.kernels.tabular_episode import DRAWS_PER_STEP
 
 TIE = 1e-12
 """Q-values this close to the best count as equal (ties broken by a uniform draw)."""
@@ -87,6 +90,14 @@ class EpisodeRecord:
     def size(self) -> int:
         return int(self.count.shape[0])
 
+    def sample_arrays(self) -> tuple[np.ndarray, ...]:
+        """The samples as :meth:`AugmentedMarkovModel.update_arrays` takes them."""
+        n = int(self.count.max(initial=0))
+        valid = np.arange(n)[None, :] < self.count[:, None]
+        return (self.state[:, :n], self.action[:, :n], self.next_state[:, :n],
+                self.duration[:, :n], self.reward[:, :n], self.termination[:, :n],
+                self.failure[:, :n], valid)
+
     def samples(self) -> dict[str, Tensor]:
         """The model's input (``valid`` marks each agent's samples)."""
         n = int(self.count.max(initial=0))
@@ -117,6 +128,22 @@ Classifier = Callable[[Tensor], Tensor]
 """Sensor observations ``[B, ...]`` -> cluster indices ``[B]`` (the abstractor's forward)."""
 
 
+def _compiled(world: World) -> bool:
+    """Whether ``world`` is a tabular world with the tabular dynamics (a subclass that
+    overrides ``step`` or ``reset`` is stepped through them, in Python)."""
+    kind = type(world)
+    return (isinstance(world, TabularWorld) and kind.step is TabularWorld.step
+            and kind.reset is TabularWorld.reset)
+
+
+def _bins(classify: Classifier | None, sensor_key: str, learn_key: str | None) -> bool:
+    """Whether the compiled episode of a tabular world can serve this abstractor and these
+    keys: no abstractor or an equal division (``bins``) classifying the ``sensor`` reading,
+    learning from ``state`` or ``sensor``."""
+    return (sensor_key == "sensor" and (learn_key or sensor_key) in ("state", "sensor")
+            and (classify is None or hasattr(classify, "bins")))
+
+
 class EpisodeRunner:
     """Runs episodes of B agents against a :class:`World` of B members.
 
@@ -130,7 +157,7 @@ class EpisodeRunner:
         if size < 1:
             raise ValueError(f"the engine needs at least one agent, got {size}")
         self.layout, self.config, self.size = layout, config, size
-        self.allowed = np.ascontiguousarray(layout.static_actions().numpy())  # [M, A]
+        self.allowed = allowed_actions(layout)  # [M, A]
         self.depth_limit = layout.k + 2  # the top module, the explorer and every inSkill
         self.tracked = np.array([-1 if (c := layout.tracked_column(m)) is None else c
                                  for m in range(layout.n_modules)], dtype=np.int64)
@@ -143,8 +170,15 @@ class EpisodeRunner:
         self.rules[kernel.R_EPS_PRIMITIVES] = int(config.epsilon_actions == "primitives")
         self.rules[kernel.R_PROGRESSOR] = layout.progressor
         self.draws_per_decision = 2 * self.depth_limit  # at most two uniforms per decision
+        self._make_stacks()
 
     def _stacks(self) -> None:
+        """Empty the call stacks (a push initialises every field of its frame)."""
+        self.depth[:] = 0
+        self.blocked[:] = False
+
+    def _make_stacks(self) -> None:
+        """The call stacks' arrays, made once."""
         B, D, k = self.size, self.depth_limit, self.layout.k
         self.module = np.zeros((B, D), dtype=np.int64)
         self.calling = np.full((B, D), -1, dtype=np.int64)
@@ -158,6 +192,8 @@ class EpisodeRunner:
         self.depth = np.zeros(B, dtype=np.int64)
         self.blocked = np.zeros((B, self.layout.n_actions), dtype=np.bool_)
         self.hit = np.zeros(max(k, 1), dtype=np.bool_)
+        self.state = np.zeros(B, dtype=np.int64)
+        self.primitive = np.zeros(B, dtype=np.int64)
 
     def _frames(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -183,6 +219,10 @@ class EpisodeRunner:
         if world.batch_size != self.size:
             raise ValueError(f"the world steps {world.batch_size} members, the engine "
                              f"{self.size}")
+        if _compiled(world) and _bins(classify, sensor_key, learn_key):
+            assert isinstance(world, TabularWorld)
+            return self._run_tabular(world, top_module, q, tried, epsilon, streams, classify,
+                                     learn_key)
         everyone = np.arange(self.size)
         self.begin(top_module, q, tried, epsilon, streams, classify, world.reset(everyone).state,
                    sensor_key, learn_key)
@@ -192,19 +232,67 @@ class EpisodeRunner:
                 self.restart(ended, world.reset(ended).state)
         return self.finish()
 
+    def _run_tabular(self, world: TabularWorld, top_module: int, q: np.ndarray,
+                     tried: np.ndarray, epsilon: float, streams: UniformStreams,
+                     classify: Classifier | None, learn_key: str | None) -> EpisodeRecord:
+        """:meth:`run` for a tabular world, in one compiled call
+        (:func:`tactile_rl.kernels.tabular_episode.run_episode`): the same kernels in the same
+        order, the same draws, the same record."""
+        B, tau_e, tables = self.size, self.config.tau_e, world.tables
+        if len(streams) != B:
+            raise ValueError(f"{len(streams)} decision streams for {B} agents")
+        self._stacks()
+        record = self._new_record(np.full(B, tables.start_state, dtype=np.int64))
+        if classify is None:
+            low = high = np.zeros(B)
+            seen, n_clusters = np.zeros(B, dtype=np.bool_), 0
+        else:
+            low, high, seen = classify.bins(B)  # type: ignore[attr-defined]
+            n_clusters = self.layout.k
+        streams.reserve(tau_e * self.draws_per_decision)
+        world.streams.reserve(tau_e * DRAWS_PER_STEP)
+        readings = np.zeros((B, tau_e), dtype=np.int64)
+        tabular_episode.run_episode(
+            self.rules, self.tracked, tau_e, top_module, float(epsilon), TIE,
+            np.ascontiguousarray(q), tried, self.allowed, streams.buffer, streams.position,
+            *self._frames(), self.state, self.primitive, tables.next_state, tables.cumulative,
+            tables.reward, float(tables.noise), int(tables.start_state), world.streams.buffer,
+            world.streams.position, world.state, low, high, seen, n_clusters, record.state,
+            record.action, record.next_state, record.duration, record.reward,
+            record.termination, record.failure, record.count, record.calls, record.n_calls,
+            record.visited, record.actions, record.clusters, record.in_drawn_call, readings,
+            record.external_reward, record.goals, self.hit)
+        learned = {"state": record.visited, "sensor": readings}[learn_key or "sensor"]
+        record.learn = torch.from_numpy(learned.copy())
+        return record
+
     # The same episode step by step, for loops the runner does not own (a TorchRL rollout).
     def begin(self, top_module: int, q: np.ndarray, tried: np.ndarray, epsilon: float,
               streams: UniformStreams, classify: Classifier | None, state: np.ndarray,
               sensor_key: str = "sensor", learn_key: str | None = None) -> None:
         """Start an episode of every agent in ``state`` ``[B]`` (see :meth:`run`)."""
-        B, layout, config = self.size, self.layout, self.config
+        B = self.size
         if len(streams) != B:
             raise ValueError(f"{len(streams)} decision streams for {B} agents")
-        k, tau_e = layout.k, config.tau_e
         self._stacks()
+        self.record = self._new_record(state)
+        self.q, self.tried, self.epsilon, self.streams = np.ascontiguousarray(q), tried, \
+            float(epsilon), streams
+        self.classify, self.sensor_key = classify, sensor_key
+        self.learn_key = sensor_key if learn_key is None else learn_key
+        self.learned: list[Tensor] = []
+        self.top, self.t = top_module, 0
+        self.primitive = np.zeros(B, dtype=np.int64)
+        self.pending = False
+        self.state = np.ascontiguousarray(state, dtype=np.int64).copy()
+        kernel.push_top(np.arange(B), top_module, *self._frames(), self.state)
+
+    def _new_record(self, state: np.ndarray) -> EpisodeRecord:
+        """An empty record for an episode of every agent starting in ``state`` ``[B]``."""
+        B, k, tau_e = self.size, self.layout.k, self.config.tau_e
         capacity = tau_e * (k + 3) + 4
-        n_tracked = layout.n_tracked
-        self.record = EpisodeRecord(
+        n_tracked = self.layout.n_tracked
+        return EpisodeRecord(
             state=np.zeros((B, capacity), dtype=np.int64),
             action=np.zeros((B, capacity), dtype=np.int64),
             next_state=np.zeros((B, capacity), dtype=np.int64),
@@ -222,16 +310,6 @@ class EpisodeRunner:
             n_calls=np.zeros(B, dtype=np.int64),
             external_reward=np.zeros(B), goals=np.zeros(B, dtype=np.int64), learn=None,
             start_state=np.asarray(state, dtype=np.int64).copy())
-        self.q, self.tried, self.epsilon, self.streams = np.ascontiguousarray(q), tried, \
-            float(epsilon), streams
-        self.classify, self.sensor_key = classify, sensor_key
-        self.learn_key = sensor_key if learn_key is None else learn_key
-        self.learned: list[Tensor] = []
-        self.top, self.t = top_module, 0
-        self.primitive = np.zeros(B, dtype=np.int64)
-        self.pending = False
-        self.state = np.ascontiguousarray(state, dtype=np.int64).copy()
-        kernel.push_top(np.arange(B), top_module, *self._frames(), self.state)
 
     @property
     def done(self) -> bool:

@@ -8,8 +8,10 @@ progressor, then the exSkills. The model tracks r and z for the inSkills and exS
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -73,11 +75,14 @@ class ModuleLayout:
         return action < self.n_primitives
 
     def static_actions(self, primitives_only: bool = False) -> Tensor:
-        """Bool ``[modules, actions]``: each module's static action set (DESIGN 2.1).
+        """Bool ``[modules, actions]``: each module's static action set (DESIGN 2.1), as a
+        new tensor (:func:`allowed_actions` gives a shared read-only array)."""
+        return torch.from_numpy(allowed_actions(self, primitives_only).copy())
 
-        With ``primitives_only``, every module that may use primitives uses nothing else
-        (Figure 3's middle row); the progressor keeps its module actions.
-        """
+    def _static_actions(self, primitives_only: bool) -> Tensor:
+        """The action sets, built. With ``primitives_only``, every module that may use
+        primitives uses nothing else (Figure 3's middle row); the progressor keeps its module
+        actions."""
         P, k = self.n_primitives, self.k
         allowed = torch.zeros(self.n_modules, self.n_actions, dtype=torch.bool)
         allowed[:k, :P] = True
@@ -97,3 +102,12 @@ class ModuleLayout:
 
     def primitive_mask(self) -> Tensor:
         return torch.arange(self.n_actions) < self.n_primitives
+
+
+@functools.lru_cache(maxsize=64)
+def allowed_actions(layout: ModuleLayout, primitives_only: bool = False) -> np.ndarray:
+    """:meth:`ModuleLayout.static_actions` as a read-only NumPy array, computed once per
+    layout (the solver and the engine read it every episode)."""
+    allowed = np.ascontiguousarray(layout._static_actions(primitives_only).numpy())
+    allowed.setflags(write=False)
+    return allowed

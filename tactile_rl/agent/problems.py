@@ -19,6 +19,7 @@ progressor once per call and gives the explorer no optimism.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,12 @@ class ModuleProblems:
 
     @classmethod
     def of(cls, layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
+        """The problems of ``layout``'s modules under ``config`` (computed once per pair; the
+        arrays are read-only)."""
+        return _problems(layout, config)
+
+    @classmethod
+    def _build(cls, layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
         M = layout.n_modules
         reward = np.full(M, NOVELTY, dtype=np.int64)
         termination = np.full(M, NONE, dtype=np.int64)
@@ -62,7 +69,14 @@ class ModuleProblems:
         rate[layout.progressor] = config.progressor_reward_per_step
         optimistic = np.zeros(M, dtype=np.bool_)
         optimistic[layout.explorer] = config.explorer_optimism
+        for array in (reward, termination, rate, optimistic):
+            array.setflags(write=False)
         return cls(reward, termination, rate, optimistic)
+
+
+@functools.lru_cache(maxsize=64)
+def _problems(layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
+    return ModuleProblems._build(layout, config)
 
 
 def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:
@@ -78,21 +92,21 @@ def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:
     return module_solver.novelty(np.ascontiguousarray(counts), n_primitives)
 
 
-def inskill_call_gains(model: AugmentedMarkovModel, progress: Tensor, k: int) -> np.ndarray:
+def inskill_call_gains(model: AugmentedMarkovModel, progress: Tensor | np.ndarray,
+                       k: int) -> np.ndarray:
     """``[n, S, k]``: what calling inSkill j in state s pays the progressor.
 
     Under the ``per-state`` progress form it is r_j(s) (``model.state_progress()``, whose max
     over s is the inSkill's intrinsic reward); under the other forms it is the inSkill's one
     intrinsic reward ``progress`` ``[*B, k]`` in every state (DESIGN 2.3).
     """
-    n = int(np.prod(model.batch_shape, dtype=np.int64))
+    n, S = model.batch_shape.numel(), model.n_states
     if model.config.progress == "per-state":
-        per_state = model.state_progress()[..., :k]
-    else:
-        per_state = progress.detach().unsqueeze(-2).expand(*progress.shape[:-1],
-                                                           model.n_states, k)
-    return np.ascontiguousarray(per_state.numpy(), dtype=np.float64).reshape(
-        n, model.n_states, k)
+        per_state = model.state_progress()[..., :k].numpy().reshape(n, S, k)
+        return np.ascontiguousarray(per_state, dtype=np.float64)
+    gains = np.empty((n, S, k))
+    gains[...] = np.asarray(progress, dtype=np.float64).reshape(n, 1, k)
+    return gains
 
 
 def per_call_rewards(layout: ModuleLayout, config: AgentConfig,

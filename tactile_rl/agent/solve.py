@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from tactile_rl.agent.config import AgentConfig
-from tactile_rl.agent.layout import ModuleLayout
+from tactile_rl.agent.layout import ModuleLayout, allowed_actions
 from tactile_rl.agent.problems import (
     ModuleProblems,
     inskill_call_gains,
@@ -37,8 +37,9 @@ log = logging.getLogger(__name__)
 
 
 def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
-                  progress: Tensor, start_policy: Tensor | None = None,
-                  primitives_only: bool = False) -> LspiResult:
+                  progress: Tensor | np.ndarray, start_policy: Tensor | np.ndarray | None = None,
+                  primitives_only: bool = False,
+                  problems: ModuleProblems | None = None) -> LspiResult:
     """Exact tabular LSPI (policy iteration) for every module of every agent at once.
 
     Args:
@@ -48,13 +49,14 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
         start_policy: ``[*B, M, S]`` the previous solve's greedy actions (a warm start);
             default greedy on the one-step reward.
         primitives_only: every module that may use primitives uses nothing else.
+        problems: ``ModuleProblems.of(layout, config)``, if the caller holds it already.
 
     Returns:
         ``q`` ``[*B, M, S, A]``, ``policy`` ``[*B, M, S]`` and per (agent, module)
         ``iterations`` and ``converged``.
     """
     batch, S, A = model.batch_shape, model.n_states, model.n_actions
-    n, M, k, T = int(np.prod(batch, dtype=np.int64)), layout.n_modules, layout.k, model.n_modules
+    n, M, k = batch.numel(), layout.n_modules, layout.k
     if tuple(progress.shape) != (*batch, k):
         raise ValueError(f"progress has shape {tuple(progress.shape)}, expected {(*batch, k)}")
     use_start = start_policy is not None
@@ -62,27 +64,31 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
         raise ValueError(f"start_policy has shape {tuple(start_policy.shape)}, expected "
                          f"{(*batch, M, S)}")
     start = (np.zeros((n, M, S), dtype=np.int64) if start_policy is None
-             else np.ascontiguousarray(start_policy.reshape(n, M, S).numpy(), dtype=np.int64))
+             else np.ascontiguousarray(np.asarray(start_policy), dtype=np.int64).reshape(n, M, S))
     q = np.empty((n, M, S, A))
     policy = np.empty((n, M, S), dtype=np.int64)
     iterations = np.empty((n, M), dtype=np.int64)
     converged = np.empty((n, M), dtype=np.bool_)
-    problems = ModuleProblems.of(layout, config)
-    counts = model.counts.numpy().reshape(n, S, A, S)
-    gains = inskill_call_gains(model, progress, k)  # [n, S, k]
-    solve_agents(model.p.numpy().reshape(n, S, A, S), model.d.numpy().reshape(n, S, A, S),
-                 model.r_by_entry.numpy().reshape(n, S, A, S, T),
-                 model.z_by_entry.numpy().reshape(n, S, A, S, T),
-                 novelty(counts, layout.n_primitives), per_call_rewards(layout, config, gains),
+    if problems is None:
+        problems = ModuleProblems.of(layout, config)
+    gains = inskill_call_gains(model, np.asarray(progress), k)  # [n, S, k]
+    p, d, r, z, counts = model.numpy_entries("p", "d", "r", "z", "counts")
+    solve_agents(p, d, r, z, novelty(counts, layout.n_primitives),
+                 per_call_rewards(layout, config, gains),
                  problems.reward_source, problems.termination_source, problems.rate,
-                 problems.optimistic, layout.static_actions(primitives_only).numpy(), start,
+                 problems.optimistic, allowed_actions(layout, primitives_only), start,
                  use_start, layout.n_primitives, float(config.gamma),
                  int(config.max_policy_iterations), TIE_TOLERANCE,
                  q, policy, iterations, converged)
     if not converged.all():
         log.info("policy iteration hit its cap of %d steps in %d of %d problems",
                  config.max_policy_iterations, int((~converged).sum()), converged.size)
-    return LspiResult(q=torch.from_numpy(q).reshape(*batch, M, S, A),
-                      policy=torch.from_numpy(policy).reshape(*batch, M, S),
-                      iterations=torch.from_numpy(iterations).reshape(*batch, M),
-                      converged=torch.from_numpy(converged).reshape(*batch, M))
+    result = LspiResult(q=torch.from_numpy(q), policy=torch.from_numpy(policy),
+                        iterations=torch.from_numpy(iterations),
+                        converged=torch.from_numpy(converged))
+    if len(batch) != 1:  # the arrays are [n, ...]: give them the model's batch dimensions
+        result = LspiResult(q=result.q.reshape(*batch, M, S, A),
+                            policy=result.policy.reshape(*batch, M, S),
+                            iterations=result.iterations.reshape(*batch, M),
+                            converged=result.converged.reshape(*batch, M))
+    return result

@@ -42,6 +42,8 @@ class UniformStreams:
     def reserve(self, n: int) -> None:
         """Make sure every member has at least ``n`` unread uniforms."""
         width = self.buffer.shape[1]
+        if width >= n and int(self.position.max()) <= width - n:
+            return  # every member has n unread uniforms (the common case: one check)
         if width < n:  # widen the buffer, keeping every member's unread values
             wider = np.zeros((len(self), n))
             for row in range(len(self)):

@@ -87,11 +87,16 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
     eps_primitives = rules[R_EPS_PRIMITIVES] != 0
     B, A = blocked.shape
     for b in range(B):
+        busy = blocked[b]  # rows of the agent's arrays, indexed by action below
+        draws = uniforms[b]
         while True:
             top = depth[b] - 1
             m = module[b, top]
             s = state[b]
-            u = uniforms[b, position[b]]
+            can = allowed[m]
+            untried = tried[b, s]
+            values = q[b, m, s]
+            u = draws[position[b]]
             position[b] += 1
             choice = -1
             drawn = u < epsilon
@@ -99,22 +104,22 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
                 only_primitives = False
                 if eps_primitives:
                     for a in range(P):
-                        if allowed[m, a] and not blocked[b, a]:
+                        if can[a] and not busy[a]:
                             only_primitives = True
                             break
                 n_pool, n_untried = 0, 0
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and (a < P or not only_primitives):
+                    if can[a] and not busy[a] and (a < P or not only_primitives):
                         n_pool += 1
-                        if not tried[b, s, a]:
+                        if not untried[a]:
                             n_untried += 1
                 use_untried = n_untried > 0
                 n = n_untried if use_untried else n_pool
-                target = _pick(uniforms[b, position[b]], n)
+                target = _pick(draws[position[b]], n)
                 position[b] += 1
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and (a < P or not only_primitives):
-                        if use_untried and tried[b, s, a]:
+                    if can[a] and not busy[a] and (a < P or not only_primitives):
+                        if use_untried and untried[a]:
                             continue
                         if target == 0:
                             choice = a
@@ -123,18 +128,18 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
             else:
                 best = -np.inf
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] > best:
-                        best = q[b, m, s, a]
+                    if can[a] and not busy[a] and values[a] > best:
+                        best = values[a]
                 n = 0
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] >= best - tie:
+                    if can[a] and not busy[a] and values[a] >= best - tie:
                         n += 1
                 target = 0
                 if n > 1:
-                    target = _pick(uniforms[b, position[b]], n)
+                    target = _pick(draws[position[b]], n)
                     position[b] += 1
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] >= best - tie:
+                    if can[a] and not busy[a] and values[a] >= best - tie:
                         if target == 0:
                             choice = a
                             break

@@ -108,7 +108,7 @@ def solve_agents(
     SA = S * A
     entry_next = np.empty(SA * S, dtype=np.int64)
     row_start = np.empty(SA + 1, dtype=np.int64)
-    continuation = np.empty((SA * S, M))  # entry-major: written per entry
+    continuation = np.empty((M, SA * S))  # module-major: each module's loops read a row
     R = np.empty((SA, M))
     system = np.empty((S, S + 1))  # [I - T_pi | R_pi]
     V = np.empty(S)
@@ -125,11 +125,12 @@ def solve_agents(
             for a in range(A):
                 sa = s * A + a
                 row_start[sa] = E
+                p_sa, d_sa, r_sa, z_sa = p[b, s, a], d[b, s, a], r[b, s, a], z[b, s, a]
                 for s2 in range(S):
-                    pv = p[b, s, a, s2]
+                    pv = p_sa[s2]
                     if pv <= 0.0:
                         continue
-                    dv = d[b, s, a, s2]
+                    dv = d_sa[s2]
                     if dv == 1.0:  # a primitive step: exact, and the commonest case
                         discount, delayed = gamma, 1.0
                     elif gamma > 0.0:  # one exp instead of two powers
@@ -141,7 +142,7 @@ def solve_agents(
                     for m in range(M):
                         source = reward_source[m]
                         if source >= 0:
-                            reward = r[b, s, a, s2, source]
+                            reward = r_sa[s2, source]
                         elif source == -1:
                             reward = novelty[b, s2]
                         else:
@@ -150,7 +151,7 @@ def solve_agents(
                         scale = (1.0 - discount) * inverse_rest if rate[m] else delayed
                         R[sa, m] += pv * scale * reward
                         ending = termination_source[m]
-                        continuation[E, m] = step * (1.0 - z[b, s, a, s2, ending]) \
+                        continuation[m, E] = step * (1.0 - z_sa[s2, ending]) \
                             if ending >= 0 else step
                     entry_next[E] = s2
                     E += 1
@@ -159,11 +160,12 @@ def solve_agents(
                         if optimistic[m]:
                             R[sa, m] = 1.0  # an untried primitive: a step to a new state
         row_start[SA] = E
-        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:E]))):
+        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:, :E]))):
             raise FloatingPointError("the module terms are not finite: the model's rewards, "
                                      "terminations or the progress hold non-finite values")
         # Policy iteration, module by module.
         for m in range(M):
+            kept_on = continuation[m]
             for s in range(S):
                 if use_start:
                     policy[s] = start_policy[b, m, s]
@@ -184,12 +186,12 @@ def solve_agents(
                     sa = s * A + policy[s]
                     system[s, S] = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
-                        system[s, entry_next[e]] -= continuation[e, m]
+                        system[s, entry_next[e]] -= kept_on[e]
                 _solve_system(system, V)
                 for sa in range(SA):
                     value = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
-                        value += continuation[e, m] * V[entry_next[e]]
+                        value += kept_on[e] * V[entry_next[e]]
                     Q[sa] = value
                 count += 1
                 stable = True

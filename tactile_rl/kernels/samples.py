@@ -70,3 +70,19 @@ def apply_samples(
                 total = row.sum()
                 for x in range(S):
                     row[x] /= total
+
+
+@njit(cache=True)
+def tried_actions(counts: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``[n, S, A]`` bool: the (s, a) with at least one recorded transition (``counts``
+    ``[n, S, A, S]``)."""
+    n, S, A, _ = counts.shape
+    out = np.zeros((n, S, A), dtype=np.bool_)
+    for b in range(n):
+        for s in range(S):
+            for a in range(A):
+                for s2 in range(S):
+                    if counts[b, s, a, s2] > 0.0:
+                        out[b, s, a] = True
+                        break
+    return out

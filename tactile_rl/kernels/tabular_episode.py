@@ -1,0 +1,143 @@
+"""A tabular world's step, equal-division binning, and a whole episode of both, compiled.
+
+A *tabular world* (:class:`tactile_rl.agent.tabular_world.TabularWorld`) is a finite world
+given by tables: from state s under primitive a, outcome j (next state ``next_state[s, a, j]``)
+is the first whose cumulative probability ``cumulative[s, a, j]`` exceeds a uniform draw; the
+reading is the new state, except with probability ``noise`` a uniform draw among the states;
+arriving in s' pays ``reward[s']``. Each step takes three uniforms from the member's stream:
+the outcome, whether the reading is noisy, and the noisy reading.
+
+:func:`run_episode` is the engine's episode (:meth:`tactile_rl.agent.engine.EpisodeRunner.run`)
+for such a world, with the abstractor's online classification done by equal division: the
+same call-stack kernels (:mod:`tactile_rl.kernels.call_stack`) in the same order, without a
+return to Python between steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from tactile_rl.kernels import call_stack
+from tactile_rl.kernels.cache_guard import drop_stale_caches
+
+DRAWS_PER_STEP = 3
+"""Uniforms one member of a tabular world takes per step."""
+
+
+@njit(cache=True)
+def tabular_step(next_table, cumulative, reward_table, noise, state, action, uniforms, position,
+                 next_state, reading, reward):  # pragma: no cover - compiled
+    """One primitive per member: ``state`` ``[B]`` becomes ``next_state``; ``reading`` and
+    ``reward`` get the step's observation and external reward."""
+    n_states = next_table.shape[0]
+    n_outcomes = next_table.shape[2]
+    for b in range(state.shape[0]):
+        s, a = state[b], action[b]
+        i = position[b]
+        u_outcome, u_noisy, u_reading = uniforms[b, i], uniforms[b, i + 1], uniforms[b, i + 2]
+        position[b] = i + DRAWS_PER_STEP
+        j = 0
+        while j < n_outcomes - 1 and not u_outcome < cumulative[s, a, j]:
+            j += 1
+        s2 = next_table[s, a, j]
+        next_state[b] = s2
+        reading[b] = call_stack._pick(u_reading, n_states) if u_noisy < noise else s2
+        reward[b] = reward_table[s2]
+        state[b] = s2
+
+
+@njit(cache=True)
+def equal_division(values, low, high, seen, n_clusters, out):  # pragma: no cover - compiled
+    """Cluster ``floor((x - low) k / (high - low + 1))`` of each value clipped into
+    ``[low, high]`` (0 before anything was seen), all arrays ``[n]``."""
+    for i in range(values.shape[0]):
+        if not seen[i]:
+            out[i] = 0
+            continue
+        x = min(max(values[i], low[i]), high[i])
+        cluster = int(np.floor((x - low[i]) * n_clusters / (high[i] - low[i] + 1.0)))
+        out[i] = min(max(cluster, 0), n_clusters - 1)
+
+
+@njit(cache=True)
+def equal_division_update(values, low, high, seen):  # pragma: no cover - compiled
+    """Grow each member's range ``[low, high]`` (``[n]``) with its values ``[n, T]``."""
+    for i in range(values.shape[0]):
+        if values.shape[1] == 0:
+            continue
+        smallest, largest = values[i, 0], values[i, 0]
+        for t in range(1, values.shape[1]):
+            smallest = min(smallest, values[i, t])
+            largest = max(largest, values[i, t])
+        if seen[i]:
+            low[i] = min(low[i], smallest)
+            high[i] = max(high[i], largest)
+        else:
+            low[i], high[i] = smallest, largest
+        seen[i] = True
+
+
+@njit(cache=True)
+def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allowed, uniforms,
+                position, module, calling, start, steps, last, goal, external, clusters,
+                random_call, depth, blocked, state, primitive, next_table, cumulative,
+                reward_table, noise, start_state, world_uniforms, world_position, world_state,
+                low, high, seen, n_clusters, sample_s, sample_a, sample_s2, sample_d, sample_r,
+                sample_z, sample_fail, count, calls, n_calls, visited, actions, cluster_log,
+                in_drawn_call, reading_log, external_reward, goals,
+                hit):  # pragma: no cover - compiled
+    """tau_e steps of B agents in B members of a tabular world, from a reset of every member:
+    decide, step, classify the reading (``n_clusters`` 0: no abstractor, cluster -1),
+    observe, and start the top module again (from a reset) where it ended; then cut the calls
+    still running. The streams must hold the episode's uniforms (the caller reserves them)."""
+    B = state.shape[0]
+    everyone = np.arange(B)
+    for b in range(B):
+        world_state[b] = start_state
+        state[b] = start_state
+    call_stack.push_top(everyone, top_module, module, calling, start, steps, last, goal,
+                        external, clusters, random_call, depth, blocked, state)
+    next_state = np.empty(B, dtype=np.int64)
+    reading = np.empty(B, dtype=np.int64)
+    reward = np.empty(B)
+    cluster = np.full(B, -1, dtype=np.int64)
+    valid = np.ones(B, dtype=np.bool_)
+    as_float = np.empty(B)
+    ended = np.empty(B, dtype=np.int64)
+    for t in range(tau_e):
+        call_stack.decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module,
+                          calling, start, steps, last, goal, external, clusters, random_call,
+                          depth, blocked, state, primitive)
+        tabular_step(next_table, cumulative, reward_table, noise, world_state, primitive,
+                     world_uniforms, world_position, next_state, reading, reward)
+        if n_clusters > 0:
+            for b in range(B):
+                as_float[b] = reading[b]
+            equal_division(as_float, low, high, seen, n_clusters, cluster)
+        call_stack.observe(rules, tracked, t, primitive, next_state, cluster, reward, valid,
+                           tried, module, calling, start, steps, last, goal, external, clusters,
+                           random_call, depth, blocked, state, sample_s, sample_a, sample_s2,
+                           sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls,
+                           visited, actions, cluster_log, in_drawn_call, hit)
+        n_ended = 0
+        for b in range(B):
+            reading_log[b, t] = reading[b]
+            external_reward[b] += reward[b]
+            if reward[b] > 0.0:
+                goals[b] += 1
+            if depth[b] == 0 and t + 1 < tau_e:  # the top module ended: reset, start again
+                world_state[b] = start_state
+                state[b] = start_state
+                ended[n_ended] = b
+                n_ended += 1
+        if n_ended > 0:
+            call_stack.push_top(ended[:n_ended], top_module, module, calling, start, steps,
+                                last, goal, external, clusters, random_call, depth, blocked,
+                                state)
+    call_stack.finish(rules, tracked, tried, module, calling, start, steps, last, goal, external,
+                      clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d,
+                      sample_r, sample_z, sample_fail, count, calls, n_calls)
+
+
+drop_stale_caches(__file__, [call_stack.__file__], [run_episode, tabular_step])
