@@ -51,7 +51,8 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     start = time.perf_counter()
-    _, _, steps, per_agent = experiment(args.repeats, 200, 40, args.task_epsilon, args.workers)
+    _, _, steps, per_agent, _ = experiment(args.repeats, 200, 40, args.task_epsilon,
+                                           args.workers)
     seconds = time.perf_counter() - start
     print(f"fig5, {args.repeats} repeats, {args.workers} worker(s): {seconds:.1f} s wall "
           f"(target 120 s), {steps / seconds:,.0f} agent-steps/s")

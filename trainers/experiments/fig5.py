@@ -11,7 +11,9 @@ goal) collected, as a function of the primitive actions taken so far (episode x 
 JSON gives its mean and a 95% confidence interval (Wilson) per episode, and the cumulative
 share over episodes 1-10 and 1-40; and what epsilon's module calls cost: the steps per
 episode spent inside a module call that epsilon drew, and the success of episodes with and
-without such a call. ``--epsilon-actions primitives`` makes every epsilon draw of the task
+without such a call; and what the exSkill converged to: its greedy action in the start
+state after the task (a primitive, the explorer, an inSkill whose cluster holds a goal state,
+or another inSkill). ``--epsilon-actions primitives`` makes every epsilon draw of the task
 phase a primitive (the pretraining is the same either way).
 """
 
@@ -28,6 +30,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import torch
 
 from envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.abstractors import EqualDivision
@@ -66,10 +69,12 @@ def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgent, int]:
 
 
 def task(name: str, repeats: int, pretrained: CuriousAgent | None, episodes: int,
-         epsilon: float, epsilon_actions: str) -> tuple[list[list[int]], list[list[int]], int]:
+         epsilon: float, epsilon_actions: str
+         ) -> tuple[list[list[int]], list[list[int]], int, dict[str, float]]:
     """The goal task for every repeat of one agent: 1 per episode in which the goal was
-    reached; the steps of each episode spent inside epsilon-drawn module calls; and the
-    agent-steps taken."""
+    reached; the steps of each episode spent inside epsilon-drawn module calls; the
+    agent-steps taken; and what the exSkill's greedy action in the start state is at the end
+    (:func:`greedy_start_actions`)."""
     k, actions = AGENTS[name]
     config = AgentConfig(k=k, ex_skill_actions=actions,  # type: ignore[arg-type]
                          ex_skill_epsilon=epsilon,
@@ -85,31 +90,60 @@ def task(name: str, repeats: int, pretrained: CuriousAgent | None, episodes: int
         record = agents.run_episode(world, mode=TASK).record
         hits[:, e] = record.goals > 0
         drawn[:, e] = record.in_drawn_call.sum(axis=1)
-    return hits.tolist(), drawn.tolist(), repeats * episodes * config.tau_e
+    return (hits.tolist(), drawn.tolist(), repeats * episodes * config.tau_e,
+            greedy_start_actions(agents))
+
+
+GREEDY_KINDS = ("primitive", "explorer", "goal-region inSkill", "other inSkill")
+
+
+def greedy_start_actions(agents: CuriousAgent) -> dict[str, float]:
+    """The share of agents whose exSkill, greedy, starts from the paper's state 1 with a
+    primitive, the explorer, an inSkill whose cluster holds a goal state (by the agent's own
+    abstractor), or another inSkill."""
+    layout = agents.layout
+    greedy = agents.policy[:, layout.ex_skill(0), CHAIN.start_state].numpy()
+    goal_clusters = np.zeros((agents.size, max(layout.k, 1)), dtype=bool)
+    if agents.abstractor is not None:
+        goals = torch.tensor(CHAIN.goal_states).expand(agents.size, len(CHAIN.goal_states))
+        for b, clusters in enumerate(agents.abstractor(goals).numpy()):
+            goal_clusters[b, clusters] = True
+    counts = dict.fromkeys(GREEDY_KINDS, 0)
+    for b, action in enumerate(greedy.tolist()):
+        if layout.is_primitive(action):
+            counts["primitive"] += 1
+        elif action == layout.explorer_action:
+            counts["explorer"] += 1
+        elif goal_clusters[b, action - layout.n_primitives]:
+            counts["goal-region inSkill"] += 1
+        else:
+            counts["other inSkill"] += 1
+    return {kind: count / agents.size for kind, count in counts.items()}
 
 
 Job = tuple[str, int, int, int, float, str]
-AgentResult = tuple[list[list[int]], list[list[int]], int, float]
+AgentResult = tuple[list[list[int]], list[list[int]], int, float, dict[str, float]]
 
 
 def one_agent(job: Job) -> AgentResult:
     """Pretraining (if the agent has inSkills) and the task for every repeat of one agent;
-    returns the hits, the steps in epsilon-drawn calls, the agent-steps and the seconds."""
+    returns the hits, the steps in epsilon-drawn calls, the agent-steps, the seconds and the
+    exSkill's greedy start actions."""
     name, repeats, pretrain_episodes, task_episodes, epsilon, epsilon_actions = job
     start = time.perf_counter()
     k, _ = AGENTS[name]
     pretrained, steps = pretrain(k, repeats, pretrain_episodes) if k else (None, 0)
-    hits, drawn, task_steps = task(name, repeats, pretrained, task_episodes, epsilon,
-                                   epsilon_actions)
-    return hits, drawn, steps + task_steps, time.perf_counter() - start
+    hits, drawn, task_steps, greedy = task(name, repeats, pretrained, task_episodes, epsilon,
+                                           epsilon_actions)
+    return hits, drawn, steps + task_steps, time.perf_counter() - start, greedy
 
 
 def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon: float,
                workers: int = 1, epsilon_actions: str = "all"
                ) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]], int,
-                          dict[str, float]]:
+                          dict[str, float], dict[str, dict[str, float]]]:
     """Figure 5's runs: every agent's hits and steps in epsilon-drawn calls, the agent-steps
-    taken in all and each agent's seconds.
+    taken in all, each agent's seconds and its exSkill's greedy start actions.
 
     With ``workers`` > 1 the agents run in that many processes of one torch thread each
     (largest first); every agent's repeats are one batch either way, so the numbers do not
@@ -123,7 +157,8 @@ def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon
     hits = {name: by_name[name][0] for name in AGENTS}
     drawn = {name: by_name[name][1] for name in AGENTS}
     seconds = {name: by_name[name][3] for name in AGENTS}
-    return hits, drawn, sum(result[2] for result in results), seconds
+    greedy = {name: by_name[name][4] for name in AGENTS}
+    return hits, drawn, sum(result[2] for result in results), seconds, greedy
 
 
 def drawn_calls(hits: list[list[int]], drawn: list[list[int]]) -> dict:
@@ -188,8 +223,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     workers = 1 if args.quick else args.workers
     start = time.perf_counter()
-    hits, drawn, steps, per_agent = experiment(repeats, pretrain_episodes, task_episodes,
-                                               args.task_epsilon, workers, args.epsilon_actions)
+    hits, drawn, steps, per_agent, greedy = experiment(
+        repeats, pretrain_episodes, task_episodes, args.task_epsilon, workers,
+        args.epsilon_actions)
     seconds = time.perf_counter() - start
     data = {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
             "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
@@ -197,7 +233,8 @@ def run(args: argparse.Namespace) -> int:
             "steps_per_episode": 25, "wall_time_s": seconds, "agent_steps": steps,
             "workers": workers, "seconds_per_agent": per_agent,
             "agents": {name: summarise(h) for name, h in hits.items()},
-            "drawn_calls": {name: drawn_calls(hits[name], drawn[name]) for name in hits}}
+            "drawn_calls": {name: drawn_calls(hits[name], drawn[name]) for name in hits},
+            "ex_skill_greedy_in_state_1": greedy}
     args.out.mkdir(parents=True, exist_ok=True)
     stem = f"fig5-eps{args.task_epsilon:g}"
     if args.epsilon_actions != "all":
@@ -207,6 +244,10 @@ def run(args: argparse.Namespace) -> int:
     for name, summary in data["agents"].items():
         print(f"fig5 ({stem}): {name:13s} episodes 1-10: {summary['cumulative_1_10']:.3f} "
               f"all: {summary['cumulative_all']:.3f} first episode: {summary['mean'][0]:.3f}")
+    for name, shares in greedy.items():
+        print(f"fig5 ({stem}): {name:13s} the exSkill's greedy action in state 1 after "
+              f"{task_episodes} episodes: " + ", ".join(f"{kind} {share:.2f}"
+                                                         for kind, share in shares.items()))
     print(f"fig5: {repeats} repeats in {seconds:.1f} s ({steps / seconds:,.0f} agent-steps/s); "
           f"wrote {args.out / (stem + '.png')}")
     return 0
