@@ -1,10 +1,11 @@
-"""Figure 5's whole experiment (issue 4): wall time and agent-steps per second; target 120 s.
+"""Figure 5's whole experiment: wall time, CPU time and agent-steps per second; target 30 s.
 
 It runs exactly what ``tactile-rl reproduce fig5`` runs (every agent's repeats as one batch of
 curious agents, pretraining included; by default two processes of one torch thread each) and
-prints the wall time, the agent-steps per second and each agent's own seconds. A second line
-times the single-agent loop on a few repeats of the costliest agent (k = 10), so the batched
-path's gain is measured in the same run.
+prints the wall time, the CPU time of all its processes (the workers' included; on a loaded
+machine the wall time says little), the agent-steps per second and each agent's own
+seconds. A second line times the single-agent loop on a few repeats of the costliest agent
+(k = 10), so the batched path's gain is measured in the same run.
 
 Run: ``python benchmarks/fig5.py [--repeats 500] [--workers 2] [--task-epsilon 0.1]``.
 """
@@ -12,6 +13,7 @@ Run: ``python benchmarks/fig5.py [--repeats 500] [--workers 2] [--task-epsilon 0
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 
 import torch
@@ -41,6 +43,13 @@ def single_agent_seconds(repeats: int, epsilon: float) -> float:
     return (time.perf_counter() - start) / repeats
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process and of its finished children (the workers), user + system."""
+    own, children = (resource.getrusage(who) for who in (resource.RUSAGE_SELF,
+                                                          resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=500)
@@ -50,12 +59,13 @@ def main() -> None:
                         help="repeats of the single-agent comparison (0: skip it)")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), cpu_seconds()
     _, _, steps, per_agent, _ = experiment(args.repeats, 200, 40, args.task_epsilon,
                                            args.workers)
-    seconds = time.perf_counter() - start
+    seconds, cpu = time.perf_counter() - start, cpu_seconds() - cpu
     print(f"fig5, {args.repeats} repeats, {args.workers} worker(s): {seconds:.1f} s wall "
-          f"(target 120 s), {steps / seconds:,.0f} agent-steps/s")
+          f"(target 30 s), {steps / seconds:,.0f} agent-steps/s; {cpu:.1f} CPU s in all "
+          f"processes, so at least {cpu / args.workers:.1f} s on {args.workers} idle cores")
     print("  per agent (s): " + ", ".join(f"{name} {s:.1f}" for name, s in per_agent.items()))
     if args.single_repeats:
         single = single_agent_seconds(args.single_repeats, args.task_epsilon)

@@ -169,15 +169,16 @@ def _add_sample(b, s, a, s2, duration, hit, external_reward, reached, maker, rul
         raise RuntimeError("more samples in an episode than the engine's bound")
     sample_s[b, i], sample_a[b, i], sample_s2[b, i] = s, a, s2
     sample_d[b, i] = duration
+    rewards, terminations = sample_r[b, i], sample_z[b, i]
     for j in range(k):
         value = 1.0 if hit[j] else 0.0
-        sample_r[b, i, j] = value
-        sample_z[b, i, j] = value
-    for j in range(k, sample_r.shape[2]):
-        sample_r[b, i, j] = external_reward
-        sample_z[b, i, j] = 1.0 if reached else 0.0
+        rewards[j] = value
+        terminations[j] = value
+    for j in range(k, rewards.shape[0]):
+        rewards[j] = external_reward
+        terminations[j] = 1.0 if reached else 0.0
     if rules[R_SHARE] != 0 and maker < k:
-        sample_r[b, i, maker] += external_reward
+        rewards[maker] += external_reward
     count[b] = i + 1
     return i
 
