@@ -11,7 +11,8 @@ updates; it measured about 570 episodes/s alone when it was current. Its tree is
 git (``git archive``) into a cache folder and timed in a subprocess with the same Python and
 packages, alternating with the current engine, so that both see the same machine. Each rate
 is given by the wall clock and by the process's CPU time (which a loaded machine inflates
-less).
+less). The first block starts at torch's default thread count; the agent sets torch to one
+thread at its first episode (``tactile_rl.threads``: measured 1.6x faster at B = 1).
 
 Run: ``python benchmarks/agent.py [--baseline-rev REV] [--no-baseline]``.
 """
@@ -88,6 +89,13 @@ def baseline_rates(tree: Path, seed: int, episodes: int, threads: int) -> dict[s
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def label(threads: int) -> str:
+    """What a block's thread setting means: the agent itself sets torch to one thread at its
+    first episode unless ``tactile_rl.threads.AUTO_ONE_THREAD`` is off."""
+    return (f"{threads} torch thread(s) at the start" if threads > 1
+            else "1 torch thread")
+
+
 def median_of(runs: list[dict[str, float]], key: str) -> float:
     return statistics.median(run[key] for run in runs)
 
@@ -112,20 +120,20 @@ def main() -> None:
             ours.append(current_rates(seed))
             if tree is not None:
                 old.append(baseline_rates(tree, seed, 300, threads))
-        line = (f"{threads} torch thread(s): single agent, k = 4, chain walk: "
+        line = (f"{label(threads)}: single agent, k = 4, chain walk: "
                 f"{median_of(ours, 'wall'):.0f} episodes/s by the wall clock, "
                 f"{median_of(ours, 'cpu'):.0f} by CPU time (medians of {args.runs} runs of "
                 f"300 episodes; target >= 1000)")
         print(line, flush=True)
         if old:
-            print(f"{threads} torch thread(s): the engine of {args.baseline_rev}, alternating: "
+            print(f"{label(threads)}: the engine of {args.baseline_rev}, alternating: "
                   f"{median_of(old, 'wall'):.0f} episodes/s by the wall clock, "
                   f"{median_of(old, 'cpu'):.0f} by CPU time; ratio "
                   f"{median_of(ours, 'wall') / median_of(old, 'wall'):.2f}x (wall), "
                   f"{median_of(ours, 'cpu') / median_of(old, 'cpu'):.2f}x (CPU); target >= 2x",
                   flush=True)
         batch = [current_rates(seed, size=100, episodes=40) for seed in range(3)]
-        print(f"{threads} torch thread(s): 100 agents, k = 4: {median_of(batch, 'wall'):.0f} "
+        print(f"{label(threads)}: 100 agents, k = 4: {median_of(batch, 'wall'):.0f} "
               f"agent-episodes/s by the wall clock, {median_of(batch, 'cpu'):.0f} by CPU time "
               f"(medians of 3 runs of 40 episodes)", flush=True)
 
