@@ -135,3 +135,20 @@ def test_a_non_finite_model_is_an_error_not_a_silent_solution():
     agent.model.z[0, 0, s, a, s_next] = float("nan")
     with pytest.raises(FloatingPointError, match="non-finite"):
         agent.solve()
+
+
+def test_the_policy_evaluation_solve_agrees_with_lapack_on_sparse_systems():
+    from tactile_rl.kernels.module_solver import _solve_system
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        S = int(rng.integers(2, 30))
+        T = rng.random((S, S)) * (rng.random((S, S)) < rng.uniform(0.05, 0.6))
+        T *= rng.uniform(0.1, 0.95) / np.maximum(T.sum(1, keepdims=True), 1e-9)  # rows < 1
+        system = np.zeros((S, S + 1))
+        system[:, :S] = np.eye(S) - T
+        system[:, S] = rng.random(S) * (rng.random(S) < 0.7)
+        expected = np.linalg.solve(system[:, :S], system[:, S])
+        x = np.empty(S)
+        _solve_system(system.copy(), x)
+        np.testing.assert_allclose(x, expected, rtol=1e-12, atol=1e-14)

@@ -30,6 +30,7 @@ def _solve_system(system: np.ndarray, x: np.ndarray) -> None:  # pragma: no cove
     """
     S = x.shape[0]
     singular = False
+    columns = np.empty(S + 1, dtype=np.int64)  # the pivot row's nonzero columns
     for col in range(S):
         pivot = col
         for row in range(col + 1, S):
@@ -41,16 +42,27 @@ def _solve_system(system: np.ndarray, x: np.ndarray) -> None:  # pragma: no cove
         if pivot != col:
             for c in range(col, S + 1):
                 system[col, c], system[pivot, c] = system[pivot, c], system[col, c]
+        # Only the pivot row's nonzero entries change the rows below (the transitions are
+        # sparse). Skipping the zeros gives the dense loop's values exactly: v - f * 0 is v
+        # for every v here, since no entry is ever -0.0 (none is at the start, and x - y
+        # rounds an exact zero to +0.0).
+        n_columns = 0
+        for c in range(col, S + 1):
+            if system[col, c] != 0.0:
+                columns[n_columns] = c
+                n_columns += 1
         for row in range(col + 1, S):
             factor = system[row, col] / system[col, col]
             if factor != 0.0:
-                for c in range(col, S + 1):
+                for i in range(n_columns):
+                    c = columns[i]
                     system[row, c] -= factor * system[col, c]
     if not singular:
         for row in range(S - 1, -1, -1):
             value = system[row, S]
             for c in range(row + 1, S):
-                value -= system[row, c] * x[c]
+                if system[row, c] != 0.0:
+                    value -= system[row, c] * x[c]
             x[row] = value / system[row, row]
         if np.all(np.isfinite(x)):
             return
