@@ -1,60 +1,116 @@
-"""Real-time factor of the simulated finger with the MEMS sensor model included.
+"""The simulated finger's cost per primitive: the physics alone, and through TorchRL.
 
-Runs random-primitive episodes (reset with its positioning phase, then 20 primitives) through
-the plain :class:`~envs.finger.simulation.FingerSimulation` and through the TorchRL
-``SimulatedFingerEnv``, and prints simulated seconds per wall-clock second. Every simulated
-second includes the physics (MuJoCo at 1140 Hz) and the 16-channel MEMS synthesis at 4560 Hz
-with anti-aliasing and decimation to 380 Hz.
+Times one primitive (one MEMS window) on four paths, interleaved in rounds within one run
+(medians of the per-round means, so the ratios compare like with like on a shared machine):
 
-    python benchmarks/finger_sim.py [--episodes 20] [--surface grating320]
+- ``physics``: the plain :class:`~envs.finger.simulation.FingerSimulation` step (MuJoCo at
+  1140 Hz and the 16-channel MEMS synthesis at 4560 Hz, decimated to 380 Hz);
+- ``env``: the same through the TorchRL ``SimulatedFingerEnv`` (``env.step``);
+- ``physics + spectrum``: the plain step, then the streaming spectrum of its window by hand
+  (``SpectrumTransform.spectrum``): the computation the agent needs, with no TorchRL at all;
+- ``world``: what training runs, one primitive through
+  ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv, SpectrumTransform))``
+  (:class:`envs.finger_world.FingerWorld`).
+
+The env overhead is ``world - (physics + spectrum)`` (TorchRL's tensordicts, the transform's
+hooks, the world's conversions), as a share of ``physics`` (target <= 10%). Real-time factors:
+simulated seconds (0.329 s a primitive) per wall second. Run at torch's default threads, then
+at 1 thread:
+
+    python benchmarks/finger_sim.py [--steps 40] [--rounds 7] [--surface grating320]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
 import torch
 
 from envs.finger.env import SimulatedFingerEnv
-from envs.finger.simulation import STEPS_PER_SAMPLE, FingerConfig, FingerSimulation
+from envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
+from envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl.transforms.spectrum import SpectrumTransform
+
+PATHS = ("physics", "env", "physics + spectrum", "world")
+
+
+def _paths(surface: str) -> dict[str, Callable[[int], object]]:
+    """One primitive on each path (each path its own finger, seed 0)."""
+    config = FingerWorldConfig(surface=surface, calibration_repetitions=2)
+    world = FingerWorld(config, seed=0)
+    world.reset(np.array([0]))
+    sim = FingerSimulation(config.finger_config(), seed=0)
+    sim.reset()
+    by_hand = FingerSimulation(config.finger_config(), seed=0)
+    by_hand.reset()
+    spectrum = SpectrumTransform(world.spectrum_config)
+    env = SimulatedFingerEnv(config.finger_config(), seed=0)
+    root = env.reset()
+
+    def env_step(action: int) -> object:
+        nonlocal root
+        root = env.step(root.set("action", torch.tensor(action)))["next"]
+        return root
+
+    def world_step(action: int) -> object:
+        return world.step(np.array([action]))
+
+    def hand_step(action: int) -> object:
+        return spectrum.spectrum(torch.from_numpy(by_hand.step(action)[2]))
+
+    return {"physics": sim.step, "env": env_step, "physics + spectrum": hand_step,
+            "world": world_step}
+
+
+def measure(steps: int, rounds: int, surface: str) -> dict[str, float]:
+    """Median ms per primitive of each path over ``rounds`` interleaved rounds."""
+    paths = _paths(surface)
+    actions = np.random.default_rng(0).integers(8, size=steps).tolist()
+    times: dict[str, list[float]] = {name: [] for name in PATHS}
+    for round_ in range(rounds + 1):
+        for name in PATHS:
+            step = paths[name]
+            start = time.perf_counter()
+            for action in actions:
+                step(int(action))
+            if round_ > 0:  # round 0 warms up
+                times[name].append((time.perf_counter() - start) / steps * 1e3)
+    return {name: statistics.median(values) for name, values in times.items()}
+
+
+def report(result: dict[str, float], threads: int) -> None:
+    primitive_s = WINDOW_SAMPLES * STEPS_PER_SAMPLE * FingerWorldConfig().finger_config(
+        ).geometry.timestep_s
+    physics = result["physics"]
+    print(f"torch threads {threads}:")
+    for name in PATHS:
+        ms = result[name]
+        print(f"  {name:<19} {ms:6.2f} ms a primitive, {primitive_s / ms * 1e3:5.1f}x real time")
+    overhead = result["world"] - result["physics + spectrum"]
+    env_overhead = result["env"] - physics
+    print(f"  env overhead (world - physics - spectrum): {overhead:.2f} ms = "
+          f"{100 * overhead / physics:.1f}% of the physics step (target <= 10%); "
+          f"the spectrum {result['physics + spectrum'] - physics:.2f} ms; bare "
+          f"SimulatedFingerEnv over the physics {env_overhead:.2f} ms")
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--steps", type=int, default=20, help="primitives per episode")
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--steps", type=int, default=40, help="primitives per path and round")
+    parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--surface", default="grating320")
     args = parser.parse_args()
-    torch.set_num_threads(1)
-    config = FingerConfig(surface=args.surface)
-    rng = np.random.default_rng(0)
-    actions = rng.integers(8, size=(args.episodes, args.steps))
-    dt = config.geometry.timestep_s
-
-    sim = FingerSimulation(config, seed=0)
-    samples = 0
-    start = time.perf_counter()
-    for episode in range(args.episodes):
-        samples += sim.reset()[2].shape[1] * 2  # the positioning phase records 2 windows
-        for action in actions[episode]:
-            samples += sim.step(int(action))[2].shape[1]
-    wall = time.perf_counter() - start
-    simulated = samples * STEPS_PER_SAMPLE * dt
-    print(f"plain FingerSimulation: {simulated:.1f} s simulated in {wall:.2f} s wall: "
-          f"{simulated / wall:.1f}x real time ({args.episodes} episodes x {args.steps} "
-          f"primitives + resets, surface {args.surface})")
-
-    env = SimulatedFingerEnv(config, seed=0)
-    start = time.perf_counter()
-    for episode in range(args.episodes):
-        td = env.reset()
-        for action in actions[episode]:
-            td = env.step(td.set("action", torch.tensor(int(action))))["next"]
-    wall = time.perf_counter() - start
-    print(f"TorchRL SimulatedFingerEnv: {simulated:.1f} s simulated in {wall:.2f} s wall: "
-          f"{simulated / wall:.1f}x real time")
+    if args.steps < 1 or args.rounds < 1:
+        raise SystemExit("--steps and --rounds must be >= 1")
+    default_threads = torch.get_num_threads()
+    for threads in dict.fromkeys((default_threads, 1)):
+        torch.set_num_threads(threads)
+        report(measure(args.steps, args.rounds, args.surface), threads)
+    torch.set_num_threads(default_threads)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,13 @@
 """The finger's MEMS windows as the abstractor sees them, shared by the simulated and the real
 finger (paper section 3.2.1, DESIGN 2.6).
 
-:class:`FingerObserver` turns each step's [16, 125] MEMS window into the flattened spectrum
-the abstractor clusters: a :class:`~tactile_rl.transforms.SpectrumTransform` on the selected
-channels, whose 0.5 Hz high-pass and 50 Hz notch run as one stream over the whole session.
-A world feeds it every window the sensor produces, the positioning at an episode start
-included (:meth:`FingerObserver.advance`), so the stream is never cut.
+:class:`FingerCalibration` puts a finger env (simulated or real) into a TorchRL
+``TransformedEnv`` whose :class:`~tactile_rl.transforms.SpectrumTransform` turns each step's
+[16, 125] MEMS window into the flattened spectrum the abstractor clusters, on the selected
+channels. Its 0.5 Hz high-pass and 50 Hz notch run as one stream over the whole session: the
+filter state carries across the agent's episode restarts (``stream_across_resets``) and the
+positioning at an episode start runs through it too (the env's ``positioning`` key, the
+transform's ``lead_key``), as on the platform, where the sensor runs on between episodes.
 
 The channels are chosen from a scripted calibration recording (:mod:`envs.finger.scripted`):
 the ``n_channels`` best by contact-band SNR, contact = the tap and slide windows, no contact =
@@ -21,9 +23,9 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor
+from torchrl.envs import EnvBase, TransformedEnv
 
 from envs.finger.scripted import MOVEMENTS, Recording
-from tactile_rl.agent.world import WorldStep, one_step
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
@@ -71,9 +73,12 @@ def nearest_movements(centres: Tensor, references: Tensor) -> tuple[list[str], T
     return [MOVEMENTS[int(j)] for j in distances.argmin(-1)], distances
 
 
-class FingerObserver:
-    """MEMS windows -> a one-member :class:`~tactile_rl.agent.world.WorldStep` whose
-    ``spectrum`` observation is the streaming spectrum.
+POSITIONING_KEY = "positioning"
+"""The reset's key for the positioning's samples before its window (filtered, not observed)."""
+
+
+class FingerCalibration:
+    """The channels and reference spectra of a finger world, and its spectrum transform.
 
     Args:
         recording: the scripted calibration recording (channels and reference spectra).
@@ -86,20 +91,19 @@ class FingerObserver:
                  log_spectrum: bool = True) -> None:
         self.channels = tuple(channels) or calibrate_channels(recording, n_channels)
         self.spectrum_config = SpectrumConfig(channels=self.channels, log=log_spectrum,
-                                              flatten=True)
-        self.transform = SpectrumTransform(self.spectrum_config)
+                                              flatten=True, stream_across_resets=True)
         self.references = reference_spectra(recording, self.spectrum_config)  # [3, D]
-        self.num_features = self.transform.num_features
+        self.num_features = SpectrumTransform(self.spectrum_config).num_features
 
-    def advance(self, mems: Tensor) -> None:
-        """Run ``mems`` [16, T] (mV) through the filter without observing it (the leading part
-        of a positioning)."""
-        self.transform.filter(mems)
-
-    def observe(self, state: int, mems: Tensor) -> WorldStep:
-        """The outcome of one window ``mems`` [16, 125] (mV) reached in RL ``state``."""
-        spectrum = self.transform.spectrum(mems)  # [D] float32
-        return one_step(state, {"spectrum": spectrum})
+    def transformed(self, env: EnvBase, valid_key: str | None = None) -> TransformedEnv:
+        """``env`` (a finger env whose resets write :data:`POSITIONING_KEY`) with the
+        ``spectrum`` of its ``mems``; ``valid_key``: the env's window validity, if it has one."""
+        if getattr(env, "positioning_key", None) != POSITIONING_KEY:
+            raise ValueError(f"the finger env must write its positioning under "
+                             f"positioning_key={POSITIONING_KEY!r} (the stream has no gap)")
+        transform = SpectrumTransform(self.spectrum_config, lead_key=POSITIONING_KEY,
+                                      valid_key=valid_key)
+        return TransformedEnv(env, transform)
 
     def check_channels(self, channels: Any) -> None:
         """Refuse a checkpoint whose world used other channels."""

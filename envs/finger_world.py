@@ -1,17 +1,21 @@
 """The simulated finger as the agent's inner loop sees it (``tactile_rl.agent.World``).
 
-Each step runs one primitive of :class:`envs.finger.simulation.FingerSimulation` and turns its
-MEMS window into the spectrum the abstractor clusters with a
-:class:`~envs.finger_observer.FingerObserver` (paper section 3.2.1, DESIGN 2.6; the real
-finger's world, :mod:`envs.hardware_world`, uses the same one). The stream is never cut: the
-positioning at every episode start is fed through the filter too (its first window advances
-the filter, its last one is the reset's observation), as on the platform, where the sensor
-runs on between episodes. The channels and the reference spectra come from a scripted
-calibration recording on the same surface (:meth:`FingerWorldConfig.observer`).
+:class:`FingerWorld` is ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv, SpectrumTransform))``
+(DESIGN 2.10): each step runs one primitive of :class:`~envs.finger.env.SimulatedFingerEnv`
+through TorchRL, and the transform turns its MEMS window into the ``spectrum`` the
+abstractor clusters (paper section 3.2.1, DESIGN 2.6; the real finger's world,
+:mod:`envs.hardware_world`, is built the same way by
+:meth:`~envs.finger_observer.FingerCalibration.transformed`). The engine's state is the env's
+``state`` (the 6 x 6 encoder bins). The stream is never cut: the positioning at every episode
+start runs through the filter too (its first window advances the filter, its last one is the
+reset's observation) and the filter state carries across the resets, as on the platform,
+where the sensor runs on between episodes. The channels and the reference spectra come from a
+scripted calibration recording on the same surface (:meth:`FingerWorldConfig.observer`).
 
 The world's ``state_dict`` holds everything needed to continue bit-exactly, as tensors and
-plain values only (``torch.load(weights_only=True)`` reads it): the physics, the sensor
-stream, the fault state, the generators and the filter state.
+plain values only (``torch.load(weights_only=True)`` reads it): the env's ``state_dict`` (the
+physics, the sensor stream, the fault state and the generators as the env's extra state, the
+filter state as the transform's buffers).
 """
 
 from __future__ import annotations
@@ -19,14 +23,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-import torch
-
+from envs.finger.env import SimulatedFingerEnv
 from envs.finger.scripted import Recording, record_scripted
-from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
+from envs.finger.simulation import FingerConfig, FingerSimulation
 from envs.finger.surfaces import SURFACES
-from envs.finger_observer import FingerObserver
-from tactile_rl.agent.world import WorldStep, check_one_member
+from envs.finger_observer import POSITIONING_KEY, FingerCalibration
+from tactile_rl.agent.torchrl_world import TorchRLWorld
 
 SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
 """The issue's hyphenated surface names (``coarse-textile``) -> the simulation's names."""
@@ -98,47 +100,21 @@ class FingerWorldConfig:
         return record_scripted(self.surface, self.calibration_repetitions,
                                seed=self.calibration_seed)
 
-    def observer(self, calibration: Recording | None = None) -> FingerObserver:
-        """The observation processing of a world on this surface, calibrated from
-        ``calibration`` (default: recorded now with :meth:`record_calibration`)."""
+    def observer(self, calibration: Recording | None = None) -> FingerCalibration:
+        """The channels, references and spectrum transform of a world on this surface,
+        calibrated from ``calibration`` (default: recorded now with
+        :meth:`record_calibration`)."""
         recording = calibration if calibration is not None else self.record_calibration()
         if recording.surface != self.surface:
             raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
                              f"of {self.surface!r}")
-        return FingerObserver(recording, self.channels, self.n_channels, self.log_spectrum)
+        return FingerCalibration(recording, self.channels, self.n_channels, self.log_spectrum)
 
 
-# ---- plain, weights_only-safe copies of the simulation's state ----------------------------
-def to_plain(value: Any) -> Any:
-    """``value`` with numpy arrays as tagged tensors and numpy scalars as Python numbers."""
-    if isinstance(value, np.ndarray):
-        return {"__ndarray__": torch.from_numpy(value.copy())}
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, dict):
-        return {key: to_plain(item) for key, item in value.items()}
-    if isinstance(value, tuple):
-        return tuple(to_plain(item) for item in value)
-    if isinstance(value, list):
-        return [to_plain(item) for item in value]
-    return value
-
-
-def from_plain(value: Any) -> Any:
-    """The inverse of :func:`to_plain`."""
-    if isinstance(value, dict):
-        if set(value) == {"__ndarray__"}:
-            return value["__ndarray__"].numpy().copy()
-        return {key: from_plain(item) for key, item in value.items()}
-    if isinstance(value, tuple):
-        return tuple(from_plain(item) for item in value)
-    if isinstance(value, list):
-        return [from_plain(item) for item in value]
-    return value
-
-
-class FingerWorld:
-    """One simulated finger, unbatched, for :class:`tactile_rl.agent.CuriousAgent`.
+class FingerWorld(TorchRLWorld):
+    """One simulated finger (B = 1) for :class:`tactile_rl.agent.CuriousAgent`: a
+    :class:`~tactile_rl.agent.torchrl_world.TorchRLWorld` over the spectrum-transformed
+    :class:`~envs.finger.env.SimulatedFingerEnv`.
 
     Args:
         config: the world's configuration.
@@ -147,42 +123,27 @@ class FingerWorld:
             ``config``).
     """
 
-    n_primitives = len(PRIMITIVES)
-    batch_size = 1  # one finger: the engine's B = 1
-
     def __init__(self, config: FingerWorldConfig | None = None, seed: int = 0,
                  calibration: Recording | None = None) -> None:
         self.config = config if config is not None else FingerWorldConfig()
-        self.sim = FingerSimulation(self.config.finger_config(), seed=seed)
-        self.n_states = self.sim.config.n_states
         self.observer = self.config.observer(calibration)
+        self.finger_env = SimulatedFingerEnv(self.config.finger_config(), seed=seed,
+                                             positioning_key=POSITIONING_KEY)
+        super().__init__(self.observer.transformed(self.finger_env), state_key="state",
+                         observation_keys=("spectrum",))
         self.channels = self.observer.channels
         self.spectrum_config = self.observer.spectrum_config
-        self.transform = self.observer.transform
         self.references = self.observer.references  # [movements, D]
         self.num_features = self.observer.num_features
 
-    def reset(self, rows: np.ndarray) -> WorldStep:
-        """Position the finger at random encoders; the positioning runs through the filter."""
-        check_one_member(rows)
-        _, state, mems = self.sim.reset()
-        positioning = self.sim.last_positioning
-        assert positioning is not None
-        self.observer.advance(torch.from_numpy(positioning[:, :WINDOW_SAMPLES]))
-        return self.observer.observe(state, torch.from_numpy(mems))
-
-    def step(self, action: np.ndarray) -> WorldStep:
-        """Run primitive ``action[0]`` (0..7) for one MEMS window."""
-        check_one_member([0], action)
-        _, state, mems = self.sim.step(int(np.asarray(action).reshape(-1)[0]))
-        return self.observer.observe(state, torch.from_numpy(mems))
+    @property
+    def sim(self) -> FingerSimulation:
+        """The simulation the env steps."""
+        return self.finger_env.simulation
 
     def state_dict(self) -> dict[str, Any]:
-        return {"simulation": to_plain(self.sim.get_state()),
-                "transform": dict(self.transform.state_dict()),
-                "channels": list(self.channels)}
+        return {**super().state_dict(), "channels": list(self.channels)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.observer.check_channels(state["channels"])
-        self.sim.set_state(from_plain(state["simulation"]))
-        self.transform.load_state_dict(state["transform"])
+        super().load_state_dict(state)

@@ -1,8 +1,8 @@
 """The real finger (or its emulator) as the agent's inner loop sees it (``tactile_rl.agent.World``).
 
-Each step runs one primitive of :class:`~envs.hardware.env.FingerHardwareEnv` through its
-TorchRL ``step`` and turns the MEMS window into the abstractor's input with the same
-:class:`~envs.finger_observer.FingerObserver` as the simulated finger's world
+:class:`HardwareFingerWorld` is ``TorchRLWorld(TransformedEnv(FingerHardwareEnv,
+SpectrumTransform))``, built by the same
+:meth:`~envs.finger_observer.FingerCalibration.transformed` as the simulated finger's world
 (:class:`~envs.finger_world.FingerWorld`): the same channel choice, streaming filter and
 spectrum. The positioning at every episode start runs through the filter too (all but its
 last window advance the filter, the last one is the reset's observation).
@@ -16,8 +16,12 @@ afresh, as at the start of any session.
 Lost windows: a step whose MEMS window the receiver marked invalid (``window_valid`` False)
 gives a :class:`~tactile_rl.agent.world.WorldStep` with ``valid`` False: its RL state is the
 real one (the primitive was executed), its spectrum is NaN and must not be used. The stream's
-filter restarts after it (its continuity is broken), as at a session start. The world counts
-such steps and resets (``windows_lost``, a column of the run's ``metrics.csv``).
+filter restarts after it (its continuity is broken), as at a session start: both are the
+transform's ``valid_key`` rule. The world counts such steps and resets (``windows_lost``, a
+column of the run's ``metrics.csv``).
+
+Faults: the env's (module :mod:`envs.hardware.env`) come out of the world's ``reset`` and
+``step`` unchanged, through TorchRL.
 """
 
 from __future__ import annotations
@@ -28,11 +32,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
-from tensordict import TensorDict
 
 from envs.finger.scripted import Recording
-from envs.finger.simulation import PRIMITIVES
+from envs.finger_observer import POSITIONING_KEY
 from envs.finger_world import FingerWorldConfig
 from envs.hardware.calibration import EncoderCalibration
 from envs.hardware.env import FingerHardwareEnv, HardwareConfig
@@ -44,7 +46,11 @@ from envs.hardware.transport import (
     DEFAULT_UDP_PORT,
     parse_host_port,
 )
-from tactile_rl.agent.world import WorldStep, check_one_member, one_step
+from tactile_rl.agent.torchrl_world import TorchRLWorld
+from tactile_rl.agent.world import WorldStep, check_one_member
+
+VALID_KEY = "window_valid"
+"""The hardware env's window validity (False: a lost window)."""
 
 LOG = logging.getLogger(__name__)
 
@@ -92,26 +98,28 @@ class HardwareLink:
                               chids=parse_chid_map(self.chid_map))
 
 
-class HardwareFingerWorld:
-    """One real finger, unbatched, for :class:`tactile_rl.agent.CuriousAgent`.
+class HardwareFingerWorld(TorchRLWorld):
+    """One real finger (B = 1) for :class:`tactile_rl.agent.CuriousAgent`: a
+    :class:`~tactile_rl.agent.torchrl_world.TorchRLWorld` over the spectrum-transformed
+    :class:`~envs.hardware.env.FingerHardwareEnv`.
 
     Args:
-        env: the connected hardware env (the world closes it).
+        env: the connected hardware env (the world closes it), built with
+            ``positioning_key=POSITIONING_KEY``.
         config: the observation side of the world (surface, channels, spectrum); its
             simulation-only fields are not used.
         calibration: the scripted recording that chooses the channels (default: recorded
             now on the simulated ``config.surface``; see :meth:`FingerWorldConfig.observer`).
     """
 
-    n_primitives = len(PRIMITIVES)
-    batch_size = 1  # one finger: the engine's B = 1
-
     def __init__(self, env: FingerHardwareEnv, config: FingerWorldConfig | None = None,
                  calibration: Recording | None = None) -> None:
-        self.env = env
+        self.finger_env = env
         self.config = config if config is not None else FingerWorldConfig()
         self.observer = self.config.observer(calibration)
-        self.n_states = int(env.config.n_bins) ** 2
+        super().__init__(self.observer.transformed(env, valid_key=VALID_KEY),
+                         state_key="state", valid_key=VALID_KEY,
+                         observation_keys=("spectrum",))
         self.channels = self.observer.channels
         self.num_features = self.observer.num_features
         self.windows_lost = 0
@@ -124,70 +132,62 @@ class HardwareFingerWorld:
         host, port = parse_host_port(link.udp)
         env = FingerHardwareEnv.connect(link.serial, calibration, udp_host=host, udp_port=port,
                                         config=link.hardware_config(), seed=seed,
-                                        baudrate=link.baudrate)
+                                        baudrate=link.baudrate,
+                                        positioning_key=POSITIONING_KEY)
         try:
             return cls(env, config)
         except BaseException:
             env.close()
             raise
 
+    def _counted(self, outcome: WorldStep) -> WorldStep:
+        if outcome.valid is not None:
+            self.windows_lost += int((~outcome.valid).sum())
+        return outcome
+
     def reset(self, rows: np.ndarray) -> WorldStep:
         """Position the finger at random encoders; the positioning runs through the filter."""
         check_one_member(rows)
-        td = self.env.reset()
-        positioning = self.env.last_positioning  # [16, positioning_samples] mV
-        assert positioning is not None
-        window = td["mems"]  # [16, 125] mV
-        if not bool(td["window_valid"]):
-            return self._lost(int(td["state"]))
-        self.observer.advance(torch.from_numpy(positioning[:, :-window.shape[-1]]))
-        return self.observer.observe(int(td["state"]), window)
+        return self._counted(super().reset(rows))
 
     def step(self, action: np.ndarray) -> WorldStep:
         """Run primitive ``action[0]`` (0..7) for one MEMS window."""
         check_one_member([0], action)
-        primitive = int(np.asarray(action).reshape(-1)[0])
-        td = TensorDict({"action": torch.tensor(primitive)}, batch_size=())
-        out = self.env.step(td)["next"]
-        if not bool(out["window_valid"]):
-            return self._lost(int(out["state"]))
-        return self.observer.observe(int(out["state"]), out["mems"])
-
-    def _lost(self, state: int) -> WorldStep:
-        """A lost window's outcome (module doc): counted, the filter restarted."""
-        self.windows_lost += 1
-        self.observer.transform.reset_state()
-        missing = torch.full((self.num_features,), float("nan"))
-        return one_step(state, {"spectrum": missing}, valid=False)
+        return self._counted(super().step(action))
 
     @property
     def hardware_metrics(self) -> dict[str, int]:
         """The env's counters (:attr:`FingerHardwareEnv.hardware_metrics`) and
         ``windows_lost``."""
-        return {**self.env.hardware_metrics, "windows_lost": self.windows_lost}
+        return {**self.finger_env.hardware_metrics, "windows_lost": self.windows_lost}
 
     def disable_motors(self, error: BaseException | None = None) -> list[str]:
         """Make sure both motors got ``DI`` after ``error``; returns what failed (empty: both
         disabled). The env already sent it if ``error`` came out of its reset or step."""
-        if error is not None and error is self.env.fault_error:
-            return list(self.env.disable_failures)
-        return self.env.controller.disable_all()
+        env = self.finger_env
+        if error is not None and error is env.fault_error:
+            return list(env.disable_failures)
+        return env.controller.disable_all()
 
     def state_dict(self) -> dict[str, Any]:
-        return {"generator": self.env.generator.get_state(), "channels": list(self.channels),
-                "calibration": dataclasses.asdict(self.env.calibration)}
+        """The learner's side of the world (module doc); not the filter state."""
+        env = self.finger_env
+        return {"generator": env.generator.get_state(), "channels": list(self.channels),
+                "calibration": dataclasses.asdict(env.calibration)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore the start-position generator (the finger itself is repositioned at the next
         reset; see the module doc)."""
         self.observer.check_channels(state["channels"])
-        self.env.generator.set_state(state["generator"])
+        env = self.finger_env
+        env.generator.set_state(state["generator"])
+        self._root = None  # the next call is a reset
         saved = EncoderCalibration(**state["calibration"])
-        if saved != self.env.calibration:
+        if saved != env.calibration:
             LOG.warning("the checkpoint was made with encoder calibration %s, this run uses %s:"
                         " the same RL state now means a slightly different posture", saved,
-                        self.env.calibration)
+                        env.calibration)
 
     def close(self) -> None:
         """Disable both motors, release the port and the socket."""
-        self.env.close()
+        self.finger_env.close()

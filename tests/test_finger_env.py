@@ -85,7 +85,7 @@ def test_plain_path_matches_the_env():
     for (e_enc, e_state, e_mems), (p_enc, p_state, p_mems) in zip(env_out, plain, strict=True):
         assert np.array_equal(e_enc, p_enc.astype(np.float32))
         assert e_state == p_state
-        assert np.array_equal(e_mems, p_mems.astype(np.float32))
+        assert np.array_equal(e_mems, p_mems)  # float64, as synthesised
 
 
 def test_reset_reaches_the_drawn_encoders_in_free_space():

@@ -74,11 +74,13 @@ def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_pa
     for action in range(5):
         world.step(np.array([action]))
     save_checkpoint(tmp_path / "w.pt", {"world": world.state_dict()})  # weights_only-safe
-    ahead = ([world.step(np.array([a % 8])) for a in range(4)]
+    # A checkpoint is taken between episodes: the next call is a reset, whose filter
+    # continues the saved stream.
+    ahead = ([world.reset(one)] + [world.step(np.array([a % 8])) for a in range(4)]
              + [world.reset(one), world.step(np.array([2]))])
     other = FingerWorld(QUICK_WORLD, seed=99)
     other.load_state_dict(load_checkpoint(tmp_path / "w.pt")["world"])
-    again = ([other.step(np.array([a % 8])) for a in range(4)]
+    again = ([other.reset(one)] + [other.step(np.array([a % 8])) for a in range(4)]
              + [other.reset(one), other.step(np.array([2]))])
     for a, b in zip(ahead, again, strict=True):
         assert a.state.tolist() == b.state.tolist()
@@ -93,8 +95,8 @@ def test_resume_equals_an_uninterrupted_finger_run(tmp_path):
     split = load_checkpoint(tmp_path / "split" / "last.pt")
     tensors_a, tensors_b = dict(flat_tensors(straight)), dict(flat_tensors(split))
     assert tensors_a.keys() == tensors_b.keys() and len(tensors_a) > 10
-    assert any(key.startswith("/world/simulation") for key in tensors_a)
-    assert any(key.startswith("/world/transform") for key in tensors_a)
+    assert any(key.startswith("/world/env/base_env/env/_extra_state") for key in tensors_a)
+    assert any(key.startswith("/world/env/transform/filter_state") for key in tensors_a)
     for key, value in tensors_a.items():
         assert torch.equal(value, tensors_b[key]), key
     assert straight["agent"]["_extra_state"]["generators"] == \

@@ -127,8 +127,8 @@ def test_the_hardware_world_observes_like_the_simulated_world(bench: Bench, tmp_
         assert world.num_features == simulated.num_features == 189
         assert (world.n_states, world.n_primitives) == (36, 8)
         first = world.reset(np.array([0]))
-        assert world.env.last_positioning is not None
-        assert world.env.last_positioning.shape == (16, 250)
+        assert world.finger_env.last_positioning is not None
+        assert world.finger_env.last_positioning.shape == (16, 250)
         spectrum = first.observation["spectrum"]
         assert spectrum.shape == (1, 189) and spectrum.dtype == torch.float32
         assert 0 <= first.state[0] < 36
@@ -139,9 +139,9 @@ def test_the_hardware_world_observes_like_the_simulated_world(bench: Bench, tmp_
         save_checkpoint(tmp_path / "w.pt", {"world": world.state_dict()})  # weights_only-safe
         state = load_checkpoint(tmp_path / "w.pt")["world"]
         assert state["calibration"]["mcp_counts_at_1"] == 13000
-        draws = torch.rand(2, generator=world.env.generator)
+        draws = torch.rand(2, generator=world.finger_env.generator)
         world.load_state_dict(state)  # the start-position generator goes back
-        assert torch.equal(torch.rand(2, generator=world.env.generator), draws)
+        assert torch.equal(torch.rand(2, generator=world.finger_env.generator), draws)
         assert bench.motors_enabled()
     finally:
         world.close()

@@ -185,7 +185,7 @@ class HardwareMonitor:
         self.checkpoint_episode = checkpoint_episode
         self.columns = counter_columns()
         self.last_counters: dict[str, int] = {}
-        LOG.info("run %s, %s", run_dir, world.env.calibration)
+        LOG.info("run %s, %s", run_dir, world.finger_env.calibration)
 
     def close(self) -> None:
         """Close the world: DI, the port and the socket released."""

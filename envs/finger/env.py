@@ -4,8 +4,12 @@ One finger (``batch_size=[]``). Keys:
 
 - ``state``: long, 0..35, the 6 x 6 bins of the two normalised encoders;
 - ``encoders``: float [2], the normalised MCP and PDIP encoder readings (faults included);
-- ``mems``: float [16, 125], the MEMS window (mV) recorded during the step (at reset: the
+- ``mems``: float64 [16, 125], the MEMS window (mV) recorded during the step (at reset: the
   positioning phase's last window);
+- with ``positioning_key`` set, the reset also writes the positioning's samples before its
+  last window under that key (float64 [16, 125]; outside the observation spec, for a
+  transform that consumes it: ``SpectrumTransform(lead_key=...)`` runs the sensor stream
+  through them, so the stream has no gap at an episode start);
 - ``reward`` [1]: always 0 (curiosity needs none; tasks add their own);
 - ``done``/``terminated``/``truncated`` [1]: always False (episodes are cut by tau_e).
 
@@ -37,35 +41,40 @@ from envs.finger.sensor import N_CHANNELS
 from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
 
 
-def _to_torch(value: Any) -> Any:
-    """numpy arrays to tensors, recursively (so ``torch.load(weights_only=True)`` reads it)."""
+def to_plain(value: Any) -> Any:
+    """``value`` with numpy arrays as tagged tensors and numpy scalars as Python numbers, so
+    that ``torch.load(weights_only=True)`` reads it (the simulation's state)."""
     if isinstance(value, np.ndarray):
-        return torch.from_numpy(value.copy())
+        return {"__ndarray__": torch.from_numpy(value.copy())}
+    if isinstance(value, np.generic):
+        return value.item()
     if isinstance(value, dict):
-        return {k: _to_torch(v) for k, v in value.items()}
+        return {key: to_plain(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return type(value)(_to_torch(v) for v in value)
+        return type(value)(to_plain(item) for item in value)
     return value
 
 
-def _to_numpy(value: Any) -> Any:
-    if isinstance(value, torch.Tensor) and value.dtype != torch.uint8:
-        return value.numpy().copy()
+def from_plain(value: Any) -> Any:
+    """The inverse of :func:`to_plain`."""
     if isinstance(value, dict):
-        return {k: _to_numpy(v) for k, v in value.items()}
+        if set(value) == {"__ndarray__"}:
+            return value["__ndarray__"].numpy().copy()
+        return {key: from_plain(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return type(value)(_to_numpy(v) for v in value)
+        return type(value)(from_plain(item) for item in value)
     return value
 
 
 def set_finger_specs(env: EnvBase, n_states: int, window_samples: int) -> None:
     """The finger's specs, shared by the simulated and the hardware env: ``state``,
-    ``encoders`` [2] in [0, 1], ``mems`` [16, window_samples]; 8 primitives; never done."""
+    ``encoders`` [2] in [0, 1], ``mems`` [16, window_samples] float64 (mV, as synthesised or
+    received: the spectrum's filter runs in float64); 8 primitives; never done."""
     d = env.device
     env.observation_spec = Composite(
         state=Categorical(n_states, shape=(), dtype=torch.long, device=d),
         encoders=Bounded(0.0, 1.0, shape=(2,), dtype=torch.float32, device=d),
-        mems=Unbounded(shape=(N_CHANNELS, window_samples), dtype=torch.float32, device=d),
+        mems=Unbounded(shape=(N_CHANNELS, window_samples), dtype=torch.float64, device=d),
         shape=(),
     )
     env.action_spec = Categorical(len(PRIMITIVES), shape=(), dtype=torch.long, device=d)
@@ -83,6 +92,8 @@ class SimulatedFingerEnv(EnvBase):
         surface: surface name; overrides ``config.surface`` when given.
         faults: injected faults; overrides ``config.faults`` when given.
         seed: seed of start positions, faults and sensor noise.
+        positioning_key: where a reset writes the positioning's samples before its window
+            (module doc); None: it does not.
         device: TorchRL device (the simulation runs on the CPU).
     """
 
@@ -90,8 +101,10 @@ class SimulatedFingerEnv(EnvBase):
 
     def __init__(self, config: FingerConfig | None = None, *, surface: str | None = None,
                  faults: FaultConfig | None = None, seed: int | None = None,
+                 positioning_key: str | None = None,
                  device: str | torch.device = "cpu") -> None:
         super().__init__(device=device, batch_size=torch.Size([]))
+        self.positioning_key = positioning_key
         config = config if config is not None else FingerConfig()
         if surface is not None:
             config = dataclasses.replace(config, surface=surface)
@@ -116,14 +129,19 @@ class SimulatedFingerEnv(EnvBase):
         return {
             "state": torch.tensor(state, dtype=torch.long, device=self.device),
             "encoders": torch.as_tensor(encoders, dtype=torch.float32, device=self.device),
-            "mems": torch.as_tensor(mems, dtype=torch.float32, device=self.device),
+            "mems": torch.as_tensor(mems, dtype=torch.float64, device=self.device),
             "done": flag, "terminated": flag.clone(), "truncated": flag.clone(),
         }
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         encoders, state, mems = self.simulation.reset()
-        return TensorDict(self._observation(encoders, state, mems), batch_size=(),
-                          device=self.device)
+        out = self._observation(encoders, state, mems)
+        if self.positioning_key is not None:
+            positioning = self.simulation.last_positioning
+            assert positioning is not None
+            out[self.positioning_key] = torch.as_tensor(positioning[:, :-WINDOW_SAMPLES],
+                                                        device=self.device)
+        return TensorDict(out, batch_size=(), device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = int(tensordict.get("action").item())
@@ -134,9 +152,7 @@ class SimulatedFingerEnv(EnvBase):
 
     # The finger's physics and the generators are in no state_dict by themselves (DESIGN 5).
     def get_extra_state(self) -> dict[str, Any]:
-        return _to_torch(self.simulation.get_state())
+        return to_plain(self.simulation.get_state())
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
-        restored = _to_numpy(state)
-        restored["generator"] = state["generator"]
-        self.simulation.set_state(restored)
+        self.simulation.set_state(from_plain(state))

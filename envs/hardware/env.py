@@ -1,7 +1,8 @@
 """``FingerHardwareEnv``: the real finger (or its emulator) as a TorchRL environment.
 
 The keys and specs are those of :class:`~envs.finger.env.SimulatedFingerEnv`: ``state``
-(0..35), ``encoders`` [2] in [0, 1], ``mems`` [16, 125] (mV), ``reward`` [1] (0), and
+(0..35), ``encoders`` [2] in [0, 1], ``mems`` [16, 125] float64 (mV), ``reward`` [1] (0), the
+positioning's samples before the reset's window under ``positioning_key`` when it is set, and
 ``done``/``terminated``/``truncated`` [1] (False), plus ``window_valid`` [1] (bool): False
 when the step's MEMS window lost more than the repair rule allows (its ``mems`` then holds
 NaN where samples are missing; the primitive was executed and ``state``/``encoders`` are
@@ -142,6 +143,8 @@ class FingerHardwareEnv(EnvBase):
         calibration: the encoders' counts at normalised 0 and 1.
         config: how primitives and resets are driven.
         seed: seed of the reset positions.
+        positioning_key: where a reset writes the positioning's samples before its window
+            (as :class:`~envs.finger.env.SimulatedFingerEnv`'s); None: it does not.
         device: TorchRL device.
     """
 
@@ -149,9 +152,11 @@ class FingerHardwareEnv(EnvBase):
 
     def __init__(self, controller: SerialMotionController, receiver: MemsUdpReceiver,
                  calibration: EncoderCalibration, config: HardwareConfig | None = None, *,
-                 seed: int | None = None, device: str | torch.device = "cpu") -> None:
+                 seed: int | None = None, positioning_key: str | None = None,
+                 device: str | torch.device = "cpu") -> None:
         super().__init__(device=device, batch_size=torch.Size([]))
         self.config = config if config is not None else HardwareConfig()
+        self.positioning_key = positioning_key
         self.controller = controller
         self.receiver = receiver
         self.calibration = calibration
@@ -179,7 +184,8 @@ class FingerHardwareEnv(EnvBase):
     def connect(cls, serial_url: str, calibration: EncoderCalibration | str, *,
                 udp_host: str = DEFAULT_UDP_HOST, udp_port: int = DEFAULT_UDP_PORT,
                 config: HardwareConfig | None = None, seed: int | None = None,
-                baudrate: int = 9600) -> FingerHardwareEnv:
+                baudrate: int = 9600, positioning_key: str | None = None
+                ) -> FingerHardwareEnv:
         """Open the serial port and bind the UDP socket, then build the env."""
         config = config if config is not None else HardwareConfig()
         if not isinstance(calibration, EncoderCalibration):
@@ -193,7 +199,8 @@ class FingerHardwareEnv(EnvBase):
             raise
         controller = SerialMotionController(serial_port, retry=config.retry)
         receiver = MemsUdpReceiver(udp, policy=config.window_policy, chids=config.chids)
-        return cls(controller, receiver, calibration, config, seed=seed)
+        return cls(controller, receiver, calibration, config, seed=seed,
+                   positioning_key=positioning_key)
 
     def _make_spec(self) -> None:
         set_finger_specs(self, self.config.n_bins**2, self.config.window_samples)
@@ -332,7 +339,7 @@ class FingerHardwareEnv(EnvBase):
         return {
             "state": torch.tensor(bins[0] * n + bins[1], dtype=torch.long, device=self.device),
             "encoders": torch.tensor(encoders, dtype=torch.float32, device=self.device),
-            "mems": torch.as_tensor(mems, dtype=torch.float32, device=self.device),
+            "mems": torch.as_tensor(mems, dtype=torch.float64, device=self.device),
             "window_valid": torch.tensor([valid], dtype=torch.bool, device=self.device),
             "done": flag, "terminated": flag.clone(), "truncated": flag.clone(),
         }
@@ -352,6 +359,9 @@ class FingerHardwareEnv(EnvBase):
         self.last_positioning = mems
         tail = mems[:, -c.window_samples:]
         out = self._observation(counts, tail, valid)  # the whole positioning's validity
+        if self.positioning_key is not None:
+            out[self.positioning_key] = torch.as_tensor(mems[:, :-c.window_samples],
+                                                        dtype=torch.float64, device=self.device)
         return TensorDict(out, batch_size=(), device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:

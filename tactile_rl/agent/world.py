@@ -42,15 +42,6 @@ class WorldStep:
     next_start: np.ndarray | None = None
 
 
-def one_step(state: int, observation: Mapping[str, Tensor], reward: float = 0.0,
-             valid: bool = True) -> WorldStep:
-    """A :class:`WorldStep` of one member (a world of B = 1, such as the physical finger):
-    every observation gains the leading member dimension."""
-    return WorldStep(np.array([int(state)], dtype=np.int64),
-                     {key: value.unsqueeze(0) for key, value in observation.items()},
-                     np.array([float(reward)]), None if valid else np.array([False]))
-
-
 def check_one_member(rows: np.ndarray | list[int], action: np.ndarray | None = None) -> None:
     """Refuse a reset or step of anything but member 0 of a one-member world."""
     if list(np.asarray(rows).reshape(-1)) != [0] or (

@@ -6,7 +6,9 @@ Per window ``[*batch, C, T]`` read from ``mems``:
    :func:`tactile_rl.transforms.channel_selection.select_channels` from a calibration
    recording; the paper keeps its three best channels);
 2. high-pass (0.5 Hz) and notch (50 Hz) them as a stream: the IIR state of every batch
-   element carries over from its previous window and is cleared when that element resets;
+   element carries over from its previous window and is cleared when that element resets
+   (or, with ``stream_across_resets``, carries across the reset too: a sensor that runs on
+   between episodes);
 3. Hann window, ``torch.fft.rfft`` magnitude scaled to amplitude (the Hann window's coherent
    gain is divided out, so a sinusoid of amplitude A at a bin's centre reads A, and between
    two bins at least 0.85 A), optionally in dB; keep the bins of the band.
@@ -91,6 +93,12 @@ class SpectrumConfig:
     window's first sample forever, so a sensor offset leaves no start-up transient) or
     ``zero`` (scipy's default, which rings on an offset for a few windows)."""
 
+    stream_across_resets: bool = False
+    """Keep each element's filter state across an env reset: the reset's window (after the
+    samples of ``lead_key``, if any) continues the stream, for a sensor that runs on between
+    the agent's episodes, as the finger's does. False: a reset starts the element's stream
+    afresh (``initial_state``)."""
+
     def __post_init__(self) -> None:
         if math.isnan(self.sample_rate_hz):
             if (self.window_length, self.num_channels) != (FINGER_WINDOW_LENGTH,
@@ -152,6 +160,9 @@ class SpectrumConfig:
                           notch_q=self.notch_q)
         if not self.log_floor > 0.0:
             raise ValueError(f"log_floor must be > 0, got {self.log_floor!r}")
+        if not isinstance(self.stream_across_resets, bool):
+            raise ValueError(f"stream_across_resets must be True or False, got "
+                             f"{self.stream_across_resets!r}")
         if self.initial_state not in ("steady", "zero"):
             raise ValueError(
                 f"initial_state must be 'steady' or 'zero', got {self.initial_state!r}")
@@ -196,8 +207,19 @@ class SpectrumTransform(Transform):
     F]`` float32, or ``[*batch, channels * F]`` with ``flatten``). The filter state of each
     batch element (``filter_state``, ``[*batch, channels, S]`` float64, and ``fresh``,
     ``[*batch]`` bool) lives in buffers: it carries from one window to the next, is cleared
-    for the elements a (partial) reset names, and follows ``state_dict``. The state takes its
-    batch shape from the first windows it sees (or a full reset).
+    for the elements a (partial) reset names (kept with ``stream_across_resets``), and follows
+    ``state_dict``. The state takes its batch shape from the first windows it sees (or a full
+    reset).
+
+    Two optional keys of the env's outputs (both off by default):
+
+    - ``lead_key``: at a reset, the samples the sensor recorded before the reset's window
+      (``[*batch, C, L]``, e.g. the finger's positioning): filtered first, so that the stream
+      has no gap, and removed from the output (the env writes it only at resets, outside its
+      observation spec);
+    - ``valid_key``: a ``[*batch]`` (or ``[*batch, 1]``) bool, False for a lost window: its
+      spectrum is NaN and its element's stream starts afresh with the next window (its
+      continuity is broken).
 
     The IIR runs in torch as block matrix products (see :mod:`tactile_rl.transforms.iir`),
     exact to float64 rounding against ``scipy.signal.sosfilt`` over the whole stream.
@@ -209,6 +231,8 @@ class SpectrumTransform(Transform):
         config: The parameters (default: the paper's finger, all 16 channels kept).
         in_key: Key of the raw windows.
         out_key: Key of the spectrum.
+        lead_key: Key of the samples before a reset's window (see above); None: none.
+        valid_key: Key of the windows' validity (see above); None: every window is valid.
 
     Examples:
         >>> transform = SpectrumTransform(SpectrumConfig(channels=(0, 5, 9)))
@@ -220,8 +244,11 @@ class SpectrumTransform(Transform):
     fresh: Tensor  # [*batch] bool: the next window starts this element's stream
 
     def __init__(self, config: SpectrumConfig | None = None, *, in_key: str = "mems",
-                 out_key: str = "spectrum", **options: Any) -> None:
+                 out_key: str = "spectrum", lead_key: str | None = None,
+                 valid_key: str | None = None, **options: Any) -> None:
         super().__init__(in_keys=[in_key], out_keys=[out_key])
+        self.lead_key = lead_key
+        self.valid_key = valid_key
         known = {f.name for f in fields(SpectrumConfig)}
         unknown = sorted(set(options) - known)
         if unknown:
@@ -445,24 +472,55 @@ class SpectrumTransform(Transform):
                 f"transform.recording_spectra(signal) for a whole recording")
         return super().forward(tensordict)
 
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        """The spectrum of ``in_key`` into ``out_key``; a window that ``valid_key`` marks lost
+        gives NaN and restarts its element's stream."""
+        window = next_tensordict.get(self.in_keys[0], None)
+        if window is None:
+            if self.missing_tolerance:
+                return next_tensordict
+            raise KeyError(f"{type(self).__name__} reads {self.in_keys[0]!r}, which the "
+                           f"tensordict does not hold")
+        spectrum = self.spectrum(window)
+        if self.valid_key is not None:
+            valid = next_tensordict.get(self.valid_key).reshape(self.fresh.shape)
+            if not bool(valid.all()):
+                lost = ~valid
+                spectrum[lost] = math.nan
+                self.fresh = self.fresh | lost
+        next_tensordict.set(self.out_keys[0], spectrum)
+        return next_tensordict
+
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
                ) -> TensorDictBase:
-        """Clear the state of the elements being reset, then transform their first window.
+        """Start (or, with ``stream_across_resets``, continue) the stream of the elements being
+        reset: filter their ``lead_key`` samples, then transform their first window.
 
         Elements not named by a partial reset keep their state: their entries in
         ``tensordict_reset`` are not new windows (the env keeps their current observation),
         so their filter must not advance.
         """
+        lead = (tensordict_reset.pop(self.lead_key, None) if self.lead_key is not None
+                else None)
         window = tensordict_reset.get(self.in_keys[0], None)
         if window is None:
             return tensordict_reset
         batch_shape = window.shape[:-2]
         mask = self._reset_mask(tensordict, batch_shape)
-        if mask is None or bool(mask.all()) or self.fresh.shape != batch_shape:
-            self._allocate(batch_shape)
+        continuing = self.config.stream_across_resets and self.fresh.shape == batch_shape
+        partial = mask is not None and not bool(mask.all()) and self.fresh.shape == batch_shape
+        if not partial:
+            if not continuing:
+                self._allocate(batch_shape)
+            if lead is not None:
+                self.filter(lead)
             return self._call(tensordict_reset)
+        assert mask is not None
         kept_state, kept_fresh = self.filter_state.clone(), self.fresh.clone()
-        self.reset_state(mask)
+        if not continuing:
+            self.reset_state(mask)
+        if lead is not None:
+            self.filter(lead)
         tensordict_reset = self._call(tensordict_reset)
         self.filter_state = torch.where(mask[..., None, None], self.filter_state, kept_state)
         self.fresh = torch.where(mask, self.fresh, kept_fresh)
