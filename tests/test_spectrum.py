@@ -333,3 +333,67 @@ def test_reset_state_masks():
     assert (transform.filter_state[1] == 0).all()
     with pytest.raises(ValueError, match="does not match"):
         transform.reset_state(torch.ones(5, dtype=torch.bool))
+
+
+def stream_truth(signal: np.ndarray, start: int = 0) -> np.ndarray:
+    """``signal`` ``[C, N]`` from sample ``start`` on, filtered in one piece by scipy from a
+    steady state at that sample (a stream that starts there)."""
+    sos = reference_sos()
+    part = signal[:, start:]
+    zi = scipy.signal.sosfilt_zi(sos)[:, None, :] * part[None, :, 0, None]
+    return scipy.signal.sosfilt(sos, part, axis=-1, zi=zi)[0]
+
+
+@pytest.mark.parametrize("across", [True, False])
+def test_stream_across_resets_or_restarted_at_each_reset(across):
+    base = SinusoidWindowEnv(torch.tensor([[24.32, 45.6]]), torch.tensor([[1.0, 0.5]]),
+                             torch.tensor([[5.0, -3.0]]), continuous=True, lead_samples=T)
+    config = SpectrumConfig(sample_rate_hz=FS_HZ, num_channels=2, log=False,
+                            stream_across_resets=across)
+    env = TransformedEnv(base, SpectrumTransform(config, lead_key="lead"))
+    action = torch.zeros(1, dtype=torch.long)
+    spectra = [env.reset()["spectrum"]]  # samples [T, 2T): the first reset's window
+    for _ in range(3):
+        spectra.append(env.step(TensorDict(action=action, batch_size=[1]))["next", "spectrum"])
+    reset = env.reset()  # the lead [5T, 6T) (filtered, not observed), then [6T, 7T)
+    assert "lead" not in reset.keys()
+    spectra.append(reset["spectrum"])
+    for _ in range(2):
+        spectra.append(env.step(TensorDict(action=action, batch_size=[1]))["next", "spectrum"])
+    got = torch.cat(spectra).numpy()  # [7 windows, C, F]: samples [T, 5T) and [6T, 9T)
+
+    signal = base.signal(torch.zeros(1, dtype=torch.long), 9 * T)[0]
+    signal = signal.to(torch.float32).to(torch.float64).numpy()  # the env emits float32
+    # The whole session is one stream from the first reset's lead on ...
+    whole = stream_truth(signal, 0)
+    # ... or, without stream_across_resets, a second stream starts at the second reset (with
+    # its lead).
+    restarted = np.pad(stream_truth(signal, 5 * T), ((0, 0), (5 * T, 0)))
+    before = [whole[:, w * T:(w + 1) * T] for w in range(1, 5)]
+    after = [(whole if across else restarted)[:, w * T:(w + 1) * T] for w in range(6, 9)]
+    expected = reference_spectra(np.stack(before + after))
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-4)
+    # The two readings differ at the reset (the high-pass transient of a restart) ...
+    other = (restarted if across else whole)[:, 6 * T:7 * T]
+    assert np.abs(reference_spectra(other[None]) - got[4]).max() > 10 * 1e-4
+    # ... and the tones peak in their bins either way (24.32 Hz: bin 8, 45.6 Hz: bin 15).
+    assert got[-1].argmax(-1).tolist() == [8, 15]
+    np.testing.assert_allclose(got[-1].max(-1), [1.0, 0.5], rtol=0.02)
+
+
+def test_a_lost_window_reads_nan_and_restarts_the_stream():
+    base = SinusoidWindowEnv(torch.tensor([[24.32, 45.6]]), torch.tensor([[1.0, 0.5]]),
+                             torch.tensor([[5.0, -3.0]]), lost=(2,))
+    config = SpectrumConfig(sample_rate_hz=FS_HZ, num_channels=2, log=False)
+    env = TransformedEnv(base, SpectrumTransform(config, valid_key="window_valid"))
+    action = TensorDict(action=torch.zeros(1, dtype=torch.long), batch_size=[1])
+    env.reset()  # samples [0, T)
+    spectra = [env.step(action.clone())["next", "spectrum"][0] for _ in range(5)]
+    assert torch.isnan(spectra[2]).all() and torch.isfinite(spectra[3]).all()
+    signal = base.signal(torch.zeros(1, dtype=torch.long), 6 * T)[0]
+    signal = signal.to(torch.float32).to(torch.float64).numpy()
+    whole, restarted = stream_truth(signal, 0), stream_truth(signal, 4 * T)
+    expected = reference_spectra(np.stack([whole[:, T:2 * T], whole[:, 2 * T:3 * T],
+                                           restarted[:, :T], restarted[:, T:2 * T]]))
+    got = torch.stack([spectra[0], spectra[1], spectra[3], spectra[4]]).numpy()
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-4)
