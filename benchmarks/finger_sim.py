@@ -14,8 +14,9 @@ Times one primitive (one MEMS window) on four paths, interleaved in rounds withi
 
 The env overhead is ``world - (physics + spectrum)`` (TorchRL's tensordicts, the transform's
 hooks, the world's conversions), as a share of ``physics`` (target <= 10%). Real-time factors:
-simulated seconds (0.329 s a primitive) per wall second. Run at torch's default threads, then
-at 1 thread:
+simulated seconds (0.329 s a primitive) per wall second. Run at torch's default threads (the
+library's switch to one thread for small work, :mod:`tactile_rl.threads`, held off), then at
+1 thread:
 
     python benchmarks/finger_sim.py [--steps 40] [--rounds 7] [--surface grating320]
 """
@@ -33,6 +34,7 @@ import torch
 from envs.finger.env import SimulatedFingerEnv
 from envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
 from envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl import threads as threads_module
 from tactile_rl.transforms.spectrum import SpectrumTransform
 
 PATHS = ("physics", "env", "physics + spectrum", "world")
@@ -107,10 +109,11 @@ def main() -> None:
     if args.steps < 1 or args.rounds < 1:
         raise SystemExit("--steps and --rounds must be >= 1")
     default_threads = torch.get_num_threads()
-    for threads in dict.fromkeys((default_threads, 1)):
-        torch.set_num_threads(threads)
-        report(measure(args.steps, args.rounds, args.surface), threads)
-    torch.set_num_threads(default_threads)
+    threads_module.AUTO_ONE_THREAD = False  # measure at torch's default first
+    report(measure(args.steps, args.rounds, args.surface), default_threads)
+    threads_module.AUTO_ONE_THREAD = True
+    torch.set_num_threads(1)  # never back to more: see tactile_rl.threads
+    report(measure(args.steps, args.rounds, args.surface), 1)
 
 
 if __name__ == "__main__":

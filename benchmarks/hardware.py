@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 from envs.finger.simulation import FingerConfig
+from envs.finger_observer import POSITIONING_KEY
 from envs.finger_world import FingerWorldConfig
 from envs.hardware.calibration import EncoderCalibration
 from envs.hardware.emulator import EmulatorConfig, FingerEmulator
@@ -98,10 +99,17 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
             in_process: bool) -> None:
     controller = SerialMotionController(SerialTransport(serial_path))
     env = FingerHardwareEnv(controller, MemsUdpReceiver(udp),
-                            EncoderCalibration(1000, 13000, -100, 6000), HardwareConfig(), seed=0)
+                            EncoderCalibration(1000, 13000, -100, 6000), HardwareConfig(), seed=0,
+                            positioning_key=POSITIONING_KEY)
     nominal_s = 125 / SAMPLE_RATE_HZ
     try:
-        td = env.reset()
+        adapter = (HardwareFingerWorld(env, FingerWorldConfig(surface=SURFACE,
+                                                              calibration_repetitions=2))
+                   if world else None)
+        if adapter is not None:
+            adapter.reset(np.array([0]))
+        else:
+            td = env.reset()
         times, waits = [], []
         original = env.receiver.wait_for_slot
 
@@ -113,9 +121,6 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
                 waits.append(time.perf_counter() - start)
 
         env.receiver.wait_for_slot = timed_wait  # type: ignore[method-assign]
-        adapter = (HardwareFingerWorld(env, FingerWorldConfig(surface=SURFACE,
-                                                              calibration_repetitions=2))
-                   if world else None)
         for k in range(steps):
             start = time.perf_counter()
             if adapter is not None:
