@@ -4,9 +4,12 @@ The update is everything :meth:`tactile_rl.agent.CuriousAgent.end_episode` does 
 episode: the Markov model's update with the episode's samples, the abstractor's (k-means on
 the last 500 spectra, warm-started) and LSPI for all 7 modules (5 inSkills, the explorer,
 the progressor) on the 36-state finger model. It is timed around the real ``end_episode``
-of real finger exploration episodes (coarse textile, Table 1's finger parameters); each part
-is timed by wrapping the agent's own methods. The first ``--warmup`` episodes are left out
-(their k-means starts from k-means++ and the buffer is still filling).
+of real finger exploration episodes (coarse textile, Table 1's finger parameters), whose
+world is the one training uses, ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv,
+SpectrumTransform))``; each part is timed by wrapping the agent's own methods. The first
+``--warmup`` episodes are left out (their k-means starts from k-means++ and the buffer is
+still filling). It runs at torch's default threads (the library's switch to one thread for
+small work, :mod:`tactile_rl.threads`, held off), then at 1 thread.
 
 Run: ``python benchmarks/update.py [--episodes 100] [--abstractor kmeans|autoencoder]``.
 """
@@ -22,6 +25,7 @@ from typing import Any
 import torch
 
 from envs.finger_world import FingerWorldConfig
+from tactile_rl import threads as threads_module
 from tactile_rl.agent import AgentConfig
 from trainers.explore import RunConfig, build
 
@@ -74,12 +78,17 @@ def main() -> None:
     args = parser.parse_args()
     if not 0 <= args.warmup < args.episodes:
         raise SystemExit(f"--warmup must be in [0, --episodes), got {args.warmup}")
-    torch.set_num_threads(1)
-    r = measure(args.episodes, args.warmup, args.surface, args.abstractor)
-    print(f"finger ({args.surface}, {args.abstractor}, k = 5): between-episode update "
-          f"{r['update']:.2f} ms median over episodes {args.warmup + 1}-{args.episodes} "
-          f"(model {r['model']:.2f} ms, abstractor {r['abstractor']:.2f} ms, LSPI for all "
-          f"modules {r['lspi']:.2f} ms; max {r['update_max']:.2f} ms; target <= 10 ms)")
+    default_threads = torch.get_num_threads()
+    for threads in (default_threads, 1):
+        threads_module.AUTO_ONE_THREAD = threads == 1
+        if threads == 1:  # never set more than one: see tactile_rl.threads
+            torch.set_num_threads(1)
+        r = measure(args.episodes, args.warmup, args.surface, args.abstractor)
+        print(f"finger ({args.surface}, {args.abstractor}, k = 5), torch threads {threads}: "
+              f"between-episode update {r['update']:.2f} ms median over episodes "
+              f"{args.warmup + 1}-{args.episodes} (model {r['model']:.2f} ms, abstractor "
+              f"{r['abstractor']:.2f} ms, LSPI for all modules {r['lspi']:.2f} ms; max "
+              f"{r['update_max']:.2f} ms; target <= 10 ms)", flush=True)
 
 
 if __name__ == "__main__":
