@@ -13,8 +13,11 @@ Times one primitive (one MEMS window) on four paths, interleaved in rounds withi
   (:class:`envs.finger_world.FingerWorld`).
 
 The env overhead is ``world - (physics + spectrum)`` (TorchRL's tensordicts, the transform's
-hooks, the world's conversions), as a share of ``physics`` (target <= 10%). Real-time factors:
-simulated seconds (0.329 s a primitive) per wall second. Run at torch's default threads (the
+hooks, the world's conversions), as a share of ``physics`` (target <= 10%). Each path is
+timed in wall time and in the process's CPU time: on a shared machine the CPU time is the
+steadier measure of what a path costs (the other processes' share of the cores is not in
+it), and the overhead is quoted from it. Real-time factors: simulated seconds (0.329 s a
+primitive) per wall second. Run at torch's default threads (the
 library's switch to one thread for small work, :mod:`tactile_rl.threads`, held off), then at
 1 thread:
 
@@ -68,36 +71,40 @@ def _paths(surface: str) -> dict[str, Callable[[int], object]]:
             "world": world_step}
 
 
-def measure(steps: int, rounds: int, surface: str) -> dict[str, float]:
-    """Median ms per primitive of each path over ``rounds`` interleaved rounds."""
+def measure(steps: int, rounds: int, surface: str) -> dict[str, dict[str, float]]:
+    """Median ms per primitive of each path over ``rounds`` interleaved rounds, in wall time
+    (``wall``) and in CPU time (``cpu``)."""
     paths = _paths(surface)
     actions = np.random.default_rng(0).integers(8, size=steps).tolist()
-    times: dict[str, list[float]] = {name: [] for name in PATHS}
+    times: dict[str, dict[str, list[float]]] = {"wall": {n: [] for n in PATHS},
+                                                "cpu": {n: [] for n in PATHS}}
     for round_ in range(rounds + 1):
         for name in PATHS:
             step = paths[name]
-            start = time.perf_counter()
+            wall, cpu = time.perf_counter(), time.process_time()
             for action in actions:
                 step(int(action))
             if round_ > 0:  # round 0 warms up
-                times[name].append((time.perf_counter() - start) / steps * 1e3)
-    return {name: statistics.median(values) for name, values in times.items()}
+                times["wall"][name].append((time.perf_counter() - wall) / steps * 1e3)
+                times["cpu"][name].append((time.process_time() - cpu) / steps * 1e3)
+    return {clock: {name: statistics.median(values) for name, values in by_path.items()}
+            for clock, by_path in times.items()}
 
 
-def report(result: dict[str, float], threads: int) -> None:
+def report(result: dict[str, dict[str, float]], threads: int) -> None:
     primitive_s = WINDOW_SAMPLES * STEPS_PER_SAMPLE * FingerWorldConfig().finger_config(
         ).geometry.timestep_s
-    physics = result["physics"]
+    wall, cpu = result["wall"], result["cpu"]
     print(f"torch threads {threads}:")
     for name in PATHS:
-        ms = result[name]
-        print(f"  {name:<19} {ms:6.2f} ms a primitive, {primitive_s / ms * 1e3:5.1f}x real time")
-    overhead = result["world"] - result["physics + spectrum"]
-    env_overhead = result["env"] - physics
-    print(f"  env overhead (world - physics - spectrum): {overhead:.2f} ms = "
-          f"{100 * overhead / physics:.1f}% of the physics step (target <= 10%); "
-          f"the spectrum {result['physics + spectrum'] - physics:.2f} ms; bare "
-          f"SimulatedFingerEnv over the physics {env_overhead:.2f} ms")
+        print(f"  {name:<19} {wall[name]:6.2f} ms wall ({primitive_s / wall[name] * 1e3:5.1f}x "
+              f"real time), {cpu[name]:6.2f} ms CPU a primitive")
+    for clock, ms in (("CPU", cpu), ("wall", wall)):
+        overhead = ms["world"] - ms["physics + spectrum"]
+        print(f"  {clock}: env overhead (world - physics - spectrum) {overhead:.2f} ms = "
+              f"{100 * overhead / ms['physics']:.1f}% of the physics step (target <= 10%); "
+              f"the spectrum {ms['physics + spectrum'] - ms['physics']:.2f} ms; the bare "
+              f"SimulatedFingerEnv over the physics {ms['env'] - ms['physics']:.2f} ms")
 
 
 def main() -> None:

@@ -130,7 +130,7 @@ class FingerWorld(TorchRLWorld):
         self.finger_env = SimulatedFingerEnv(self.config.finger_config(), seed=seed,
                                              positioning_key=POSITIONING_KEY)
         super().__init__(self.observer.transformed(self.finger_env), state_key="state",
-                         observation_keys=("spectrum",))
+                         observation_keys=("spectrum",), step_keys=())
         self.channels = self.observer.channels
         self.spectrum_config = self.observer.spectrum_config
         self.references = self.observer.references  # [movements, D]
@@ -145,5 +145,9 @@ class FingerWorld(TorchRLWorld):
         return {**super().state_dict(), "channels": list(self.channels)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        if "env" not in state:
+            raise ValueError("this checkpoint's finger world state is of the format before the "
+                             "finger went through TorchRL (it has no 'env' entry); it cannot "
+                             "be resumed by this version")
         self.observer.check_channels(state["channels"])
         super().load_state_dict(state)

@@ -119,7 +119,7 @@ class HardwareFingerWorld(TorchRLWorld):
         self.observer = self.config.observer(calibration)
         super().__init__(self.observer.transformed(env, valid_key=VALID_KEY),
                          state_key="state", valid_key=VALID_KEY,
-                         observation_keys=("spectrum",))
+                         observation_keys=("spectrum",), step_keys=())
         self.channels = self.observer.channels
         self.num_features = self.observer.num_features
         self.windows_lost = 0

@@ -356,7 +356,7 @@ def test_stream_across_resets_or_restarted_at_each_reset(across):
     for _ in range(3):
         spectra.append(env.step(TensorDict(action=action, batch_size=[1]))["next", "spectrum"])
     reset = env.reset()  # the lead [5T, 6T) (filtered, not observed), then [6T, 7T)
-    assert "lead" not in reset.keys()
+    assert "lead" not in reset
     spectra.append(reset["spectrum"])
     for _ in range(2):
         spectra.append(env.step(TensorDict(action=action, batch_size=[1]))["next", "spectrum"])

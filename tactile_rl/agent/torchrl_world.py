@@ -66,16 +66,23 @@ class TorchRLWorld:
             None: all are.
         observation_keys: the observations handed to the agent besides ``state``; None: every
             other observation of the env.
+        step_keys: the entries of the current observation a step reads besides the action
+            (an env whose state lives in the env, such as the finger's, reads none: ``()``);
+            None: all of them (an env may read its observation back). TorchRL's
+            ``TransformedEnv`` copies what a step is given, a sensor window included.
     """
 
     def __init__(self, env: EnvBase, state_key: str = "observation",
                  valid_key: str | None = None,
-                 observation_keys: tuple[str, ...] | None = None) -> None:
+                 observation_keys: tuple[str, ...] | None = None,
+                 step_keys: tuple[str, ...] | None = None) -> None:
         if env.batch_size.numel() != len(env.batch_size) and len(env.batch_size) > 1:
             raise ValueError(f"the env's batch_size must be [B] or [], got {list(env.batch_size)}")
         self.env = env
         self.batch_size = int(env.batch_size.numel())
         self.unbatched = len(env.batch_size) == 0
+        self.env_batch_size = env.batch_size  # (a TransformedEnv's property costs per call)
+        self.action_key = env.action_key
         observation_spec = env.observation_spec
         if state_key not in observation_spec:
             raise ValueError(f"the env has no observation {state_key!r}; its observations: "
@@ -98,6 +105,8 @@ class TorchRLWorld:
                 raise ValueError(f"the env has no observation {missing[0]!r}; its observations: "
                                  f"{', '.join(map(str, observation_spec.keys()))}")
             self.observation_keys = list(observation_keys)
+        self.step_keys = None if step_keys is None else list(step_keys)
+        self.reward_key = env.reward_key
         self._root: TensorDictBase | None = None
 
     # --------------------------------------------------------------- helpers
@@ -112,10 +121,10 @@ class TorchRLWorld:
         for key in self.observation_keys:
             value = td.get(key)
             observation[str(key)] = value.reshape(self.batch_size, *value.shape[
-                len(self.env.batch_size):])
-        reward = np.zeros(self.batch_size)
-        if "reward" in td:
-            reward = td.get("reward").reshape(self.batch_size).double().numpy()
+                len(self.env_batch_size):])
+        value = td.get(self.reward_key, None)
+        reward = (np.zeros(self.batch_size) if value is None
+                  else value.reshape(self.batch_size).double().numpy())
         valid = None
         if self.valid_key is not None:
             flags = td.get(self.valid_key).reshape(self.batch_size).numpy()
@@ -135,7 +144,7 @@ class TorchRLWorld:
             mask = torch.zeros(self.batch_size, dtype=torch.bool)
             mask[torch.from_numpy(rows)] = True
             request = self._root.clone()
-            request.set("_reset", mask.reshape(*self.env.batch_size, 1))
+            request.set("_reset", mask.reshape(*self.env_batch_size, 1))
             self._root = self.env.reset(request)
         return self._outcome(self._root, rows)
 
@@ -143,11 +152,14 @@ class TorchRLWorld:
         """One primitive per member; members whose env episode ended are reset by TorchRL."""
         if self._root is None:
             raise RuntimeError("reset the world before stepping it")
-        index = torch.from_numpy(np.asarray(action, dtype=np.int64)).reshape(self.env.batch_size)
+        index = torch.from_numpy(np.asarray(action, dtype=np.int64)).reshape(self.env_batch_size)
         value = (torch.nn.functional.one_hot(index, self.n_primitives).to(self.action_spec.dtype)
                  if self.one_hot_actions else index.to(self.action_spec.dtype))
-        request = self._root.copy()  # shallow: an env may read its observations back
-        request.set(self.env.action_key, value)
+        # The request is the current observation itself (it is not used again), as in
+        # TorchRL's rollout, or only what a step reads (``step_keys``).
+        request = (self._root if self.step_keys is None
+                   else self._root.select(*self.step_keys))
+        request.set(self.action_key, value)
         out = self.env.step(request)
         following = out.get("next")
         step = self._outcome(following)
