@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# The CPU wheel first: an unpinned torch would pull a CUDA build of several GB.
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,dev,gym]'
+	$(BIN)/python -m pip install --quiet -e '.[test,dev,gym,ray]'
 	# Cache the command line's option tables, so every --help answers at once.
 	$(BIN)/python -m trainers.cli_cache
 	touch $(STAMP)
@@ -38,6 +38,7 @@ bench: install
 	$(BIN)/python benchmarks/hardware.py 60
 	$(BIN)/python benchmarks/fig5.py
 	$(BIN)/python benchmarks/cli.py
+	$(BIN)/python benchmarks/sweep.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -25,6 +25,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
                 "curious exploration of the chain walk or the simulated finger (--resume)"),
     "exploit": ("trainers.exploit", "learn an external task with saved skills, or from scratch "
                 "(--resume)"),
+    "sweep": ("trainers.sweep", "a grid of explore or exploit options times seeds, one run "
+              "folder each, with a summary table and plot (resumes; --ray)"),
     "emulate": ("trainers.emulate", "serve the simulated finger over the real finger's serial "
                 "and UDP protocols, with fault injection"),
     "calibrate": ("trainers.calibrate", "measure the finger's encoder calibration by driving "
