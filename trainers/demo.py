@@ -40,6 +40,7 @@ from trainers.experiments import fig3, fig4, fig9, fig10
 from trainers.experiments.chain_walk_run import trained_run
 from trainers.experiments.finger_run import add_run_arguments
 from trainers.explore import read_metrics
+from trainers.run_summary import coverage_episode
 from trainers.locations import released_skill_set
 
 SURFACE = "coarse-textile"
@@ -139,8 +140,7 @@ def run_chain_walk(args: argparse.Namespace) -> int:
     fig4.run(figure_args)
     _, config, run_dir = trained_run(figure_args)
     rows = read_metrics(run_dir / "metrics.csv")
-    last = config.chain_walk.n_states - 1
-    covered = next((r["episode"] for r in rows if int(r["furthest_so_far"]) == last), "never")
+    covered = coverage_episode(rows, config.chain_walk.n_states) or "never"
     explorer = sum(r["progressor_greedy"] == "X" for r in rows[-50:])
     print(f"whole chain first reached in episode {covered}; the progressor's greedy choice was "
           f"the explorer in {explorer} of the last 50 episodes")

@@ -74,6 +74,7 @@ from trainers.run import (
     saved_episodes,
     write_config,
 )
+from trainers.run_summary import coverage_episode
 from trainers.stabilisation import stabilisation
 
 ENVS = ("chain-walk", "finger-sim", "finger-hw")
@@ -516,8 +517,7 @@ def run(args: argparse.Namespace) -> int:
         furthest = max((int(r["furthest_so_far"]) for r in rows), default=-1)
         reached = f"the highest state index reached was {furthest} of {agent.n_states - 1}"
     else:
-        covered = next((int(r["episode"]) for r in rows
-                        if int(r["furthest_so_far"]) == config.chain_walk.n_states - 1), None)
+        covered = coverage_episode(rows, config.chain_walk.n_states)
         reached = (f"the whole chain was first reached in episode {covered}"
                    if covered is not None else "the whole chain was not reached")
     print(f"{len(rows)} episodes in {run_dir}; {reached}; last checkpoint "

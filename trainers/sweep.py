@@ -401,6 +401,7 @@ def _is_number(text: str) -> bool:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--command", choices=list(COMMANDS), default="explore",
+                        dest="sweep_command",
                         help="the command each cell runs (default: explore)")
     parser.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
                         help="an option of the command and its values (repeatable; one value "
@@ -421,12 +422,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     executor = executor_from_args(args)
-    parser = command_parser(args.command)
-    grid = parse_grid(args.grid, parser, args.command)
+    command = args.sweep_command
+    parser = command_parser(command)
+    grid = parse_grid(args.grid, parser, command)
     seeds = parse_seeds(args.seeds)
     keys = [key for key, _ in grid]
     varied = [key for key, values in grid if len(values) > 1]
-    figure = args.plot_figure or DEFAULT_FIGURE[args.command]
+    figure = args.plot_figure or DEFAULT_FIGURE[command]
     against = args.plot_against
     if against is not None:
         against = against.lstrip("-").replace("-", "_")
@@ -435,13 +437,13 @@ def run(args: argparse.Namespace) -> int:
                             f"{', '.join(keys) or 'none'})")
     elif varied:
         against = varied[0]
-    sweep_dir = args.sweep_dir or RUNS_ROOT / "-".join(["sweep", args.command, *keys])
-    cells = plan(args.command, grid, seeds, sweep_dir, parser)
-    check_sweep_file(sweep_dir, args.command, grid, seeds)
+    sweep_dir = args.sweep_dir or RUNS_ROOT / "-".join(["sweep", command, *keys])
+    cells = plan(command, grid, seeds, sweep_dir, parser)
+    check_sweep_file(sweep_dir, command, grid, seeds)
     done = [c for c in cells if (read_status(c.status_path) or {}).get("state") == DONE]
     todo = [c for c in cells if c not in done]
     resumed = sum(RunFolder(c.run_dir).last.is_file() for c in todo)
-    print(f"sweep: {len(cells)} runs of tactile-rl {args.command} in {sweep_dir}: "
+    print(f"sweep: {len(cells)} runs of tactile-rl {command} in {sweep_dir}: "
           f"{len(done)} done, {resumed} to resume from last.pt, {len(todo) - resumed} to "
           f"start; on {executor.describe()}", flush=True)
     start = time.perf_counter()
@@ -463,7 +465,7 @@ def run(args: argparse.Namespace) -> int:
         lines = plot_points(rows, figure, against, keys)
         picture = sweep_dir / f"{figure}-vs-{against}.png"
         plot(picture, lines, figure, against,
-             f"tactile-rl sweep: {args.command}, seeds {args.seeds} ({len(seeds)} per point)")
+             f"tactile-rl sweep: {command}, seeds {args.seeds} ({len(seeds)} per point)")
         shown += f" and {picture}"
         for label, points in lines.items():
             text = "; ".join(

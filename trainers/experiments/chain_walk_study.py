@@ -17,6 +17,11 @@ For every run (k inSkills, 200 episodes, one seed) it measures:
 ``--progress`` sets the inSkills' progress form of the pinned reading (the literal reading
 always uses Eq. 10's sum, so it runs only with the default form).
 
+The runs go to ``--workers`` local processes (default 2) or, with ``--ray [ADDRESS]``, to Ray
+(:mod:`trainers.executors`); each finished run's measures are kept in
+``<out>/chain_walk_study[-progress-<form>].units/`` and ``--resume`` runs only the missing
+ones (:mod:`trainers.units`). A run's measures do not depend on where it ran.
+
 Run: ``python -m trainers.experiments.chain_walk_study [--seeds 20] [--progress per-state]
 [--out figures]``.
 """
@@ -27,6 +32,7 @@ import argparse
 import json
 import statistics
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -35,9 +41,12 @@ import torch
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.config import PROGRESS_FORMS, ModelConfig
+from trainers.executors import add_executor_arguments, executor_from_args
 from trainers.experiments import run_as_script
 from trainers.explore import RunConfig, explore, read_metrics
+from trainers.run_summary import coverage_episode
 from trainers.stabilisation import stabilisation
+from trainers.units import UnitStore, run_units
 
 EARLY = 20
 """The first episodes, over which the explorer's share of the steps is reported."""
@@ -79,9 +88,7 @@ def one_run(k: int, seed: int, episodes: int, literal: bool,
     with tempfile.TemporaryDirectory() as tmp:
         agent = explore(config, Path(tmp))
         rows = read_metrics(Path(tmp) / "metrics.csv")
-    last_state = config.chain_walk.n_states - 1
-    covered = next((int(r["episode"]) for r in rows if int(r["furthest_so_far"]) == last_state),
-                   None)
+    covered = coverage_episode(rows, config.chain_walk.n_states)
     assert isinstance(agent.abstractor, EqualDivision)
     edges = agent.abstractor.boundaries().tolist()
     tail = rows[-50:]
@@ -98,6 +105,15 @@ def one_run(k: int, seed: int, episodes: int, literal: bool,
         "explorer_takeover_from": measures["explorer_takeover_from"],
         f"explorer_share_1_{EARLY}": sum(share) / max(len(share), 1),
     }
+
+
+Job = tuple[int, int, int, bool, str]
+"""One run: k, seed, episodes, literal, progress form."""
+
+
+def one_job(job: Job) -> dict[str, Any]:
+    """:func:`one_run` of a job tuple (a unit of the executor)."""
+    return one_run(*job)
 
 
 def summarise(runs: list[dict[str, Any]], by_episode: int = 120) -> dict[str, Any]:
@@ -139,25 +155,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
                         help="the pinned reading's progress form (DESIGN 2.3; default max); "
                              "with another form the literal reading is not run")
+    add_executor_arguments(parser)
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the runs finished in <out>/<name>.units (the same "
+                             "settings) and run only the rest")
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:
+    executor = executor_from_args(args)
     results: dict[str, Any] = {}
     default = args.progress == ModelConfig().progress
-    for literal in (False, True) if default else (False,):
-        label = "literal" if literal else "pinned"
-        for k, seeds in ((4, args.seeds), (7, args.extra_seeds), (10, args.extra_seeds)):
-            runs = [one_run(k, seed, args.episodes, literal, args.progress)
-                    for seed in range(seeds)]
-            summary = summarise(runs)
-            results[f"{label}-k{k}"] = {"summary": summary, "runs": runs}
-            shown = {key: round(v, 3) if isinstance(v, float) else v
-                     for key, v in summary.items()}
-            print(f"{label:8s} k={k:2d}: " + ", ".join(f"{key} {v}" for key, v in shown.items()))
+    groups = [("literal" if literal else "pinned", literal, k, seeds)
+              for literal in ((False, True) if default else (False,))
+              for k, seeds in ((4, args.seeds), (7, args.extra_seeds), (10, args.extra_seeds))]
+    jobs = [(f"{label}-k{k}-seed{seed}", (k, seed, args.episodes, literal, args.progress))
+            for label, literal, k, seeds in groups for seed in range(seeds)]
+    name = ("chain_walk_study" if default
+            else f"chain_walk_study-progress-{args.progress}")
+    store = UnitStore(args.out / f"{name}.units",
+                      {"episodes": args.episodes, "progress": args.progress}, args.resume)
+    start = time.perf_counter()
+
+    def progress(key: str, done: int, total: int) -> None:
+        print(f"chain-walk-study: {done}/{total} {key} ({time.perf_counter() - start:.0f} s)",
+              flush=True)
+
+    measured = run_units(one_job, jobs, executor, store, progress)
+    for label, _, k, seeds in groups:
+        runs = [measured[f"{label}-k{k}-seed{seed}"] for seed in range(seeds)]
+        summary = summarise(runs)
+        results[f"{label}-k{k}"] = {"summary": summary, "runs": runs}
+        shown = {key: round(v, 3) if isinstance(v, float) else v for key, v in summary.items()}
+        print(f"{label:8s} k={k:2d}: " + ", ".join(f"{key} {v}" for key, v in shown.items()))
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / ("chain_walk_study.json" if default
-                       else f"chain_walk_study-progress-{args.progress}.json")
+    path = args.out / f"{name}.json"
     path.write_text(json.dumps(results, indent=1) + "\n")
     print(f"wrote {path}")
     return 0

@@ -29,7 +29,8 @@ also records, per run, the modules the exSkill called and the class (of the seve
 nearest each inSkill's cluster centre before and after the task.
 
 Each finished run is appended to ``<out>/<name>.runs.jsonl`` at once; ``--resume`` reuses the
-runs there that match the settings and runs only the rest.
+runs there that match the settings and runs only the rest. The runs go to ``--workers``
+local processes or, with ``--ray [ADDRESS]``, to Ray (:mod:`trainers.executors`).
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ from envs.finger_task import CLASSES, nearest_class, scripted_recordings, slide_
 from envs.finger_world import surface_name
 from tactile_rl.agent import TASK
 from trainers.checkpoint import load_checkpoint
-from trainers.experiments import iter_jobs, run_as_script
+from trainers.executors import LocalExecutor, add_executor_arguments, executor_from_args
+from trainers.experiments import run_as_script
 from trainers.exploit import (
     RECORDINGS_CACHE,
     SLIDE_REFERENCES,
@@ -260,7 +262,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="reuse the finished runs of <out>/<name>.runs.jsonl")
     parser.add_argument("--quick", action="store_true",
                         help="1 repeat, 3 episodes, one process (for tests)")
-    parser.add_argument("--workers", type=int, default=2, help="processes")
+    add_executor_arguments(parser)
     parser.add_argument("--cache", type=Path, default=RECORDINGS_CACHE,
                         help="folder of cached scripted recordings (the references)")
     parser.add_argument("--no-cache", action="store_true", help="record the references afresh")
@@ -287,6 +289,7 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
     repeats, episodes = (1, 3) if args.quick else (args.repeats, args.episodes)
     workers = 1 if args.quick else args.workers
+    executor = executor_from_args(args) if args.ray else LocalExecutor(workers)
     if repeats < 1 or episodes < 1:
         raise ValueError(f"--repeats and --episodes must be >= 1, got {repeats}, {episodes}")
     if not 0.0 <= args.task_epsilon <= 1.0:
@@ -325,7 +328,7 @@ def run(args: argparse.Namespace) -> int:
     todo = [j for j in jobs if (j.agent, j.surface, j.repeat) not in done]
     start = time.perf_counter()
     with progress.open("a") as handle:
-        for count, (index, result) in enumerate(iter_jobs(one_run, todo, workers), 1):
+        for count, (index, result) in enumerate(executor.imap(one_run, todo), 1):
             handle.write(json.dumps(result) + "\n")
             handle.flush()
             runs.append(result)

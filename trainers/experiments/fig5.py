@@ -33,7 +33,9 @@ from envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.skills import load_skills
-from trainers.experiments import map_jobs, run_as_script
+from trainers.executors import Executor, LocalExecutor, add_executor_arguments, executor_from_args
+from trainers.experiments import run_as_script
+from trainers.units import UnitStore, run_units
 
 AGENTS: dict[str, tuple[int, str]] = {
     "no modules": (0, "primitives"),
@@ -105,7 +107,8 @@ def one_agent(job: Job) -> AgentResult:
 
 
 def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon: float,
-               workers: int = 1, epsilon_actions: str = "all"
+               workers: int = 1, epsilon_actions: str = "all",
+               executor: Executor | None = None, store: UnitStore | None = None
                ) -> tuple[dict[str, list[list[int]]], dict[str, list[list[int]]], int,
                           dict[str, float]]:
     """Figure 5's runs: every agent's hits and steps in epsilon-drawn calls, the agent-steps
@@ -113,13 +116,17 @@ def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon
 
     With ``workers`` > 1 the agents run in that many processes of one torch thread each
     (largest first); every agent's repeats are one batch either way, so the numbers do not
-    depend on ``workers``.
+    depend on ``workers``. ``executor`` runs them instead (e.g. on Ray); with a ``store``
+    the finished agents are kept there, and those already in it are not run again.
     """
     names = sorted(AGENTS, key=lambda name: -AGENTS[name][0])  # the costliest first
     jobs = [(name, repeats, pretrain_episodes, task_episodes, epsilon, epsilon_actions)
             for name in names]
-    results = map_jobs(one_agent, jobs, workers)
-    by_name = dict(zip(names, results, strict=True))
+    by_name = run_units(one_agent, [(name.replace(" ", "-"), job)
+                                    for name, job in zip(names, jobs, strict=True)],
+                        executor or LocalExecutor(workers), store)
+    by_name = {name: by_name[name.replace(" ", "-")] for name in names}
+    results = list(by_name.values())
     hits = {name: by_name[name][0] for name in AGENTS}
     drawn = {name: by_name[name][1] for name in AGENTS}
     seconds = {name: by_name[name][3] for name in AGENTS}
@@ -172,8 +179,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="what an epsilon draw of the task picks from: all of a module's "
                              "available actions (the paper's literal reading) or only its "
                              "primitives")
-    parser.add_argument("--workers", type=int, default=2,
-                        help="processes (one torch thread each); 1: run in this process")
+    add_executor_arguments(parser)
+    parser.add_argument("--resume", action="store_true",
+                        help="reuse the agents finished in <out>/<name>.units (the same "
+                             "settings) and run only the rest")
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
@@ -187,9 +196,18 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     workers = 1 if args.quick else args.workers
+    executor = executor_from_args(args) if args.ray else LocalExecutor(workers)
+    stem = f"fig5-eps{args.task_epsilon:g}"
+    if args.epsilon_actions != "all":
+        stem += f"-{args.epsilon_actions}"
+    store = UnitStore(args.out / f"{stem}.units",
+                      {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
+                       "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
+                       "epsilon_actions": args.epsilon_actions}, args.resume)
     start = time.perf_counter()
     hits, drawn, steps, per_agent = experiment(repeats, pretrain_episodes, task_episodes,
-                                               args.task_epsilon, workers, args.epsilon_actions)
+                                               args.task_epsilon, workers, args.epsilon_actions,
+                                               executor, store)
     seconds = time.perf_counter() - start
     data = {"repeats": repeats, "pretrain_episodes": pretrain_episodes,
             "task_episodes": task_episodes, "task_epsilon": args.task_epsilon,
@@ -199,9 +217,6 @@ def run(args: argparse.Namespace) -> int:
             "agents": {name: summarise(h) for name, h in hits.items()},
             "drawn_calls": {name: drawn_calls(hits[name], drawn[name]) for name in hits}}
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = f"fig5-eps{args.task_epsilon:g}"
-    if args.epsilon_actions != "all":
-        stem += f"-{args.epsilon_actions}"
     (args.out / f"{stem}.json").write_text(json.dumps(data, indent=1) + "\n")
     plot(data, args.out / f"{stem}.png")
     for name, summary in data["agents"].items():

@@ -17,6 +17,11 @@ skill set like any checkpoint, and ``tactile-rl exploit --skills FILE`` loads it
 Every file regenerates bit-exactly. ``--check`` regenerates into a temporary folder and
 compares ``torch.save``'s bytes (the uncompressed records) with the tracked files; it exits 1
 on a mismatch. ``--only NAME`` makes one file.
+
+The releases are made by ``--workers`` local processes (default 2) or, with ``--ray
+[ADDRESS]``, on Ray (:mod:`trainers.executors`). ``--resume`` skips the files this command
+already wrote into ``--out`` (recorded with their SHA-256 in ``<out>/.units``, :mod:`trainers.units`)
+that are still unchanged.
 """
 
 from __future__ import annotations
@@ -33,11 +38,14 @@ import torch
 
 from envs.finger.surfaces import SURFACES
 from trainers.checkpoint import load_checkpoint, records, save_checkpoint
+from trainers.executors import add_executor_arguments, executor_from_args
 from trainers.experiments import run_as_script
 from trainers.explore import RunConfig, config_from_args, explore, read_metrics
 from trainers.explore import add_arguments as add_explore_arguments
 from trainers.locations import RELEASED_SKILLS
+from trainers.run_summary import coverage_episode
 from trainers.stabilisation import stabilisation
+from trainers.units import UnitStore, run_units
 
 RELEASE_DIR = RELEASED_SKILLS
 SEED = 0
@@ -86,9 +94,7 @@ def summary(config: RunConfig, rows: list[dict[str, str]]) -> dict[str, Any]:
         return {"inskill_names": rows[-1]["inskill_names"].split(";"),
                 "explorer_takeover_from": stabilisation(
                     rows, agent.k, agent.r_x, agent.tau_e)["explorer_takeover_from"]}
-    last_state = config.chain_walk.n_states - 1
-    return {"whole_chain_reached_in": next(
-        (int(r["episode"]) for r in rows if int(r["furthest_so_far"]) == last_state), None)}
+    return {"whole_chain_reached_in": coverage_episode(rows, config.chain_walk.n_states)}
 
 
 def skill_set(release: Release) -> dict[str, Any]:
@@ -109,6 +115,15 @@ def skill_set(release: Release) -> dict[str, Any]:
 def write(release: Release, out_dir: Path) -> Path:
     """Make one skill set file in ``out_dir``."""
     return save_checkpoint(out_dir / f"{release.name}.pt", skill_set(release), compress=True)
+
+
+def made(job: tuple[str, str]) -> dict[str, Any]:
+    """One unit: write the release ``job[0]`` into the folder ``job[1]``; its file, SHA-256
+    and seconds."""
+    name, out_dir = job
+    start = time.perf_counter()
+    path = write(releases()[name], Path(out_dir))
+    return {"path": str(path), "sha256": sha256(path), "seconds": time.perf_counter() - start}
 
 
 def same_content(made: Path, tracked: Path) -> bool:
@@ -153,20 +168,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--check", action="store_true",
                         help="regenerate into a temporary folder and compare with the files "
                              "in --out; exit 1 on a mismatch")
+    parser.add_argument("--resume", action="store_true",
+                        help="skip the files an earlier run of this command wrote into --out "
+                             "that are unchanged (not with --check)")
+    add_executor_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # small solves: threads only contend (DESIGN 4)
+    if args.check and args.resume:
+        raise ValueError("--resume is for making the files; --check regenerates them all")
+    executor = executor_from_args(args)
     chosen = [releases()[name] for name in (args.only or releases())]
     with tempfile.TemporaryDirectory(prefix="pretrained-check-") as tmp:
         out_dir = Path(tmp) if args.check else args.out
+        store = UnitStore(out_dir / ".units", {"seed": SEED}, args.resume)
+        for release in chosen:  # a file changed since it was made is made again
+            kept = store.load(release.name)
+            if kept is not None and not (Path(kept["path"]).is_file()
+                                         and sha256(Path(kept["path"])) == kept["sha256"]):
+                store.path(release.name).unlink()
         mismatches = 0
-        for release in chosen:
-            start = time.perf_counter()
-            path = write(release, out_dir)
-            wall = time.perf_counter() - start
-            line = (f"{release.name}: {path.stat().st_size / 1024:.0f} KiB, "
-                    f"sha256 {sha256(path)[:12]}, {wall:.1f} s")
+
+        def report(name: str, result: dict[str, Any], kept: bool = False) -> None:
+            nonlocal mismatches
+            path = Path(result["path"])
+            line = (f"{name}: {path.stat().st_size / 1024:.0f} KiB, "
+                    f"sha256 {sha256(path)[:12]}, {result['seconds']:.1f} s")
             if args.check:
                 tracked = args.out / path.name
                 if same_content(path, tracked):
@@ -178,8 +206,15 @@ def run(args: argparse.Namespace) -> int:
                     line += f": DIFFERS from {tracked}: " + "; ".join(
                         differences(path, tracked)[:5])
             else:
-                line += f": wrote {path}"
+                line += f": {'kept (made by an earlier run)' if kept else 'wrote'} {path}"
             print(line, flush=True)
+
+        kept = {r.name for r in chosen if store.load(r.name) is not None}
+        results = run_units(made, [(release.name, (release.name, str(out_dir)))
+                                   for release in chosen], executor, store,
+                            lambda name, _, __: report(name, store.load(name)))
+        for name in sorted(kept, key=[r.name for r in chosen].index):
+            report(name, results[name], kept=True)
     if args.check:
         print(f"{len(chosen) - mismatches} of {len(chosen)} skill sets regenerate bit-exactly")
     return 1 if mismatches else 0

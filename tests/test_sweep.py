@@ -1,0 +1,161 @@
+"""``tactile-rl sweep``: grid and seeds, one run folder per cell, resume after a kill, failures,
+the same run folders on local processes and on Ray."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from trainers import cli
+from trainers.executors import RayExecutor
+from trainers.sweep import GridError, command_parser, mean_interval, parse_grid, parse_seeds
+
+TINY = ["--grid", "episodes=2", "--grid", "checkpoint_every=1"]
+"""Tiny chain-walk cells (2 episodes, a checkpoint after each)."""
+
+
+def sweep(*argv: str) -> int:
+    return cli.main(["sweep", *argv])
+
+
+def folder_files(root: Path) -> dict[str, bytes]:
+    """Every file of a sweep's run folders by relative path (the lock's PID aside)."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != ".lock"}
+
+
+def figures(path: Path) -> list[dict[str, str]]:
+    """The summary table's rows without the wall times (which differ run to run)."""
+    with path.open(newline="") as handle:
+        return [{k: v for k, v in row.items() if k != "wall_time_s"}
+                for row in csv.DictReader(handle)]
+
+
+def test_seeds_and_grid_parse_as_written() -> None:
+    assert parse_seeds("0-4,10") == [0, 1, 2, 3, 4, 10]
+    assert parse_seeds("7") == [7]
+    for bad, said in (("3-1", "backwards"), ("0-2,2", "given twice"), ("a", "'a'")):
+        with pytest.raises(GridError, match=said):
+            parse_seeds(bad)
+    parser = command_parser("explore")
+    assert parse_grid(["inskills=4,7,10", "w-q=0.1,0.2"], parser, "explore") == [
+        ("inskills", ["4", "7", "10"]), ("w_q", ["0.1", "0.2"])]
+    for bad, said in (("w_qq=1", "has no option --w-qq"), ("seed=1", "use --seeds"),
+                      ("inskills", "expected KEY=V1"), ("inskills=4,4", "given twice")):
+        with pytest.raises(GridError, match=said):
+            parse_grid([bad], parser, "explore")
+
+
+def test_bad_input_is_one_line_naming_the_option(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    assert sweep("--grid", "w_qq=0.1", "--sweep-dir", str(tmp_path)) == 2
+    assert capsys.readouterr().err.strip() == (
+        "tactile-rl sweep: error: --grid w_qq=0.1: tactile-rl explore has no option --w-qq")
+    assert sweep("--grid", "inskills=0,4", "--sweep-dir", str(tmp_path)) == 2
+    assert "--grid inskills=0: --inskills must be >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()  # nothing ran
+
+
+def test_student_t_interval_by_hand() -> None:
+    # 1, 2, 3: mean 2, s = 1, t(0.975, 2 dof) = 4.302653, half-width 4.302653 / sqrt(3)
+    mean, low, high = mean_interval([1.0, 2.0, 3.0])
+    assert mean == 2.0
+    assert high - mean == pytest.approx(4.302653 / 3 ** 0.5, rel=1e-6)
+    assert mean - low == pytest.approx(high - mean)
+
+
+def test_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    missing = tmp_path / "missing.pt"
+    code = sweep("--command", "exploit", "--grid", f"skills=chain-walk-k4,{missing}",
+                 "--grid", "episodes=2", "--seeds", "0", "--workers", "1",
+                 "--sweep-dir", str(tmp_path / "s"))
+    out = capsys.readouterr().out
+    assert code == 1
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    bad = f"skills={str(missing).replace('/', '_')},episodes=2,seed=0"
+    assert summary["failed"] == [bad] and summary["done"] == 1
+    failed = next(r for r in summary["runs"] if r["cell"] == bad)
+    assert failed["error"] == f"CheckpointError: no checkpoint at {missing}"
+    good = next(r for r in summary["runs"] if r["state"] == "done")
+    assert good["episodes_run"] == 2 and good["task_success"] is not None
+    assert f"1 failed: {bad}" in out
+
+
+def test_killed_sweep_reruns_only_the_missing_cells(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """20 cells; the sweep process is killed (SIGKILL) once 6 are done; the rerun (in this
+    process, which has the imports already) skips those, their checkpoints untouched, and
+    finishes the rest."""
+    root = tmp_path / "s"
+    argv = [sys.executable, "-m", "trainers.cli", "sweep", "--grid", "inskills=2,4", *TINY,
+            "--seeds", "0-9", "--workers", "1", "--sweep-dir", str(root)]
+    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               cwd=tmp_path)
+    cells = root / "cells"
+    deadline = time.monotonic() + 240
+    while len(list(cells.glob("*.json"))) < 6:
+        assert process.poll() is None, process.stderr.read() if process.stderr else ""
+        assert time.monotonic() < deadline, "the sweep did not get going"
+        time.sleep(0.05)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    finished = {p.stem: p.read_text() for p in cells.glob("*.json")}
+    assert 6 <= len(finished) < 20
+    kept = {name: (root / "runs" / name / "last.pt").stat().st_mtime_ns for name in finished}
+    assert sweep(*argv[4:]) == 0
+    out = capsys.readouterr().out
+    assert f"20 runs of tactile-rl explore in {root}: {len(finished)} done" in out
+    assert out.count(" done in ") == 20 - len(finished)
+    for name, status in finished.items():  # not run again
+        assert (cells / f"{name}.json").read_text() == status
+        assert (root / "runs" / name / "last.pt").stat().st_mtime_ns == kept[name]
+    summary = json.loads((root / "summary.json").read_text())
+    assert summary["done"] == 20 and not summary["failed"]
+    assert all(r["episodes_run"] == 2 for r in summary["runs"])
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """One local Ray instance of 2 CPUs for this module's Ray tests (start-up takes seconds)."""
+    ray = pytest.importorskip("ray", reason="the optional extra is not installed: pip "
+                                            "install 'tactile-rl[ray]' (make install does)")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             configure_logging=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_local_and_ray_sweeps_write_identical_run_folders(tmp_path: Path, ray_instance,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    """A 2 x 3-seed chain-walk sweep on the local executor (in this process: spawning a pool
+    costs each worker its imports, and the pool runs the same function) and on the local Ray
+    instance's two worker processes."""
+    grid = ["--grid", "inskills=2,4", *TINY, "--seeds", "0-2"]
+    assert sweep(*grid, "--workers", "1", "--sweep-dir", str(tmp_path / "local")) == 0
+    assert sweep(*grid, "--ray", "--sweep-dir", str(tmp_path / "ray")) == 0
+    out = capsys.readouterr().out
+    assert "on this process" in out and "on a local Ray instance" in out
+    local, on_ray = (folder_files(tmp_path / name / "runs") for name in ("local", "ray"))
+    assert len(local) == 6 * 5  # config, metrics, checkpoint-1.pt, checkpoint-2.pt, last.pt
+    assert local == on_ray
+    assert (figures(tmp_path / "local" / "summary.csv")
+            == figures(tmp_path / "ray" / "summary.csv"))
+
+
+def test_ray_executor_returns_each_unit_and_its_error(ray_instance) -> None:
+    executor = RayExecutor()
+    assert sorted(executor.imap(abs, [-1, -2, 3])) == [(0, 1), (1, 2), (2, 3)]
+    outcomes = dict(executor.imap(int, ["1", "x"], errors=True))
+    assert outcomes[0] == 1
+    assert "ValueError: invalid literal for int()" in outcomes[1].error  # type: ignore[union-attr]
