@@ -40,8 +40,8 @@ from trainers.experiments import fig3, fig4, fig9, fig10
 from trainers.experiments.chain_walk_run import trained_run
 from trainers.experiments.finger_run import add_run_arguments
 from trainers.explore import read_metrics
-from trainers.run_summary import coverage_episode
 from trainers.locations import released_skill_set
+from trainers.run_summary import coverage_episode
 
 SURFACE = "coarse-textile"
 SKILLS = released_skill_set(f"finger-{SURFACE}")

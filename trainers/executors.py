@@ -58,10 +58,11 @@ def one_thread() -> None:
 
 
 class Executor(Protocol):
-    """Runs ``function`` on every job and yields ``(index, result)`` as they finish."""
+    """Runs ``function`` on every job and yields ``(index, result)`` as they finish (the
+    result, or with ``errors`` a :class:`Failure` for a unit that failed)."""
 
     def imap(self, function: Callable[[Job], Result], jobs: Sequence[Job], *,
-             errors: bool = False) -> Iterator[tuple[int, Result | Failure]]: ...
+             errors: bool = False) -> Iterator[tuple[int, Any]]: ...
 
     def describe(self) -> str: ...
 
@@ -83,7 +84,7 @@ class LocalExecutor:
                 else "this process")
 
     def imap(self, function: Callable[[Job], Result], jobs: Sequence[Job], *,
-             errors: bool = False) -> Iterator[tuple[int, Result | Failure]]:
+             errors: bool = False) -> Iterator[tuple[int, Any]]:
         if self.workers == 1 or len(jobs) <= 1:  # nothing to share: no pool to start
             for index, job in enumerate(jobs):
                 try:
@@ -106,7 +107,7 @@ class LocalExecutor:
                     future.cancel()
 
 
-def _outcome(future: concurrent.futures.Future[Result], errors: bool) -> Result | Failure:
+def _outcome(future: concurrent.futures.Future[Any], errors: bool) -> Any:
     """The future's result, or its error as a :class:`Failure` (``errors``) or raised.
     A worker that died (``BrokenProcessPool``) fails every unit it left unfinished."""
     error = future.exception()
@@ -156,7 +157,7 @@ class RayExecutor:
         return ray
 
     def imap(self, function: Callable[[Job], Result], jobs: Sequence[Job], *,
-             errors: bool = False) -> Iterator[tuple[int, Result | Failure]]:
+             errors: bool = False) -> Iterator[tuple[int, Any]]:
         if not jobs:
             return
         ray = self._ray()

@@ -12,7 +12,8 @@ One row of a sweep's table (:mod:`trainers.sweep`); the same measures the figure
   which the goal was reached; ``reward_per_episode``, the mean external reward;
   ``first_goal_episode``, the first episode that reached it.
 
-``episodes_run`` is the number of episodes in ``metrics.csv``. Every figure is None where the run never got there (or the run is of the other kind).
+``episodes_run`` is the number of episodes in ``metrics.csv``. Every figure is None where the
+run never got there (or the run is of the other kind).
 """
 
 from __future__ import annotations
@@ -22,7 +23,11 @@ from pathlib import Path
 from typing import Any
 
 from trainers.run import CONFIG_FILE, METRICS_FILE, read_metrics
-from trainers.stabilisation import explorer_takeover_from, has_explorer_steps, rewards_below_r_x_from
+from trainers.stabilisation import (
+    explorer_takeover_from,
+    has_explorer_steps,
+    rewards_below_r_x_from,
+)
 
 EXPLORATION_FIGURES = ("coverage_episode", "takeover_episode", "rewards_below_r_x_from",
                        "furthest_state")

@@ -178,7 +178,7 @@ def command_parser(command: str) -> argparse.ArgumentParser:
     module = importlib.import_module(COMMANDS[command])
 
     class Parser(argparse.ArgumentParser):
-        def error(self, message: str) -> Any:  # type: ignore[override]
+        def error(self, message: str) -> Any:
             raise GridError(message)
 
     parser = Parser(prog=f"tactile-rl {command}")

@@ -20,8 +20,8 @@ on a mismatch. ``--only NAME`` makes one file.
 
 The releases are made by ``--workers`` local processes (default 2) or, with ``--ray
 [ADDRESS]``, on Ray (:mod:`trainers.executors`). ``--resume`` skips the files this command
-already wrote into ``--out`` (recorded with their SHA-256 in ``<out>/.units``, :mod:`trainers.units`)
-that are still unchanged.
+already wrote into ``--out`` that are still unchanged (recorded with their SHA-256 in
+``<out>/.units``, :mod:`trainers.units`).
 """
 
 from __future__ import annotations
@@ -209,10 +209,15 @@ def run(args: argparse.Namespace) -> int:
                 line += f": {'kept (made by an earlier run)' if kept else 'wrote'} {path}"
             print(line, flush=True)
 
+        def results_of(name: str) -> dict[str, Any]:
+            result = store.load(name)
+            assert result is not None  # stored as it finished
+            return result
+
         kept = {r.name for r in chosen if store.load(r.name) is not None}
         results = run_units(made, [(release.name, (release.name, str(out_dir)))
                                    for release in chosen], executor, store,
-                            lambda name, _, __: report(name, store.load(name)))
+                            lambda name, _, __: report(name, results_of(name)))
         for name in sorted(kept, key=[r.name for r in chosen].index):
             report(name, results[name], kept=True)
     if args.check:

@@ -1,0 +1,80 @@
+"""The same 20-run chain-walk sweep on the local pool and on a local Ray instance.
+
+``tactile-rl sweep --grid inskills=4 --grid episodes=E --seeds 0-19``, once with ``--workers
+2`` (two spawned processes of one torch thread) and once with ``--ray`` on ``ray.init(num_cpus=
+2)``, each into its own temporary sweep folder. It prints both wall times (each from the
+start of the sweep to its table, so the pool's spawning and Ray's start-up are in them; Ray's
+``ray.init`` is also shown alone), Ray's overhead over the pool, and whether the two sweeps
+wrote the same run folders (the locks' PIDs aside).
+
+Run: ``python benchmarks/sweep.py [--episodes 30] [--seeds 0-19]`` (nice it on a shared
+machine; the target is an overhead of at most 15% on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import tempfile
+import time
+from pathlib import Path
+
+from trainers.cli import build_parser, quiet_libraries
+
+
+def sweep(folder: Path, episodes: int, seeds: str, executor: list[str]) -> float:
+    """Run the sweep into ``folder`` (its printing kept aside); its wall time in seconds."""
+    from trainers.sweep import run
+
+    argv = ["sweep", "--grid", "inskills=4", "--grid", f"episodes={episodes}",
+            "--seeds", seeds, "--sweep-dir", str(folder), *executor]
+    args = build_parser(argv).parse_args(argv)
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = run(args)
+    seconds = time.perf_counter() - start
+    if code != 0:
+        raise SystemExit(f"the sweep in {folder} failed (see {folder / 'summary.json'})")
+    return seconds
+
+
+def run_files(folder: Path) -> dict[str, bytes]:
+    runs = folder / "runs"
+    return {str(p.relative_to(runs)): p.read_bytes() for p in sorted(runs.rglob("*"))
+            if p.is_file() and p.name != ".lock"}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=30, help="episodes per run")
+    parser.add_argument("--seeds", default="0-19", help="the sweep's seeds (20 runs)")
+    args = parser.parse_args()
+    quiet_libraries()
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit("benchmarks/sweep.py needs Ray: pip install 'tactile-rl[ray]'") from None
+    with tempfile.TemporaryDirectory(prefix="sweep-bench-") as tmp:
+        local = sweep(Path(tmp) / "local", args.episodes, args.seeds, ["--workers", "2"])
+        print(f"local pool (2 processes): {local:.1f} s", flush=True)
+        start = time.perf_counter()
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 configure_logging=False)
+        init = time.perf_counter() - start
+        try:
+            on_ray = init + sweep(Path(tmp) / "ray", args.episodes, args.seeds, ["--ray"])
+        finally:
+            ray.shutdown()
+        print(f"local Ray (num_cpus=2): {on_ray:.1f} s, of which ray.init {init:.1f} s",
+              flush=True)
+        same = run_files(Path(tmp) / "local") == run_files(Path(tmp) / "ray")
+        runs = len(list((Path(tmp) / "local" / "runs").iterdir()))
+    overhead, without_init = 100 * (on_ray / local - 1), 100 * ((on_ray - init) / local - 1)
+    print(f"{runs} runs of {args.episodes} chain-walk episodes: Ray's overhead "
+          f"{overhead:+.1f}% over the pool ({without_init:+.1f}% without ray.init); the run "
+          f"folders are {'identical' if same else 'DIFFERENT'}")
+
+
+if __name__ == "__main__":
+    main()
