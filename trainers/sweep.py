@@ -53,7 +53,14 @@ from pathlib import Path
 from typing import Any
 
 from trainers.atomic import write_bytes_atomically
-from trainers.executors import Failure, add_executor_arguments, executor_from_args
+from trainers.executors import (
+    LOCAL_RAY,
+    Executor,
+    Failure,
+    RayExecutor,
+    add_executor_arguments,
+    executor_from_args,
+)
 from trainers.locations import RUNS_ROOT
 from trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder, write_atomically
 from trainers.run_summary import FIGURES, summary_figures
@@ -196,8 +203,8 @@ def plan(command: str, grid: list[tuple[str, list[str]]], seeds: list[int], swee
         words = [w for key, value in values for w in option_words(parser, key, value)]
         for seed in seeds:
             name = cell_name(values, seed)
-            cell = Cell(name, command, values, seed,
-                        (*words, "--seed", str(seed), "--quiet"), str(sweep_dir))
+            cell = Cell(name, command, values, seed,  # absolute: a Ray worker is elsewhere
+                        (*words, "--seed", str(seed), "--quiet"), str(sweep_dir.absolute()))
             argv = [*cell.argv, "--run-dir", str(cell.run_dir)]
             try:
                 args = parser.parse_args(argv)
@@ -288,6 +295,23 @@ def check_sweep_file(sweep_dir: Path, command: str, grid: list[tuple[str, list[s
     write_atomically(path, json.dumps(wanted, indent=1) + "\n")
 
 
+def sees(path: str) -> bool:
+    """Whether ``path`` exists where this runs (a worker's view of the sweep folder)."""
+    return Path(path).is_file()
+
+
+def check_shared(executor: Executor, sweep_dir: Path) -> None:
+    """On a Ray cluster, check that its workers see the sweep folder (they write the run
+    folders there): one probe task."""
+    if not isinstance(executor, RayExecutor) or executor.address == LOCAL_RAY:
+        return
+    probe = str((sweep_dir / SWEEP_FILE).resolve())
+    if not all(seen for _, seen in executor.imap(sees, [probe])):
+        raise GridError(f"--ray {executor.address}: the cluster's workers do not see "
+                        f"--sweep-dir {sweep_dir} ({probe}): put it on a file system every "
+                        f"node shares (e.g. NFS), at the same path")
+
+
 def table(cells: list[Cell]) -> list[dict[str, Any]]:
     """Every cell's values, seed, state, error, summary figures and wall time."""
     rows = []
@@ -332,18 +356,20 @@ def mean_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, 
 
 def plot_points(rows: list[dict[str, Any]], figure: str, against: str, keys: list[str]
                 ) -> dict[str, list[dict[str, Any]]]:
-    """Per line (the values of the keys other than ``against``), per value of ``against``:
-    the mean of ``figure`` over the done seeds, its 95% interval, and how many seeds had a
-    value (a run that never got there has none)."""
+    """Per line (the values of the keys other than ``against``; "" if there are none), per
+    value of ``against``: the mean of ``figure`` over the done seeds, its 95% interval, and
+    how many seeds had a value (a run that never got there has none)."""
     others = [k for k in keys if k != against]
     lines: dict[str, list[dict[str, Any]]] = {}
+    def label_of(row: dict[str, Any]) -> str:
+        return ", ".join(f"{k}={row[k]}" for k in others)
+
     for row in rows:
-        label = ", ".join(f"{k}={row[k]}" for k in others) or figure
-        lines.setdefault(label, [])
+        lines.setdefault(label_of(row), [])
     for label in lines:
         xs: dict[str, list[dict[str, Any]]] = {}
         for row in rows:
-            if (", ".join(f"{k}={row[k]}" for k in others) or figure) == label:
+            if label_of(row) == label:
                 xs.setdefault(str(row[against]), []).append(row)
         points = []
         for x, group in xs.items():
@@ -411,9 +437,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "0,3,7 (default: 0)")
     parser.add_argument("--sweep-dir", type=Path, default=None,
                         help=f"the sweep folder (default: {RUNS_ROOT}/sweep-<command>-<keys>)")
-    parser.add_argument("--plot-figure", default=None, choices=FIGURES,
-                        help="the summary figure to plot (default: coverage_episode for "
-                             "explore, task_success for exploit)")
+    parser.add_argument("--plot-figure", default=None, choices=FIGURES, metavar="FIGURE",
+                        help=f"the summary figure to plot: {', '.join(FIGURES)} (default: "
+                             f"coverage_episode for explore, task_success for exploit)")
     parser.add_argument("--plot-against", default=None, metavar="KEY",
                         help="the grid key on the plot's x axis (default: the first key with "
                              "more than one value)")
@@ -440,6 +466,7 @@ def run(args: argparse.Namespace) -> int:
     sweep_dir = args.sweep_dir or RUNS_ROOT / "-".join(["sweep", command, *keys])
     cells = plan(command, grid, seeds, sweep_dir, parser)
     check_sweep_file(sweep_dir, command, grid, seeds)
+    check_shared(executor, sweep_dir)
     done = [c for c in cells if (read_status(c.status_path) or {}).get("state") == DONE]
     todo = [c for c in cells if c not in done]
     resumed = sum(RunFolder(c.run_dir).last.is_file() for c in todo)
@@ -475,7 +502,7 @@ def run(args: argparse.Namespace) -> int:
                 + (f" ({p['with_value']}/{p['seeds']} seeds)"
                    if p["with_value"] < p["seeds"] else "")
                 for p in points)
-            print(f"sweep: {figure} ({label}): {text}")
+            print(f"sweep: {figure}{f' ({label})' if label else ''}: {text}")
     print(f"sweep: {len(rows) - len(failed)} of {len(rows)} runs done"
           + (f"; {len(failed)} failed: {', '.join(failed)} (errors in the summary and "
              f"{sweep_dir / 'logs'}; rerun the same command to retry them)" if failed else "")

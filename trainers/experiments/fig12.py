@@ -311,8 +311,9 @@ def run(args: argparse.Namespace) -> int:
             slide_recordings(n, 0, cache)
     # Every agent on a surface classifies against the same references: those of the skill
     # set's calibration (the released sets: 20 repetitions, the finger's default).
-    jobs = [Job(name, surface, r, args.seed, episodes, skills[surface]["path"],
-                None if cache is None else str(cache),
+    # Absolute paths: a Ray worker's current folder is not this one.
+    jobs = [Job(name, surface, r, args.seed, episodes, str(Path(skills[surface]["path"]).resolve()),
+                None if cache is None else str(cache.resolve()),
                 skills[surface]["calibration_repetitions"], args.task_epsilon,
                 args.slide_references, args.epsilon_actions)
             for r in range(repeats) for surface in surfaces for name in AGENTS]

@@ -215,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
             return result
 
         kept = {r.name for r in chosen if store.load(r.name) is not None}
-        results = run_units(made, [(release.name, (release.name, str(out_dir)))
+        results = run_units(made, [(release.name, (release.name, str(out_dir.resolve())))
                                    for release in chosen], executor, store,
                             lambda name, _, __: report(name, results_of(name)))
         for name in sorted(kept, key=[r.name for r in chosen].index):
