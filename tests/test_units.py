@@ -1,0 +1,44 @@
+"""The figures' finished units: kept as they finish, reused by --resume, refused for other
+settings; the local pool records a failing unit and goes on."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from trainers.executors import LocalExecutor
+from trainers.units import UnitStore, run_units
+
+
+def square(x: int) -> list[int]:
+    return [x, x * x]
+
+
+def refuse(x: int) -> list[int]:
+    raise AssertionError(f"unit {x} ran again")
+
+
+def test_resume_reuses_the_finished_units_and_runs_the_rest(tmp_path: Path) -> None:
+    store = UnitStore(tmp_path / "u", {"n": 3}, resume=False)
+    assert run_units(square, [("a", 2), ("b", 3)], store=store) == {"a": [2, 4], "b": [3, 9]}
+    again = UnitStore(tmp_path / "u", {"n": 3}, resume=True)
+    done: list[str] = []
+    assert run_units(refuse, [("b", 3), ("a", 2)], store=again) == {"b": [3, 9], "a": [2, 4]}
+    assert run_units(square, [("a", 2), ("c", 5)], store=again,
+                     progress=lambda key, _, __: done.append(key)) == {"a": [2, 4],
+                                                                      "c": [5, 25]}
+    assert done == ["c"]  # only the missing unit ran
+    with pytest.raises(ValueError, match=r"other settings \(n differ\)"):
+        UnitStore(tmp_path / "u", {"n": 4}, resume=True)
+    UnitStore(tmp_path / "u", {"n": 4}, resume=False)  # without --resume: afresh
+    assert not (tmp_path / "u" / "a.json").exists()
+
+
+def test_the_pool_records_a_failing_unit_and_goes_on() -> None:
+    """Two spawned processes (Figure 5's test compares the pool's numbers with this
+    process's): a unit that raises comes back as a Failure, the others as results."""
+    outcomes = dict(LocalExecutor(2).imap(int, ["1", "x", "3"], errors=True))
+    assert outcomes[0] == 1 and outcomes[2] == 3
+    assert outcomes[1].error == "ValueError: invalid literal for int() with base 10: 'x'"
+    assert "Traceback" in outcomes[1].traceback
