@@ -25,6 +25,8 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import multiprocessing
+import signal
+import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -55,6 +57,18 @@ def one_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+def local_worker() -> None:
+    """A local pool worker's set-up: one torch thread, and (on Linux) killed with the process
+    that started it, so that a sweep killed outright leaves no worker finishing a unit behind
+    it (its rerun would find that unit's run folder locked)."""
+    one_thread()
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 class Executor(Protocol):
@@ -97,7 +111,7 @@ class LocalExecutor:
         context = multiprocessing.get_context("spawn")
         with concurrent.futures.ProcessPoolExecutor(
                 min(self.workers, len(jobs)), mp_context=context,
-                initializer=one_thread) as pool:
+                initializer=local_worker) as pool:
             futures = {pool.submit(function, job): index for index, job in enumerate(jobs)}
             try:
                 for future in concurrent.futures.as_completed(futures):
