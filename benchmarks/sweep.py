@@ -2,10 +2,12 @@
 
 ``tactile-rl sweep --grid inskills=4 --grid episodes=E --seeds 0-19``, once with ``--workers
 2`` (two spawned processes of one torch thread) and once with ``--ray`` on ``ray.init(num_cpus=
-2)``, each into its own temporary sweep folder. It prints both wall times (each from the
-start of the sweep to its table, so the pool's spawning and Ray's start-up are in them; Ray's
-``ray.init`` is also shown alone), Ray's overhead over the pool, and whether the two sweeps
-wrote the same run folders (the locks' PIDs aside).
+2)``, each into its own temporary sweep folder, in the order pool, Ray, pool (the machine's
+load drifts; the overhead is against the mean of the two pool runs). Each wall time runs from
+the start of the sweep to its table, so the pool's spawning and the workers' imports are in
+it, and Ray's ``ray.init`` is added (and shown alone); this process has imported the command
+before the first. It prints Ray's overhead over the pool and whether the sweeps wrote the
+same run folders (the locks' PIDs aside).
 
 Run: ``python benchmarks/sweep.py [--episodes 30] [--seeds 0-19]`` (nice it on a shared
 machine; the target is an overhead of at most 15% on 2 cores).
@@ -55,9 +57,11 @@ def main() -> None:
         import ray
     except ImportError:
         raise SystemExit("benchmarks/sweep.py needs Ray: pip install 'tactile-rl[ray]'") from None
+    import trainers.explore  # noqa: F401  (the driver's imports, before any timing)
+
     with tempfile.TemporaryDirectory(prefix="sweep-bench-") as tmp:
-        local = sweep(Path(tmp) / "local", args.episodes, args.seeds, ["--workers", "2"])
-        print(f"local pool (2 processes): {local:.1f} s", flush=True)
+        first = sweep(Path(tmp) / "local", args.episodes, args.seeds, ["--workers", "2"])
+        print(f"local pool (2 processes): {first:.1f} s", flush=True)
         start = time.perf_counter()
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
                  configure_logging=False)
@@ -68,7 +72,11 @@ def main() -> None:
             ray.shutdown()
         print(f"local Ray (num_cpus=2): {on_ray:.1f} s, of which ray.init {init:.1f} s",
               flush=True)
-        same = run_files(Path(tmp) / "local") == run_files(Path(tmp) / "ray")
+        second = sweep(Path(tmp) / "local2", args.episodes, args.seeds, ["--workers", "2"])
+        print(f"local pool again: {second:.1f} s", flush=True)
+        local = (first + second) / 2
+        same = (run_files(Path(tmp) / "local") == run_files(Path(tmp) / "ray")
+                == run_files(Path(tmp) / "local2"))
         runs = len(list((Path(tmp) / "local" / "runs").iterdir()))
     overhead, without_init = 100 * (on_ray / local - 1), 100 * ((on_ray - init) / local - 1)
     print(f"{runs} runs of {args.episodes} chain-walk episodes: Ray's overhead "
