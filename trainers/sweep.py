@@ -288,9 +288,9 @@ def check_sweep_file(sweep_dir: Path, command: str, grid: list[tuple[str, list[s
     saved = read_status(path)
     if saved is not None and (saved.get("command"), saved.get("keys")) != (command,
                                                                            wanted["keys"]):
+        over = ", ".join(saved.get("keys") or []) or "seeds only"
         raise GridError(f"--sweep-dir {sweep_dir} holds another sweep (tactile-rl "
-                        f"{saved.get('command')} over {', '.join(saved.get('keys') or [])}"
-                        f" or seeds only): choose another --sweep-dir")
+                        f"{saved.get('command')} over {over}): choose another --sweep-dir")
     sweep_dir.mkdir(parents=True, exist_ok=True)
     write_atomically(path, json.dumps(wanted, indent=1) + "\n")
 
