@@ -87,11 +87,16 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
     eps_primitives = rules[R_EPS_PRIMITIVES] != 0
     B, A = blocked.shape
     for b in range(B):
+        busy = blocked[b]  # rows of the agent's arrays, indexed by action below
+        draws = uniforms[b]
         while True:
             top = depth[b] - 1
             m = module[b, top]
             s = state[b]
-            u = uniforms[b, position[b]]
+            can = allowed[m]
+            untried = tried[b, s]
+            values = q[b, m, s]
+            u = draws[position[b]]
             position[b] += 1
             choice = -1
             drawn = u < epsilon
@@ -99,22 +104,22 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
                 only_primitives = False
                 if eps_primitives:
                     for a in range(P):
-                        if allowed[m, a] and not blocked[b, a]:
+                        if can[a] and not busy[a]:
                             only_primitives = True
                             break
                 n_pool, n_untried = 0, 0
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and (a < P or not only_primitives):
+                    if can[a] and not busy[a] and (a < P or not only_primitives):
                         n_pool += 1
-                        if not tried[b, s, a]:
+                        if not untried[a]:
                             n_untried += 1
                 use_untried = n_untried > 0
                 n = n_untried if use_untried else n_pool
-                target = _pick(uniforms[b, position[b]], n)
+                target = _pick(draws[position[b]], n)
                 position[b] += 1
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and (a < P or not only_primitives):
-                        if use_untried and tried[b, s, a]:
+                    if can[a] and not busy[a] and (a < P or not only_primitives):
+                        if use_untried and untried[a]:
                             continue
                         if target == 0:
                             choice = a
@@ -123,18 +128,18 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
             else:
                 best = -np.inf
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] > best:
-                        best = q[b, m, s, a]
+                    if can[a] and not busy[a] and values[a] > best:
+                        best = values[a]
                 n = 0
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] >= best - tie:
+                    if can[a] and not busy[a] and values[a] >= best - tie:
                         n += 1
                 target = 0
                 if n > 1:
-                    target = _pick(uniforms[b, position[b]], n)
+                    target = _pick(draws[position[b]], n)
                     position[b] += 1
                 for a in range(A):
-                    if allowed[m, a] and not blocked[b, a] and q[b, m, s, a] >= best - tie:
+                    if can[a] and not busy[a] and values[a] >= best - tie:
                         if target == 0:
                             choice = a
                             break
@@ -164,15 +169,16 @@ def _add_sample(b, s, a, s2, duration, hit, external_reward, reached, maker, rul
         raise RuntimeError("more samples in an episode than the engine's bound")
     sample_s[b, i], sample_a[b, i], sample_s2[b, i] = s, a, s2
     sample_d[b, i] = duration
+    rewards, terminations = sample_r[b, i], sample_z[b, i]
     for j in range(k):
         value = 1.0 if hit[j] else 0.0
-        sample_r[b, i, j] = value
-        sample_z[b, i, j] = value
-    for j in range(k, sample_r.shape[2]):
-        sample_r[b, i, j] = external_reward
-        sample_z[b, i, j] = 1.0 if reached else 0.0
+        rewards[j] = value
+        terminations[j] = value
+    for j in range(k, rewards.shape[0]):
+        rewards[j] = external_reward
+        terminations[j] = 1.0 if reached else 0.0
     if rules[R_SHARE] != 0 and maker < k:
-        sample_r[b, i, maker] += external_reward
+        rewards[maker] += external_reward
     count[b] = i + 1
     return i
 
