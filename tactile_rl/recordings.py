@@ -41,7 +41,8 @@ class RecordingFile:
     """Its label, or None when the folder has none."""
 
 
-def _is_number(text: str) -> bool:
+def is_number(text: str) -> bool:
+    """Whether ``text`` reads as a float (a CSV cell, a command-line value)."""
     try:
         float(text)
     except ValueError:
@@ -58,7 +59,7 @@ def read_csv_signal(path: Path) -> tuple[NDArray[np.float64], list[str] | None]:
             cells = [cell.strip() for cell in row]
             if not cells or cells == [""] or cells[0].startswith("#"):
                 continue
-            if not rows and header is None and not all(_is_number(c) for c in cells):
+            if not rows and header is None and not all(is_number(c) for c in cells):
                 header = cells
                 continue
             try:

@@ -391,9 +391,11 @@ def plot(path: Path, lines: dict[str, list[dict[str, Any]]], figure: str, agains
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from tactile_rl.recordings import is_number
+
     fig, ax = plt.subplots(figsize=(6, 4))
     labels = [p[against] for p in next(iter(lines.values()), [])]
-    numeric = all(_is_number(x) for x in labels)
+    numeric = all(is_number(x) for x in labels)
     for label, points in lines.items():
         shown = [p for p in points if "mean" in p]
         xs = [float(p[against]) if numeric else labels.index(p[against]) for p in shown]
@@ -415,14 +417,6 @@ def plot(path: Path, lines: dict[str, list[dict[str, Any]]], figure: str, agains
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

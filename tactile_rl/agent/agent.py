@@ -157,7 +157,7 @@ class CuriousAgent(BufferViews):
         """Give the abstractor the episode's usable observations (``learn`` ``[B, T, ...]``)."""
         assert self.abstractor is not None
         every = bool(valid.all())
-        if self.size == 1 and abstractor_batch_shape(self.abstractor) == ():  # one agent's
+        if abstractor_batch_shape(self.abstractor) == ():  # one agent's abstractor
             self.abstractor.update(learn[0] if every else learn[0][torch.from_numpy(valid[0])])
         elif every:
             self.abstractor.update(learn)

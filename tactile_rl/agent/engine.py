@@ -42,6 +42,10 @@ from tactile_rl.kernels.tabular_episode import DRAWS_PER_STEP
 TIE = 1e-12
 """Q-values this close to the best count as equal (ties broken by a uniform draw)."""
 
+SAMPLE_ORDER = ("state", "action", "next_state", "duration", "reward", "termination",
+                "failure", "valid")
+"""The keys of :meth:`EpisodeRecord.samples`, in the order of ``sample_arrays``."""
+
 HOW = {kernel.OWN: "own", kernel.TAU_Z: "tau_z", kernel.CUT: "cut"}
 """Names of the ways a call ends, as the call log records them."""
 
@@ -91,7 +95,8 @@ class EpisodeRecord:
         return int(self.count.shape[0])
 
     def sample_arrays(self) -> tuple[np.ndarray, ...]:
-        """The samples as :meth:`AugmentedMarkovModel.update_arrays` takes them."""
+        """The samples as :meth:`AugmentedMarkovModel.update_arrays` takes them (in
+        ``SAMPLE_ORDER``)."""
         n = int(self.count.max(initial=0))
         valid = np.arange(n)[None, :] < self.count[:, None]
         return (self.state[:, :n], self.action[:, :n], self.next_state[:, :n],
@@ -99,17 +104,9 @@ class EpisodeRecord:
                 self.failure[:, :n], valid)
 
     def samples(self) -> dict[str, Tensor]:
-        """The model's input (``valid`` marks each agent's samples)."""
-        n = int(self.count.max(initial=0))
-        valid = np.arange(n)[None, :] < self.count[:, None]
-        return {"state": torch.from_numpy(self.state[:, :n]),
-                "action": torch.from_numpy(self.action[:, :n]),
-                "next_state": torch.from_numpy(self.next_state[:, :n]),
-                "duration": torch.from_numpy(self.duration[:, :n]),
-                "reward": torch.from_numpy(self.reward[:, :n]),
-                "termination": torch.from_numpy(self.termination[:, :n]),
-                "failure": torch.from_numpy(self.failure[:, :n]),
-                "valid": torch.from_numpy(valid)}
+        """The model's input as tensors (``valid`` marks each agent's samples)."""
+        return {key: torch.from_numpy(array)
+                for key, array in zip(SAMPLE_ORDER, self.sample_arrays(), strict=True)}
 
     def agent(self, b: int) -> AgentEpisode:
         """Agent ``b``'s episode as plain values."""
@@ -282,7 +279,6 @@ class EpisodeRunner:
         self.learn_key = sensor_key if learn_key is None else learn_key
         self.learned: list[Tensor] = []
         self.top, self.t = top_module, 0
-        self.primitive = np.zeros(B, dtype=np.int64)
         self.pending = False
         self.state = np.ascontiguousarray(state, dtype=np.int64).copy()
         kernel.push_top(np.arange(B), top_module, *self._frames(), self.state)
