@@ -214,3 +214,16 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert "fig12: 0 runs in" in again.stdout
     resumed = json.loads((tmp_path / "fig" / "fig12.json").read_text())
     assert resumed["runs_resumed"] == 4 and resumed["agents"] == data["agents"]
+    # --agents runs a subset only: the skilled agent and the paper's baseline, nothing else.
+    subset = subprocess.run(
+        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+         "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills"],
+        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert subset.returncode == 0, subset.stderr
+    assert "fig12: 2 runs in" in subset.stdout
+    only = json.loads((tmp_path / "subset" / "fig12.json").read_text())
+    assert list(only["agents"]) == ["saved skills", "untrained inSkills"]
+    assert list(only["ratios_saved_skills_over"]) == ["untrained inSkills"]
+    # The same seeds and references: each agent's run is the full experiment's run.
+    assert only["agents"]["saved skills"]["mean"] == data["agents"]["saved skills"]["mean"]

@@ -28,6 +28,7 @@ each other agent. Per-surface numbers are marked as claims only with 10 or more 
 also records, per run, the modules the exSkill called and the class (of the seven references)
 nearest each inSkill's cluster centre before and after the task.
 
+``--agents`` runs a subset of the four (e.g. ``saved-skills untrained`` for a variant).
 Each finished run is appended to ``<out>/<name>.runs.jsonl`` at once; ``--resume`` reuses the
 runs there that match the settings and runs only the rest. The runs go to ``--workers``
 local processes or, with ``--ray [ADDRESS]``, to Ray (:mod:`trainers.executors`).
@@ -74,6 +75,10 @@ AGENTS: dict[str, tuple[str, str]] = {
 }
 """agent -> (its inSkills: the saved skill set's, as many untrained, or none; the exSkill's
 action set)."""
+AGENT_OPTIONS = {"saved-skills": WITH_SKILLS, "untrained": UNTRAINED,
+                 "primitives": "primitives only", "primitives-explorer": "primitives + explorer"}
+"""``--agents`` names -> agents (a subset runs only those; the others can be added later with
+``--resume``, since the runs of each agent are kept apart)."""
 DEFAULT_SKILLS_DIR = RELEASED_SKILLS
 FIRST = 10
 """The first measure: the mean reward over episodes 1-10."""
@@ -258,6 +263,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--epsilon-actions", choices=("all", "primitives"), default="all",
                         help="what an epsilon draw picks from: all of a module's available "
                              "actions (the paper's literal reading) or only its primitives")
+    parser.add_argument("--agents", nargs="+", choices=list(AGENT_OPTIONS), default=None,
+                        help="run only these agents (default: all four)")
     parser.add_argument("--resume", action="store_true",
                         help="reuse the finished runs of <out>/<name>.runs.jsonl")
     parser.add_argument("--quick", action="store_true",
@@ -309,6 +316,8 @@ def run(args: argparse.Namespace) -> int:
         for n in sorted({s["calibration_repetitions"] for s in skills.values()}):
             scripted_recordings(n, 0, cache)
             slide_recordings(n, 0, cache)
+    chosen = [AGENT_OPTIONS[a] for a in args.agents] if args.agents else list(AGENTS)
+    chosen = [name for name in AGENTS if name in chosen]  # the table's order
     # Every agent on a surface classifies against the same references: those of the skill
     # set's calibration (the released sets: 20 repetitions, the finger's default).
     # Absolute paths: a Ray worker's current folder is not this one.
@@ -316,7 +325,7 @@ def run(args: argparse.Namespace) -> int:
                 None if cache is None else str(cache.resolve()),
                 skills[surface]["calibration_repetitions"], args.task_epsilon,
                 args.slide_references, args.epsilon_actions)
-            for r in range(repeats) for surface in surfaces for name in AGENTS]
+            for r in range(repeats) for surface in surfaces for name in chosen]
     # Repeat-major: the runs finished at any time are whole repeats of every agent and surface
     # (a run stopped early and resumed with fewer --repeats still compares like with like).
     name = output_name(args.slide_references, args.epsilon_actions)
