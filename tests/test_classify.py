@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -205,9 +206,16 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     # Every finished run was kept as it came; --resume reuses them all and runs none.
     kept = (tmp_path / "fig" / "fig12.runs.jsonl").read_text().splitlines()
     assert len(kept) == 5 and json.loads(kept[0])["settings"]["episodes"] == 3
+    # The settings name the skill set by its content, not by where it lies: a copy elsewhere
+    # resumes, a changed skill set would not.
+    header = json.loads(kept[0])["settings"]["skills"]["coarse_textile"]
+    assert header["sha256"] == hashlib.sha256(skill_set.read_bytes()).hexdigest()
+    assert "path" not in header
+    moved = tmp_path / "moved"
+    shutil.copytree(skills, moved)
     again = subprocess.run(
         [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
-         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+         str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig"), "--resume"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert again.returncode == 0, again.stderr
@@ -227,3 +235,17 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert list(only["ratios_saved_skills_over"]) == ["untrained inSkills"]
     # The same seeds and references: each agent's run is the full experiment's run.
     assert only["agents"]["saved skills"]["mean"] == data["agents"]["saved skills"]["mean"]
+
+
+def test_fig12_resume_refuses_runs_of_another_skill_set(tmp_path):
+    from trainers.experiments.fig12 import _finished_runs
+
+    progress = tmp_path / "fig12.runs.jsonl"
+    settings = {"seed": 1, "skills": {"paper": {"sha256": "a" * 64, "k": 5}}}
+    assert _finished_runs(progress, settings, resume=True) == []  # a fresh file
+    with progress.open("a") as handle:
+        handle.write(json.dumps({"agent": "saved skills", "surface": "paper", "repeat": 0}) + "\n")
+    assert len(_finished_runs(progress, settings, resume=True)) == 1
+    regenerated = {"seed": 1, "skills": {"paper": {"sha256": "b" * 64, "k": 5}}}
+    with pytest.raises(ValueError, match="made with other settings"):
+        _finished_runs(progress, regenerated, resume=True)

@@ -54,6 +54,7 @@ from tactile_rl.agent import TASK
 from trainers.checkpoint import load_checkpoint
 from trainers.executors import LocalExecutor, add_executor_arguments, executor_from_args
 from trainers.experiments import run_as_script
+from trainers.experiments.pretrained import sha256
 from trainers.exploit import (
     RECORDINGS_CACHE,
     SLIDE_REFERENCES,
@@ -308,7 +309,8 @@ def run(args: argparse.Namespace) -> int:
         saved = saved_run(load_checkpoint(path), "classify-surface")
         if saved.finger.surface != surface:
             raise ValueError(f"{path} was learned on {saved.finger.surface}, not {surface}")
-        skills[surface] = {"path": str(path), "exploration_episodes": saved.episodes,
+        skills[surface] = {"path": str(path), "sha256": sha256(path),
+                           "exploration_episodes": saved.episodes,
                            "seed": saved.seed, "k": saved.agent.k,
                            "calibration_repetitions": saved.finger.calibration_repetitions}
     cache = None if args.no_cache else args.cache
@@ -331,7 +333,11 @@ def run(args: argparse.Namespace) -> int:
     name = output_name(args.slide_references, args.epsilon_actions)
     settings = {"seed": args.seed, "episodes": episodes, "task_epsilon": args.task_epsilon,
                 "slide_references": args.slide_references,
-                "epsilon_actions": args.epsilon_actions, "skills": skills}
+                "epsilon_actions": args.epsilon_actions,
+                # The skill sets by content: regenerated ones are other settings, a moved
+                # folder is not.
+                "skills": {surface: {key: value for key, value in entry.items() if key != "path"}
+                           for surface, entry in skills.items()}}
     progress = args.out / f"{name}.runs.jsonl"
     runs = _finished_runs(progress, settings, args.resume)
     done = {(r["agent"], r["surface"], r["repeat"]) for r in runs}
