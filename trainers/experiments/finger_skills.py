@@ -9,7 +9,9 @@ measures (among them the paper's reward criterion, every inSkill's intrinsic rew
 to the end of the run), the explorer's share of the steps over episodes 1-20 (the paper: the
 inSkills were learned "without calling the explorer"), and the run's wall time. ``--seeds``
 runs several seeds and summarises them. Writes ``finger_skills[-seed...][-progress-...].json``
-and prints the table.
+and prints the table; the PNG beside it shows, per surface and seed, the episodes from which
+the reward criterion holds (strictly and as a 10-episode mean) and from which the explorer
+holds the progressor's steps, with the explorer's share of the steps over episodes 1-20.
 """
 
 from __future__ import annotations
@@ -136,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
               f"{summary['explorer_takeover_from']}; explorer's share of the steps in "
               f"episodes 1-{EARLY}: {summary[f'explorer_share_1_{EARLY}_range']}")
     path.write_text(json.dumps(summary, indent=1) + "\n")
-    print(f"wrote {path}")
+    plot(studies, path.with_suffix(".png"))
+    print(f"wrote {path} and {path.with_suffix('.png').name}")
     return 0
 
 
@@ -187,3 +190,50 @@ def across_seeds(studies: list[dict[str, Any]]) -> dict[str, Any]:
 
 if __name__ == "__main__":
     raise SystemExit(run_as_script(add_arguments, run, __doc__))
+
+
+MARKERS = (("rewards_below_r_x_from", "every reward < r_x (strict)", "v"),
+           ("reward_mean_below_r_x_from", "10-episode mean < r_x", "o"),
+           ("explorer_takeover_from", "explorer takes over", "s"))
+"""The stabilisation measures the plot shows: key, label, marker."""
+
+
+def plot(studies: list[dict[str, Any]], path: Path) -> None:
+    """Per surface (rows) and seed (offsets): each measure of ``MARKERS`` as an episode, a
+    run where it never holds at the right edge, crossed; beside it the explorer's share."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    surfaces = [r["surface"] for r in studies[0]["surfaces"]]
+    episodes = studies[0]["episodes"]
+    fig, (when, share) = plt.subplots(1, 2, figsize=(11, 0.8 + 0.7 * len(surfaces)),
+                                      sharey=True, gridspec_kw={"width_ratios": [3, 1]})
+    offsets = [0.25 * (i - (len(studies) - 1) / 2) for i in range(len(studies))]
+    for m, (key, label, marker) in enumerate(MARKERS):
+        for i, study in enumerate(studies):
+            for row, result in enumerate(study["surfaces"]):
+                value = result[key]
+                y = row + offsets[i] + (m - 1) * 0.06
+                held = value is not None
+                when.scatter(value if held else episodes + 3, y, marker=marker if held else "x",
+                             color=f"C{m}", s=30, label=label if i == row == 0 else None)
+    for i, study in enumerate(studies):
+        share.barh([row + offsets[i] for row in range(len(surfaces))],
+                   [r[f"explorer_share_1_{EARLY}"] for r in study["surfaces"]], height=0.22,
+                   color="C2", alpha=0.4 + 0.2 * i, label=f"seed {study['seed']}")
+    when.axvline(episodes, color="grey", lw=0.8)
+    when.set_xlim(0, episodes + 6)
+    when.set_yticks(range(len(surfaces)), [s.replace("_", " ") for s in surfaces])
+    when.invert_yaxis()
+    when.set_xlabel(f"episode (x: not within {episodes} episodes); one row per seed "
+                    + ", ".join(str(s["seed"]) for s in studies))
+    when.legend(fontsize=8, loc="lower left")
+    share.set_xlabel(f"explorer's share of steps, episodes 1-{EARLY}")
+    share.set_xlim(0, 1)
+    share.legend(fontsize=7)
+    fig.suptitle(f"When the finger's inSkills stabilise (progress form "
+                 f"{studies[0]['progress']}, {studies[0]['abstractor']})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
