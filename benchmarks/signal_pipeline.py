@@ -25,6 +25,7 @@ which was used and the load.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import statistics
 import time
@@ -190,6 +191,7 @@ def main() -> None:
     parser.add_argument("--streaming-only", action="store_true",
                         help="only block (s): streaming windows/s and the 20-means first fit")
     args = parser.parse_args()
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines go to stdout
     settings = [args.threads] if args.threads is not None else [torch.get_num_threads(), 1]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"cpus {os.cpu_count()}, load average {load:.2f}")

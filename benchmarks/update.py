@@ -17,6 +17,7 @@ Run: ``python benchmarks/update.py [--episodes 100] [--abstractor kmeans|autoenc
 from __future__ import annotations
 
 import argparse
+import logging
 import statistics
 import time
 from collections.abc import Callable
@@ -48,7 +49,7 @@ def measure(episodes: int, warmup: int, surface: str, abstractor: str,
                        finger=FingerWorldConfig(surface=surface))
     agent, world = build(config)
     parts: dict[str, list[float]] = {"model": [], "abstractor": [], "lspi": []}
-    for owner, method, part in ((agent.model, "update_episode", "model"),
+    for owner, method, part in ((agent.model, "update_arrays", "model"),
                                 (agent.abstractor, "update", "abstractor"),
                                 (agent, "solve", "lspi")):
         setattr(owner, method, _timed(parts[part], getattr(owner, method)))
@@ -76,6 +77,7 @@ def main() -> None:
     parser.add_argument("--surface", default="coarse-textile")
     parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"))
     args = parser.parse_args()
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines go to stdout
     if not 0 <= args.warmup < args.episodes:
         raise SystemExit(f"--warmup must be in [0, --episodes), got {args.warmup}")
     default_threads = torch.get_num_threads()
