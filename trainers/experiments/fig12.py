@@ -427,7 +427,11 @@ def plot(data: dict[str, Any], path: Path) -> None:
                     [s.replace("_", "\n") for s in data["surfaces"]], fontsize=8)
     bars.set_ylabel(f"mean reward, episodes 1-{first}")
     bars.set_title("per surface", fontsize=9)
-    fig.suptitle("Figure 12: surface classification with and without saved skills")
+    variant = [text for text, on in (
+        ("scripted slide references", data.get("slide_references") == "scripted"),
+        ("epsilon draws primitives", data.get("epsilon_actions") == "primitives")) if on]
+    fig.suptitle("Figure 12: surface classification with and without saved skills"
+                 + (f" ({', '.join(variant)})" if variant else ""))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
