@@ -260,9 +260,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
               f"{shlex.join(argv)}")
         try:
             module = importlib.import_module(COMMANDS[cell.command])
-            parser = argparse.ArgumentParser(prog=f"tactile-rl {cell.command}")
-            module.add_arguments(parser)
-            code = int(module.run(parser.parse_args(argv)))
+            code = int(module.run(command_parser(cell.command).parse_args(argv)))
             if code != 0:
                 said = [line for line in output.getvalue().splitlines() if line.strip()]
                 error = (f"tactile-rl {cell.command} exited with status {code}"

@@ -407,11 +407,10 @@ def plot(data: dict[str, Any], path: Path) -> None:
     episodes = range(1, data["episodes"] + 1)
     for name, summary in data["agents"].items():
         runs = [rep for s in summary["per_surface"].values() for rep in s["repeats"]]
-        sem = [statistics.stdev(r[e] for r in runs) / len(runs) ** 0.5 if len(runs) > 1 else 0.0
-               for e in range(data["episodes"])]
+        band = [sem([r[e] for r in runs]) for e in range(data["episodes"])]
         line, = curves.plot(episodes, summary["mean"], label=name)
-        curves.fill_between(episodes, [m - s for m, s in zip(summary["mean"], sem, strict=True)],
-                            [m + s for m, s in zip(summary["mean"], sem, strict=True)],
+        curves.fill_between(episodes, [m - s for m, s in zip(summary["mean"], band, strict=True)],
+                            [m + s for m, s in zip(summary["mean"], band, strict=True)],
                             color=line.get_color(), alpha=0.15)
     curves.axvspan(0.5, first + 0.5, color="grey", alpha=0.08)
     curves.set_xlabel("task episode (20 primitives)")
