@@ -1,13 +1,13 @@
 """The same 20-run chain-walk sweep on the local pool and on a local Ray instance.
 
-``tactile-rl sweep --grid inskills=4 --grid episodes=E --seeds 0-19``, once with ``--workers
-2`` (two spawned processes of one torch thread) and once with ``--ray`` on ``ray.init(num_cpus=
-2)``, each into its own temporary sweep folder, in the order pool, Ray, pool (the machine's
-load drifts; the overhead is against the mean of the two pool runs). Each wall time runs from
-the start of the sweep to its table, so the pool's spawning and the workers' imports are in
-it, and Ray's ``ray.init`` is added (and shown alone); this process has imported the command
-before the first. It prints Ray's overhead over the pool and whether the sweeps wrote the
-same run folders (the locks' PIDs aside).
+``tactile-rl sweep --grid inskills=4 --grid episodes=E --seeds 0-19``, once with
+``--workers 2`` (two worker processes of one torch thread, forked on Linux) and once with
+``--ray`` on ``ray.init(num_cpus=2)``, each into its own temporary sweep folder, in the order
+pool, Ray, pool (the machine's load drifts; the overhead is against the mean of the two pool
+runs). Each wall time runs from the start of the sweep to its table, so the pool's start and
+the Ray workers' imports are in it, and Ray's ``ray.init`` is added (and shown alone); this
+process has imported the command before the first. It prints Ray's overhead over the pool
+and whether the sweeps wrote the same run folders (the locks' PIDs aside).
 
 Run: ``python benchmarks/sweep.py [--episodes 30] [--seeds 0-19]`` (nice it on a shared
 machine; the target is an overhead of at most 15% on 2 cores).

@@ -1,5 +1,6 @@
 """The figures' finished units: kept as they finish, reused by --resume, refused for other
-settings; the local pool records a failing unit and goes on."""
+settings; the local pool records a failing unit and goes on, and its forked workers do not
+keep their parent's run lock."""
 
 from __future__ import annotations
 
@@ -36,9 +37,30 @@ def test_resume_reuses_the_finished_units_and_runs_the_rest(tmp_path: Path) -> N
 
 
 def test_the_pool_records_a_failing_unit_and_goes_on() -> None:
-    """Two spawned processes (Figure 5's test compares the pool's numbers with this
+    """Two worker processes (Figure 5's test compares the pool's numbers with this
     process's): a unit that raises comes back as a Failure, the others as results."""
     outcomes = dict(LocalExecutor(2).imap(int, ["1", "x", "3"], errors=True))
     assert outcomes[0] == 1 and outcomes[2] == 3
     assert outcomes[1].error == "ValueError: invalid literal for int() with base 10: 'x'"
     assert "Traceback" in outcomes[1].traceback
+
+
+def nap(seconds: float) -> float:
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_a_forked_worker_does_not_keep_its_parents_run_lock(tmp_path: Path) -> None:
+    """The pool's workers start while this process holds a run's lock; once it lets go, the
+    run can be locked again while those workers still run (an inherited flock would keep it
+    held until they end)."""
+    from trainers.run import run_lock
+
+    with run_lock(tmp_path / "run"):
+        results = LocalExecutor(2).imap(nap, [0.0, 3.0])
+        assert next(results) == (0, 0.0)  # the workers are up (forked on Linux)
+    with run_lock(tmp_path / "run"):  # the 3 s unit is still running
+        pass
+    assert list(results) == [(1, 3.0)]

@@ -5,9 +5,12 @@ study's runs, Figure 5's agents, Figure 12's repeats, the released skill sets) h
 one executor, which calls ``function(job)`` for each and yields ``(index, result)`` in the
 order they finish:
 
-- :class:`LocalExecutor`: ``workers`` spawned processes of one torch thread each (two
-  processes of two threads each contend for two cores and made every small op about 10x
-  slower, measured); one worker runs the jobs in this process, one after another.
+- :class:`LocalExecutor`: ``workers`` processes of one torch thread each (two processes of
+  two threads each contend for two cores and made every small op about 10x slower,
+  measured); one worker runs the jobs in this process, one after another. On Linux the
+  workers are forked, so they start with this process's modules (a spawned worker spent about
+  9 s importing torch, TorchRL and the kernels before its first unit, measured); elsewhere
+  they are spawned.
 - :class:`RayExecutor`: one Ray task per unit, each holding one CPU and one torch thread, on
   a local Ray instance (``--ray``) or an existing cluster (``--ray ADDRESS``). Ray is the
   optional extra ``pip install 'tactile-rl[ray]'``, imported only when asked for.
@@ -81,8 +84,12 @@ class Executor(Protocol):
     def describe(self) -> str: ...
 
 
+START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
+"""How :class:`LocalExecutor` starts its workers (see the module doc)."""
+
+
 class LocalExecutor:
-    """``workers`` spawned processes of one torch thread each (1: this process).
+    """``workers`` processes of one torch thread each (1: this process), forked on Linux.
 
     Args:
         workers: processes; with 1 the jobs run here, one after another.
@@ -108,7 +115,7 @@ class LocalExecutor:
                         raise
                     yield index, Failure.of(error)
             return
-        context = multiprocessing.get_context("spawn")
+        context = multiprocessing.get_context(START_METHOD)
         with concurrent.futures.ProcessPoolExecutor(
                 min(self.workers, len(jobs)), mp_context=context,
                 initializer=local_worker) as pool:

@@ -162,6 +162,23 @@ def _holder(handle: IO[str]) -> str:
     return "unknown"
 
 
+_HELD_LOCKS: set[io.TextIOWrapper] = set()
+"""The lock files this process holds open (:func:`run_lock`)."""
+
+
+def _drop_inherited_locks() -> None:
+    """In a forked child: close the lock files inherited from the parent. An flock belongs to
+    the open file, which the child's copy of the descriptor keeps open, so a worker forked
+    while its parent held a run's lock would hold that lock until the worker ends; closed
+    here, the lock stays the parent's alone."""
+    for handle in _HELD_LOCKS:
+        handle.close()
+    _HELD_LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_drop_inherited_locks)
+
+
 @contextlib.contextmanager
 def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
     """Hold the run folder's lock for the ``with`` block (the folder is made if absent).
@@ -178,6 +195,7 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
         raise RunFolderError(f"{option} {path}: cannot make the folder: "
                              f"{error.strerror or error}") from None
     handle = (path / LOCK_FILE).open("a+")
+    _HELD_LOCKS.add(handle)
     try:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -193,6 +211,7 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
         handle.flush()
         yield
     finally:
+        _HELD_LOCKS.discard(handle)
         handle.close()  # closing the file releases the lock
 
 

@@ -59,41 +59,41 @@ def agent_batch(config: AgentConfig, seeds: list[int], n_ex_skills: int) -> Curi
                         n_ex_skills=n_ex_skills, seeds=seeds, learn_key="state")
 
 
-def pretrain(k: int, repeats: int, episodes: int) -> tuple[CuriousAgent, int]:
-    """Every repeat's curious agent with k inSkills after ``episodes`` episodes, each with
-    its own seeds; returns the batch and the agent-steps taken."""
-    seeds = [10_000 + 97 * r + k for r in range(repeats)]
+def pretrain(k: int, repeats: range, episodes: int) -> tuple[CuriousAgent, int]:
+    """The curious agents with k inSkills of ``repeats`` after ``episodes`` episodes, each
+    with its own seeds; returns the batch and the agent-steps taken."""
+    seeds = [10_000 + 97 * r + k for r in repeats]
     agents = agent_batch(AgentConfig(k=k), seeds, n_ex_skills=0)
     world = ChainWalk(CHAIN, seeds=[s + 1_000_003 for s in seeds])
     for _ in range(episodes):
         agents.run_episode(world)
-    return agents, repeats * episodes * agents.config.tau_e
+    return agents, len(repeats) * episodes * agents.config.tau_e
 
 
-def task(name: str, repeats: int, pretrained: CuriousAgent | None, episodes: int,
+def task(name: str, repeats: range, pretrained: CuriousAgent | None, episodes: int,
          epsilon: float, epsilon_actions: str
-         ) -> tuple[list[list[int]], list[list[int]], int, dict[str, float]]:
-    """The goal task for every repeat of one agent: 1 per episode in which the goal was
+         ) -> tuple[list[list[int]], list[list[int]], int, dict[str, int]]:
+    """The goal task for ``repeats`` of one agent: 1 per episode in which the goal was
     reached; the steps of each episode spent inside epsilon-drawn module calls; the
     agent-steps taken; and what the exSkill's greedy action in the start state is at the end
-    (:func:`greedy_start_actions`)."""
+    (:func:`greedy_start_counts`)."""
     k, actions = AGENTS[name]
     config = AgentConfig(k=k, ex_skill_actions=actions,  # type: ignore[arg-type]
                          ex_skill_epsilon=epsilon,
                          epsilon_actions=epsilon_actions)  # type: ignore[arg-type]
-    seeds = [20_000 + r for r in range(repeats)]
+    seeds = [20_000 + r for r in repeats]
     agents = agent_batch(config, seeds, n_ex_skills=1)
     if pretrained is not None:
         load_skills(agents, pretrained.state_dict())
     world = ChainWalk(CHAIN, seeds=[s + 7919 for s in seeds])
-    hits = np.zeros((repeats, episodes), dtype=np.int64)
-    drawn = np.zeros((repeats, episodes), dtype=np.int64)
+    hits = np.zeros((len(repeats), episodes), dtype=np.int64)
+    drawn = np.zeros((len(repeats), episodes), dtype=np.int64)
     for e in range(episodes):
         record = agents.run_episode(world, mode=TASK).record
         hits[:, e] = record.goals > 0
         drawn[:, e] = record.in_drawn_call.sum(axis=1)
-    return (hits.tolist(), drawn.tolist(), repeats * episodes * config.tau_e,
-            greedy_start_actions(agents))
+    return (hits.tolist(), drawn.tolist(), len(repeats) * episodes * config.tau_e,
+            greedy_start_counts(agents))
 
 
 GREEDY_KINDS = ("primitive", "explorer", "goal-region inSkill", "other inSkill")
@@ -103,6 +103,11 @@ def greedy_start_actions(agents: CuriousAgent) -> dict[str, float]:
     """The share of agents whose exSkill, greedy, starts from the paper's state 1 with a
     primitive, the explorer, an inSkill whose cluster holds a goal state (by the agent's own
     abstractor), or another inSkill."""
+    return {kind: count / agents.size for kind, count in greedy_start_counts(agents).items()}
+
+
+def greedy_start_counts(agents: CuriousAgent) -> dict[str, int]:
+    """How many agents' exSkills start so, by kind (:func:`greedy_start_actions`)."""
     layout = agents.layout
     greedy = agents.policy[:, layout.ex_skill(0), CHAIN.start_state].numpy()
     goal_clusters = np.zeros((agents.size, max(layout.k, 1)), dtype=bool)
@@ -120,18 +125,24 @@ def greedy_start_actions(agents: CuriousAgent) -> dict[str, float]:
             counts["goal-region inSkill"] += 1
         else:
             counts["other inSkill"] += 1
-    return {kind: count / agents.size for kind, count in counts.items()}
+    return counts
 
 
-Job = tuple[str, int, int, int, float, str]
-AgentResult = tuple[list[list[int]], list[list[int]], int, float, dict[str, float]]
+UNIT_REPEATS = 125
+"""Repeats of one agent that run as one batch (a unit): 500 repeats make 4 units per agent,
+20 in all, so two workers (or a cluster) share the figure evenly. The agents of a batch are
+independent, so the numbers do not depend on the split (tested)."""
+
+Job = tuple[str, int, int, int, int, float, str]
+AgentResult = tuple[list[list[int]], list[list[int]], int, float, dict[str, int]]
 
 
 def one_agent(job: Job) -> AgentResult:
-    """Pretraining (if the agent has inSkills) and the task for every repeat of one agent;
-    returns the hits, the steps in epsilon-drawn calls, the agent-steps, the seconds and the
-    exSkill's greedy start actions."""
-    name, repeats, pretrain_episodes, task_episodes, epsilon, epsilon_actions = job
+    """Pretraining (if the agent has inSkills) and the task for the repeats ``first`` to
+    ``first + count - 1`` of one agent; returns the hits, the steps in epsilon-drawn calls,
+    the agent-steps, the seconds and the exSkill's greedy start actions (counts)."""
+    name, first, count, pretrain_episodes, task_episodes, epsilon, epsilon_actions = job
+    repeats = range(first, first + count)
     start = time.perf_counter()
     k, _ = AGENTS[name]
     pretrained, steps = pretrain(k, repeats, pretrain_episodes) if k else (None, 0)
@@ -148,24 +159,36 @@ def experiment(repeats: int, pretrain_episodes: int, task_episodes: int, epsilon
     """Figure 5's runs: every agent's hits and steps in epsilon-drawn calls, the agent-steps
     taken in all, each agent's seconds and its exSkill's greedy start actions.
 
-    With ``workers`` > 1 the agents run in that many processes of one torch thread each
-    (largest first); every agent's repeats are one batch either way, so the numbers do not
-    depend on ``workers``. ``executor`` runs them instead (e.g. on Ray); with a ``store``
-    the finished agents are kept there, and those already in it are not run again.
+    Each agent's repeats run in batches of at most :data:`UNIT_REPEATS` (the units); with
+    ``workers`` > 1 the units run in that many processes of one torch thread each (the
+    costliest first). The numbers depend neither on ``workers`` nor on the split.
+    ``executor`` runs them instead (e.g. on Ray); with a ``store`` the finished units are
+    kept there, and those already in it are not run again. ``seconds`` adds up each agent's
+    units.
     """
     names = sorted(AGENTS, key=lambda name: -AGENTS[name][0])  # the costliest first
-    jobs = [(name, repeats, pretrain_episodes, task_episodes, epsilon, epsilon_actions)
-            for name in names]
-    by_name = run_units(one_agent, [(name.replace(" ", "-"), job)
-                                    for name, job in zip(names, jobs, strict=True)],
-                        executor or LocalExecutor(workers), store)
-    by_name = {name: by_name[name.replace(" ", "-")] for name in names}
-    results = list(by_name.values())
-    hits = {name: by_name[name][0] for name in AGENTS}
-    drawn = {name: by_name[name][1] for name in AGENTS}
-    seconds = {name: by_name[name][3] for name in AGENTS}
-    greedy = {name: by_name[name][4] for name in AGENTS}
-    return hits, drawn, sum(result[2] for result in results), seconds, greedy
+    units = [(f"{name.replace(' ', '-')}-r{first}-{first + count - 1}",
+              (name, first, count, pretrain_episodes, task_episodes, epsilon, epsilon_actions))
+             for name in names
+             for first in range(0, repeats, UNIT_REPEATS)
+             for count in [min(UNIT_REPEATS, repeats - first)]]
+    by_key = run_units(one_agent, units, executor or LocalExecutor(workers), store)
+    hits: dict[str, list[list[int]]] = {name: [] for name in AGENTS}
+    drawn: dict[str, list[list[int]]] = {name: [] for name in AGENTS}
+    seconds = dict.fromkeys(AGENTS, 0.0)
+    greedy_counts = {name: dict.fromkeys(GREEDY_KINDS, 0) for name in AGENTS}
+    steps = 0
+    for key, (name, *_) in units:  # in repeat order within each agent
+        unit_hits, unit_drawn, unit_steps, unit_seconds, unit_greedy = by_key[key]
+        hits[name] += unit_hits
+        drawn[name] += unit_drawn
+        steps += unit_steps
+        seconds[name] += unit_seconds
+        for kind, count in unit_greedy.items():
+            greedy_counts[name][kind] += count
+    greedy = {name: {kind: count / repeats for kind, count in counts.items()}
+              for name, counts in greedy_counts.items()}
+    return hits, drawn, steps, seconds, greedy
 
 
 def drawn_calls(hits: list[list[int]], drawn: list[list[int]]) -> dict:
@@ -216,7 +239,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "primitives")
     add_executor_arguments(parser)
     parser.add_argument("--resume", action="store_true",
-                        help="reuse the agents finished in <out>/<name>.units (the same "
+                        help="reuse the units finished in <out>/<name>.units (the same "
                              "settings) and run only the rest")
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
