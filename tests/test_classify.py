@@ -29,7 +29,7 @@ from envs.finger_task import (
 from envs.finger_world import FingerWorldConfig
 from tactile_rl.agent import AgentConfig
 from tactile_rl.transforms.spectrum import SpectrumConfig
-from trainers.checkpoint import load_checkpoint
+from trainers.checkpoint import load_checkpoint, save_checkpoint
 from trainers.exploit import ExploitConfig, exploit, task_agent
 from trainers.explore import RunConfig, explore
 
@@ -204,11 +204,17 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert data["per_surface_claims"] is False  # 1 repeat: no per-surface claims
     assert (tmp_path / "fig" / "fig12.png").stat().st_size > 1000
     # Every finished run was kept as it came; --resume reuses them all and runs none.
-    kept = (tmp_path / "fig" / "fig12.runs.jsonl").read_text().splitlines()
-    assert len(kept) == 5 and json.loads(kept[0])["settings"]["episodes"] == 3
+    units = tmp_path / "fig" / "fig12.units"
+    kept = sorted(path.name for path in units.glob("*-r0.json"))
+    assert kept == ["primitives-+-explorer-coarse_textile-r0.json",
+                    "primitives-only-coarse_textile-r0.json",
+                    "saved-skills-coarse_textile-r0.json",
+                    "untrained-inSkills-coarse_textile-r0.json"]
+    settings = json.loads((units / "settings.json").read_text())
+    assert settings["episodes"] == 3
     # The settings name the skill set by its content, not by where it lies: a copy elsewhere
-    # resumes, a changed skill set would not.
-    header = json.loads(kept[0])["settings"]["skills"]["coarse_textile"]
+    # resumes, a changed skill set does not (below).
+    header = settings["skills"]["coarse_textile"]
     assert header["sha256"] == hashlib.sha256(skill_set.read_bytes()).hexdigest()
     assert "path" not in header
     moved = tmp_path / "moved"
@@ -222,6 +228,17 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert "fig12: 0 runs in" in again.stdout
     resumed = json.loads((tmp_path / "fig" / "fig12.json").read_text())
     assert resumed["runs_resumed"] == 4 and resumed["agents"] == data["agents"]
+    # A regenerated skill set (other bytes under the same name) is other settings.
+    regenerated = load_checkpoint(moved / "finger-coarse-textile.pt")
+    regenerated["note"] = "made again"
+    save_checkpoint(moved / "finger-coarse-textile.pt", regenerated)
+    refused = subprocess.run(
+        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+         str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
+         "--out", str(tmp_path / "fig"), "--resume"],
+        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert refused.returncode != 0
+    assert "made with other settings (skills differ)" in refused.stderr
     # --agents runs a subset only: the skilled agent and the paper's baseline, nothing else.
     subset = subprocess.run(
         [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
@@ -235,17 +252,3 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert list(only["ratios_saved_skills_over"]) == ["untrained inSkills"]
     # The same seeds and references: each agent's run is the full experiment's run.
     assert only["agents"]["saved skills"]["mean"] == data["agents"]["saved skills"]["mean"]
-
-
-def test_fig12_resume_refuses_runs_of_another_skill_set(tmp_path):
-    from trainers.experiments.fig12 import _finished_runs
-
-    progress = tmp_path / "fig12.runs.jsonl"
-    settings = {"seed": 1, "skills": {"paper": {"sha256": "a" * 64, "k": 5}}}
-    assert _finished_runs(progress, settings, resume=True) == []  # a fresh file
-    with progress.open("a") as handle:
-        handle.write(json.dumps({"agent": "saved skills", "surface": "paper", "repeat": 0}) + "\n")
-    assert len(_finished_runs(progress, settings, resume=True)) == 1
-    regenerated = {"seed": 1, "skills": {"paper": {"sha256": "b" * 64, "k": 5}}}
-    with pytest.raises(ValueError, match="made with other settings"):
-        _finished_runs(progress, regenerated, resume=True)

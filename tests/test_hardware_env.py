@@ -281,7 +281,10 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
     emulate = subprocess.Popen(
         [sys.executable, "-m", "trainers.emulate", "--surface", "paper", "--serial-link",
          str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # Ctrl-C as in a terminal, even where this test runs with SIGINT ignored (a shell's
+        # background job): Python leaves an inherited SIG_IGN in place.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert emulate.stdout is not None
         assert "emulated finger on" in emulate.stdout.readline()
@@ -299,7 +302,11 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
                 "wired single-ended? see --chid-map") in by_position.stderr
     finally:
         emulate.send_signal(signal.SIGINT)  # Ctrl-C: it stops cleanly and reports
-        rest, _ = emulate.communicate(timeout=30)
+        try:
+            rest, _ = emulate.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            emulate.kill()  # leave no emulator running behind a failed test
+            raise
     assert emulate.returncode == 0 and "injected faults" in rest
     missing = subprocess.run([sys.executable, "-m", "trainers.calibrate", "--serial",
                               str(tmp_path / "nothing"), "--output", str(tmp_path / "c.json")],

@@ -27,7 +27,7 @@ def test_resume_reuses_the_finished_units_and_runs_the_rest(tmp_path: Path) -> N
     done: list[str] = []
     assert run_units(refuse, [("b", 3), ("a", 2)], store=again) == {"b": [3, 9], "a": [2, 4]}
     assert run_units(square, [("a", 2), ("c", 5)], store=again,
-                     progress=lambda key, _, __: done.append(key)) == {"a": [2, 4],
+                     progress=lambda key, _, __, ___: done.append(key)) == {"a": [2, 4],
                                                                       "c": [5, 25]}
     assert done == ["c"]  # only the missing unit ran
     with pytest.raises(ValueError, match=r"other settings \(n differ\)"):

@@ -14,6 +14,7 @@ to compare two checkpoints whatever zlib compressed them.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import pickle
 import zipfile
@@ -58,6 +59,12 @@ def records(path: str | Path) -> list[tuple[str, bytes]]:
     two files with the same content however each was compressed."""
     with zipfile.ZipFile(path) as archive:
         return [(item.filename, archive.read(item.filename)) for item in archive.infolist()]
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, in hex: a checkpoint's identity by content (a moved
+    copy is the same file, a regenerated one is not)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any], *,

@@ -68,7 +68,7 @@ class UnitStore:
 
 def run_units(function: Callable[[Job], Any], jobs: Sequence[tuple[str, Job]],
               executor: Executor | None = None, store: UnitStore | None = None,
-              progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+              progress: Callable[[str, Any, int, int], None] | None = None) -> dict[str, Any]:
     """``{key: function(job)}`` for every ``(key, job)``, the stored units loaded and the
     rest run on ``executor`` (default: this process), each stored as it finishes.
 
@@ -76,7 +76,8 @@ def run_units(function: Callable[[Job], Any], jobs: Sequence[tuple[str, Job]],
         function: a unit; its result must be JSON values when there is a ``store`` (it is
             returned as it reads back from JSON either way, so a resumed run is the same).
         jobs: the units, each with a key unique among them (a file name).
-        progress: called with ``(key, finished, to run)`` after each unit that ran.
+        progress: called with ``(key, result, finished, to run)`` after each unit that
+            ran.
     """
     executor = executor or LocalExecutor(1)
     results: dict[str, Any] = {}
@@ -95,5 +96,5 @@ def run_units(function: Callable[[Job], Any], jobs: Sequence[tuple[str, Job]],
             store.save(key, result)
         results[key] = result
         if progress is not None:
-            progress(key, count, len(todo))
+            progress(key, result, count, len(todo))
     return {key: results[key] for key, _ in jobs}

@@ -71,6 +71,21 @@ def _solve_system(system: np.ndarray, x: np.ndarray) -> None:  # pragma: no cove
 
 
 @njit(cache=True)
+def _finite(R: np.ndarray, continuation: np.ndarray, E: int) -> bool:  # pragma: no cover
+    """Whether every term is finite: ``R`` ``[SA, M]`` and the first ``E`` entries of each
+    module's ``continuation`` (without the temporaries of ``np.isfinite``)."""
+    for sa in range(R.shape[0]):
+        for m in range(R.shape[1]):
+            if not np.isfinite(R[sa, m]):
+                return False
+    for m in range(continuation.shape[0]):
+        for e in range(E):
+            if not np.isfinite(continuation[m, e]):
+                return False
+    return True
+
+
+@njit(cache=True)
 def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:  # pragma: no cover
     """exp(-c(s')) per agent and s', c = recorded primitive transitions into s' (``counts``
     ``[n, S, A, S]``); returns ``[n, S]``."""
@@ -151,16 +166,18 @@ def solve_agents(
                     else:
                         discount, delayed = gamma**dv, gamma ** (dv - 1.0)
                     step = pv * discount  # Eq. 8 without termination
+                    # Eq. 9: gamma^(d - 1), paid at the end; a rate: sum_{t<d} gamma^t.
+                    rate_scale = (1.0 - discount) * inverse_rest
+                    arrival, call = novelty[b, s2], per_call[b, s, a]
                     for m in range(M):
                         source = reward_source[m]
                         if source >= 0:
                             reward = r_sa[s2, source]
                         elif source == -1:
-                            reward = novelty[b, s2]
+                            reward = arrival
                         else:
-                            reward = per_call[b, s, a]
-                        # Eq. 9: gamma^(d - 1), paid at the end; a rate: sum_{t<d} gamma^t.
-                        scale = (1.0 - discount) * inverse_rest if rate[m] else delayed
+                            reward = call
+                        scale = rate_scale if rate[m] else delayed
                         R[sa, m] += pv * scale * reward
                         ending = termination_source[m]
                         continuation[m, E] = step * (1.0 - z_sa[s2, ending]) \
@@ -172,7 +189,7 @@ def solve_agents(
                         if optimistic[m]:
                             R[sa, m] = 1.0  # an untried primitive: a step to a new state
         row_start[SA] = E
-        if not (np.all(np.isfinite(R)) and np.all(np.isfinite(continuation[:, :E]))):
+        if not _finite(R, continuation, E):
             raise FloatingPointError("the module terms are not finite: the model's rewards, "
                                      "terminations or the progress hold non-finite values")
         # Policy iteration, module by module.

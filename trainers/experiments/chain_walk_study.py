@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
                       {"episodes": args.episodes, "progress": args.progress}, args.resume)
     start = time.perf_counter()
 
-    def progress(key: str, done: int, total: int) -> None:
+    def progress(key: str, _: object, done: int, total: int) -> None:
         print(f"chain-walk-study: {done}/{total} {key} ({time.perf_counter() - start:.0f} s)",
               flush=True)
 

@@ -29,9 +29,10 @@ also records, per run, the modules the exSkill called and the class (of the seve
 nearest each inSkill's cluster centre before and after the task.
 
 ``--agents`` runs a subset of the four (e.g. ``saved-skills untrained`` for a variant).
-Each finished run is appended to ``<out>/<name>.runs.jsonl`` at once; ``--resume`` reuses the
-runs there that match the settings and runs only the rest. The runs go to ``--workers``
-local processes or, with ``--ray [ADDRESS]``, to Ray (:mod:`trainers.executors`).
+Each finished run is kept at once in ``<out>/<name>.units/``
+(:class:`trainers.units.UnitStore`); ``--resume`` reuses the runs there if the settings match
+and runs only the rest. The runs go to ``--workers`` local processes or, with ``--ray
+[ADDRESS]``, to Ray (:mod:`trainers.executors`).
 """
 
 from __future__ import annotations
@@ -51,10 +52,9 @@ from envs.finger.surfaces import SURFACES
 from envs.finger_task import CLASSES, nearest_class, scripted_recordings, slide_recordings
 from envs.finger_world import surface_name
 from tactile_rl.agent import TASK
-from trainers.checkpoint import load_checkpoint
+from trainers.checkpoint import file_sha256, load_checkpoint
 from trainers.executors import LocalExecutor, add_executor_arguments, executor_from_args
 from trainers.experiments import run_as_script
-from trainers.experiments.pretrained import sha256
 from trainers.exploit import (
     RECORDINGS_CACHE,
     SLIDE_REFERENCES,
@@ -65,6 +65,7 @@ from trainers.exploit import (
 )
 from trainers.explore import module_name
 from trainers.locations import RELEASED_SKILLS
+from trainers.units import UnitStore, run_units
 
 WITH_SKILLS = "saved skills"
 UNTRAINED = "untrained inSkills"
@@ -267,7 +268,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--agents", nargs="+", choices=list(AGENT_OPTIONS), default=None,
                         help="run only these agents (default: all four)")
     parser.add_argument("--resume", action="store_true",
-                        help="reuse the finished runs of <out>/<name>.runs.jsonl")
+                        help="reuse the finished runs in <out>/<name>.units (the same settings)")
     parser.add_argument("--quick", action="store_true",
                         help="1 repeat, 3 episodes, one process (for tests)")
     add_executor_arguments(parser)
@@ -277,20 +278,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
-def _finished_runs(path: Path, settings: dict[str, Any], resume: bool
-                   ) -> list[dict[str, Any]]:
-    """The runs already in ``path`` (with ``--resume``), after checking they were made with
-    ``settings``; otherwise a fresh file that starts with the settings."""
-    if resume and path.is_file():
-        lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-        if not lines or lines[0].get("settings") != settings:
-            raise ValueError(f"--resume: {path} was made with other settings "
-                             f"({lines[0].get('settings') if lines else 'none'}); run without "
-                             f"--resume to start afresh")
-        return lines[1:]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"settings": settings}) + "\n")
-    return []
+def unit_key(job: Job) -> str:
+    """The file name of one run in the experiment's unit store."""
+    return f"{job.agent.replace(' ', '-')}-{job.surface}-r{job.repeat}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -309,7 +299,7 @@ def run(args: argparse.Namespace) -> int:
         saved = saved_run(load_checkpoint(path), "classify-surface")
         if saved.finger.surface != surface:
             raise ValueError(f"{path} was learned on {saved.finger.surface}, not {surface}")
-        skills[surface] = {"path": str(path), "sha256": sha256(path),
+        skills[surface] = {"path": str(path), "sha256": file_sha256(path),
                            "exploration_episodes": saved.episodes,
                            "seed": saved.seed, "k": saved.agent.k,
                            "calibration_repetitions": saved.finger.calibration_repetitions}
@@ -338,35 +328,32 @@ def run(args: argparse.Namespace) -> int:
                 # folder is not.
                 "skills": {surface: {key: value for key, value in entry.items() if key != "path"}
                            for surface, entry in skills.items()}}
-    progress = args.out / f"{name}.runs.jsonl"
-    runs = _finished_runs(progress, settings, args.resume)
-    done = {(r["agent"], r["surface"], r["repeat"]) for r in runs}
-    todo = [j for j in jobs if (j.agent, j.surface, j.repeat) not in done]
+    store = UnitStore(args.out / f"{name}.units", settings, args.resume)
+    units = [(unit_key(job), job) for job in jobs]
+    resumed = sum(store.load(key) is not None for key, _ in units)
     start = time.perf_counter()
-    with progress.open("a") as handle:
-        for count, (index, result) in enumerate(executor.imap(one_run, todo), 1):
-            handle.write(json.dumps(result) + "\n")
-            handle.flush()
-            runs.append(result)
-            job = todo[index]
-            print(f"fig12: {count}/{len(todo)} {job.agent}, {job.surface}, repeat "
-                  f"{job.repeat}: {sum(result['rewards']):.0f} correct "
-                  f"({time.perf_counter() - start:.0f} s)", flush=True)
+
+    def report_run(key: str, result: dict[str, Any], count: int, to_run: int) -> None:
+        print(f"fig12: {count}/{to_run} {result['agent']}, {result['surface']}, repeat "
+              f"{result['repeat']}: {sum(result['rewards']):.0f} correct "
+              f"({time.perf_counter() - start:.0f} s)", flush=True)
+
+    by_key = run_units(one_run, units, executor, store, report_run)
     seconds = time.perf_counter() - start
-    wanted = {(j.agent, j.surface, j.repeat) for j in jobs}
-    runs = sorted((r for r in runs if (r["agent"], r["surface"], r["repeat"]) in wanted),
+    runs = sorted(by_key.values(),
                   key=lambda r: (list(AGENTS).index(r["agent"]), surfaces.index(r["surface"]),
                                  r["repeat"]))
     data = {"episodes": episodes, "repeats": repeats, "surfaces": surfaces,
             "steps_per_episode": 20, "task_epsilon": args.task_epsilon, "seed": args.seed,
             "slide_references": args.slide_references,
             "epsilon_actions": args.epsilon_actions, "classes": list(CLASSES),
-            "skills": skills, "wall_time_s": seconds, "runs_resumed": len(done & wanted),
+            "skills": skills, "wall_time_s": seconds, "runs_resumed": resumed,
             "workers": workers, **summarise(runs, surfaces, episodes), "runs": runs}
     (args.out / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
     plot(data, args.out / f"{name}.png")
     report(data)
-    print(f"fig12: {len(todo)} runs in {seconds:.1f} s; wrote {args.out / (name + '.png')}")
+    print(f"fig12: {len(units) - resumed} runs in {seconds:.1f} s; wrote "
+          f"{args.out / (name + '.png')}")
     return 0
 
 

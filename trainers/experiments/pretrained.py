@@ -27,7 +27,6 @@ already wrote into ``--out`` that are still unchanged (recorded with their SHA-2
 from __future__ import annotations
 
 import argparse
-import hashlib
 import tempfile
 import time
 from dataclasses import dataclass
@@ -37,7 +36,7 @@ from typing import Any
 import torch
 
 from envs.finger.surfaces import SURFACES
-from trainers.checkpoint import load_checkpoint, records, save_checkpoint
+from trainers.checkpoint import file_sha256, load_checkpoint, records, save_checkpoint
 from trainers.executors import add_executor_arguments, executor_from_args
 from trainers.experiments import run_as_script
 from trainers.explore import RunConfig, config_from_args, explore, read_metrics
@@ -123,7 +122,7 @@ def made(job: tuple[str, str]) -> dict[str, Any]:
     name, out_dir = job
     start = time.perf_counter()
     path = write(releases()[name], Path(out_dir))
-    return {"path": str(path), "sha256": sha256(path), "seconds": time.perf_counter() - start}
+    return {"path": str(path), "sha256": file_sha256(path), "seconds": time.perf_counter() - start}
 
 
 def same_content(made: Path, tracked: Path) -> bool:
@@ -155,10 +154,6 @@ def differences(made: Path, tracked: Path) -> list[str]:
     return out or ["same values, different bytes (torch.save's layout changed?)"]
 
 
-def sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", action="append", choices=list(releases()), metavar="NAME",
                         help=f"make only this skill set (repeatable): "
@@ -186,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         for release in chosen:  # a file changed since it was made is made again
             kept = store.load(release.name)
             if kept is not None and not (Path(kept["path"]).is_file()
-                                         and sha256(Path(kept["path"])) == kept["sha256"]):
+                                         and file_sha256(Path(kept["path"])) == kept["sha256"]):
                 store.path(release.name).unlink()
         mismatches = 0
 
@@ -194,11 +189,11 @@ def run(args: argparse.Namespace) -> int:
             nonlocal mismatches
             path = Path(result["path"])
             line = (f"{name}: {path.stat().st_size / 1024:.0f} KiB, "
-                    f"sha256 {sha256(path)[:12]}, {result['seconds']:.1f} s")
+                    f"sha256 {file_sha256(path)[:12]}, {result['seconds']:.1f} s")
             if args.check:
                 tracked = args.out / path.name
                 if same_content(path, tracked):
-                    exact = sha256(path) == sha256(tracked)
+                    exact = file_sha256(path) == file_sha256(tracked)
                     line += ": matches " + str(tracked) + (
                         "" if exact else " (same records, compressed differently)")
                 else:
@@ -209,15 +204,10 @@ def run(args: argparse.Namespace) -> int:
                 line += f": {'kept (made by an earlier run)' if kept else 'wrote'} {path}"
             print(line, flush=True)
 
-        def results_of(name: str) -> dict[str, Any]:
-            result = store.load(name)
-            assert result is not None  # stored as it finished
-            return result
-
         kept = {r.name for r in chosen if store.load(r.name) is not None}
         results = run_units(made, [(release.name, (release.name, str(out_dir.resolve())))
                                    for release in chosen], executor, store,
-                            lambda name, _, __: report(name, results_of(name)))
+                            lambda name, result, _, __: report(name, result))
         for name in sorted(kept, key=[r.name for r in chosen].index):
             report(name, results[name], kept=True)
     if args.check:
