@@ -358,17 +358,12 @@ def plot_points(rows: list[dict[str, Any]], figure: str, against: str, keys: lis
     value of ``against``: the mean of ``figure`` over the done seeds, its 95% interval, and
     how many seeds had a value (a run that never got there has none)."""
     others = [k for k in keys if k != against]
-    lines: dict[str, list[dict[str, Any]]] = {}
-    def label_of(row: dict[str, Any]) -> str:
-        return ", ".join(f"{k}={row[k]}" for k in others)
-
+    grouped: dict[str, dict[str, list[dict[str, Any]]]] = {}  # line -> x -> rows, one pass
     for row in rows:
-        lines.setdefault(label_of(row), [])
-    for label in lines:
-        xs: dict[str, list[dict[str, Any]]] = {}
-        for row in rows:
-            if label_of(row) == label:
-                xs.setdefault(str(row[against]), []).append(row)
+        label = ", ".join(f"{k}={row[k]}" for k in others)
+        grouped.setdefault(label, {}).setdefault(str(row[against]), []).append(row)
+    lines: dict[str, list[dict[str, Any]]] = {}
+    for label, xs in grouped.items():
         points = []
         for x, group in xs.items():
             found = [float(r[figure]) for r in group
