@@ -4,8 +4,9 @@ It runs exactly what ``tactile-rl reproduce fig5`` runs (each agent's repeats as
 125 curious agents, pretraining included; by default two processes of one torch thread each,
 forked on Linux) and prints the wall time, the CPU time of all its processes (the workers'
 included; on a loaded machine the wall time says little), the agent-steps per second and each
-agent's own seconds (its units' added up). A second line times the single-agent loop on a few repeats of the costliest agent
-(k = 10), so the batched path's gain is measured in the same run.
+agent's own seconds (its units' added up). A second line times the single-agent loop on a
+few repeats of the costliest agent (k = 10), so the batched path's gain is measured in the
+same run.
 
 Run: ``python benchmarks/fig5.py [--repeats 500] [--workers 2] [--task-epsilon 0.1]``.
 """
