@@ -133,7 +133,12 @@ def test_a_non_finite_model_is_an_error_not_a_silent_solution():
     config = AgentConfig(k=4)
     agent = trained_agent(config, seed=1, episodes=3, task_episodes=0)
     s, a, s_next = torch.nonzero(agent.model.p[0] > 0)[0].tolist()
-    agent.model.z[0, 0, s, a, s_next] = float("nan")
+    agent.model.z[0, 0, s, a, s_next] = float("nan")  # a continuation term
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        agent.solve()
+    agent.model.z[0, 0, s, a, s_next] = 0.0
+    agent.solve()  # finite again
+    agent.model.r[0, 0, s, a, s_next] = float("inf")  # a reward term
     with pytest.raises(FloatingPointError, match="non-finite"):
         agent.solve()
 

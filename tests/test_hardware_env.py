@@ -278,13 +278,17 @@ def test_fault_spec_errors(spec: str, words: str):
 @pytest.mark.slow
 def test_emulate_and_calibrate_commands(tmp_path: Path):
     link = tmp_path / "finger"
-    emulate = subprocess.Popen(
-        [sys.executable, "-m", "trainers.emulate", "--surface", "paper", "--serial-link",
-         str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        # Ctrl-C as in a terminal, even where this test runs with SIGINT ignored (a shell's
-        # background job): Python leaves an inherited SIG_IGN in place.
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # Ctrl-C as in a terminal, even where this test runs with SIGINT ignored (a shell's
+    # background job; Python keeps an inherited SIG_IGN): with a handler here, the child
+    # starts with SIGINT at its default.
+    ignored = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        emulate = subprocess.Popen(
+            [sys.executable, "-m", "trainers.emulate", "--surface", "paper", "--serial-link",
+             str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    finally:
+        signal.signal(signal.SIGINT, ignored)
     try:
         assert emulate.stdout is not None
         assert "emulated finger on" in emulate.stdout.readline()
@@ -306,6 +310,7 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
             rest, _ = emulate.communicate(timeout=30)
         except subprocess.TimeoutExpired:
             emulate.kill()  # leave no emulator running behind a failed test
+            emulate.communicate()
             raise
     assert emulate.returncode == 0 and "injected faults" in rest
     missing = subprocess.run([sys.executable, "-m", "trainers.calibrate", "--serial",

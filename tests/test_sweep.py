@@ -138,9 +138,8 @@ def ray_instance():
 def test_local_and_ray_sweeps_write_identical_run_folders(tmp_path: Path, ray_instance,
                                                          capsys: pytest.CaptureFixture[str]
                                                          ) -> None:
-    """A 2 x 3-seed chain-walk sweep on the local executor (in this process: spawning a pool
-    costs each worker its imports, and the pool runs the same function) and on the local Ray
-    instance's two worker processes."""
+    """A 2 x 3-seed chain-walk sweep on the local executor (in this process; a pool runs the
+    same function) and on the local Ray instance's two worker processes."""
     grid = ["--grid", "inskills=2,4", *TINY, "--seeds", "0-2"]
     assert sweep(*grid, "--workers", "1", "--sweep-dir", str(tmp_path / "local")) == 0
     assert sweep(*grid, "--ray", "--sweep-dir", str(tmp_path / "ray")) == 0

@@ -64,3 +64,19 @@ def test_a_forked_worker_does_not_keep_its_parents_run_lock(tmp_path: Path) -> N
     with run_lock(tmp_path / "run"):  # the 3 s unit is still running
         pass
     assert list(results) == [(1, 3.0)]
+
+
+def test_the_pool_spawns_instead_of_forking_in_a_process_that_started_ray(monkeypatch) -> None:
+    """Ray's client threads hold locks that a forked child would inherit held."""
+    import sys
+    import types
+
+    from trainers.executors import start_method
+
+    fake_ray = types.ModuleType("ray")
+    fake_ray.is_initialized = lambda: False  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "ray", fake_ray)
+    linux = sys.platform.startswith("linux")
+    assert start_method() == ("fork" if linux else "spawn")
+    fake_ray.is_initialized = lambda: True  # type: ignore[attr-defined]
+    assert start_method() == "spawn"

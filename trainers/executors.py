@@ -1,16 +1,18 @@
 """Where a sweep's work units run: local processes (the default) or Ray (``--ray``).
 
 Every experiment with many independent units (the sweep command's cells, the chain-walk
-study's runs, Figure 5's agents, Figure 12's repeats, the released skill sets) hands them to
-one executor, which calls ``function(job)`` for each and yields ``(index, result)`` in the
-order they finish:
+study's runs, Figure 5's batches of repeats, Figure 12's runs, the released skill sets) hands
+them to one executor, which calls ``function(job)`` for each and yields ``(index, result)`` in
+the order they finish:
 
 - :class:`LocalExecutor`: ``workers`` processes of one torch thread each (two processes of
   two threads each contend for two cores and made every small op about 10x slower,
   measured); one worker runs the jobs in this process, one after another. On Linux the
   workers are forked, so they start with this process's modules (a spawned worker spent about
-  9 s importing torch, TorchRL and the kernels before its first unit, measured); elsewhere
-  they are spawned.
+  9 s importing torch, TorchRL and the kernels before its first unit, measured), and with
+  its logging set-up and standard streams (a worker prints where this process prints).
+  Elsewhere, and in a process that has started Ray (whose client threads hold locks a forked
+  child would inherit held), they are spawned.
 - :class:`RayExecutor`: one Ray task per unit, each holding one CPU and one torch thread, on
   a local Ray instance (``--ray``) or an existing cluster (``--ray ADDRESS``). Ray is the
   optional extra ``pip install 'tactile-rl[ray]'``, imported only when asked for.
@@ -84,8 +86,15 @@ class Executor(Protocol):
     def describe(self) -> str: ...
 
 
-START_METHOD = "fork" if sys.platform.startswith("linux") else "spawn"
-"""How :class:`LocalExecutor` starts its workers (see the module doc)."""
+def start_method() -> str:
+    """How :class:`LocalExecutor` starts its workers: ``fork`` on Linux unless this process
+    has started Ray, else ``spawn`` (see the module doc)."""
+    if not sys.platform.startswith("linux"):
+        return "spawn"
+    ray = sys.modules.get("ray")
+    if ray is not None and getattr(ray, "is_initialized", lambda: False)():
+        return "spawn"
+    return "fork"
 
 
 class LocalExecutor:
@@ -115,7 +124,7 @@ class LocalExecutor:
                         raise
                     yield index, Failure.of(error)
             return
-        context = multiprocessing.get_context(START_METHOD)
+        context = multiprocessing.get_context(start_method())
         with concurrent.futures.ProcessPoolExecutor(
                 min(self.workers, len(jobs)), mp_context=context,
                 initializer=local_worker) as pool:

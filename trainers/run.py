@@ -172,7 +172,8 @@ def _drop_inherited_locks() -> None:
     while its parent held a run's lock would hold that lock until the worker ends; closed
     here, the lock stays the parent's alone."""
     for handle in _HELD_LOCKS:
-        handle.close()
+        with contextlib.suppress(OSError, ValueError):
+            handle.close()  # flushed when the PID was written: closing writes nothing
     _HELD_LOCKS.clear()
 
 
