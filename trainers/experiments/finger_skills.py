@@ -188,9 +188,6 @@ def across_seeds(studies: list[dict[str, Any]]) -> dict[str, Any]:
             f"explorer_share_1_{EARLY}_range": [round(min(shares), 3), round(max(shares), 3)]}
 
 
-if __name__ == "__main__":
-    raise SystemExit(run_as_script(add_arguments, run, __doc__))
-
 
 MARKERS = (("rewards_below_r_x_from", "every reward < r_x (strict)", "v"),
            ("reward_mean_below_r_x_from", "10-episode mean < r_x", "o"),
@@ -237,3 +234,7 @@ def plot(studies: list[dict[str, Any]], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(run_as_script(add_arguments, run, __doc__))
