@@ -25,7 +25,6 @@ which was used and the load.
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 import statistics
 import time
@@ -39,6 +38,7 @@ from tensordict import TensorDict
 import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
+from trainers.cli import quiet_libraries
 
 BATCH, CHANNELS, T = 500, 16, 125
 FEATURES, K = 3 * 63, 5
@@ -191,7 +191,7 @@ def main() -> None:
     parser.add_argument("--streaming-only", action="store_true",
                         help="only block (s): streaming windows/s and the 20-means first fit")
     args = parser.parse_args()
-    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines go to stdout
+    quiet_libraries()  # TorchRL's INFO lines off stdout, as the command line does
     settings = [args.threads] if args.threads is not None else [torch.get_num_threads(), 1]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"cpus {os.cpu_count()}, load average {load:.2f}")

@@ -17,7 +17,6 @@ Run: ``python benchmarks/update.py [--episodes 100] [--abstractor kmeans|autoenc
 from __future__ import annotations
 
 import argparse
-import logging
 import statistics
 import time
 from collections.abc import Callable
@@ -28,6 +27,7 @@ import torch
 from envs.finger_world import FingerWorldConfig
 from tactile_rl import threads as threads_module
 from tactile_rl.agent import AgentConfig
+from trainers.cli import quiet_libraries
 from trainers.explore import RunConfig, build
 
 
@@ -77,7 +77,7 @@ def main() -> None:
     parser.add_argument("--surface", default="coarse-textile")
     parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"))
     args = parser.parse_args()
-    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines go to stdout
+    quiet_libraries()  # TorchRL's INFO lines off stdout, as the command line does
     if not 0 <= args.warmup < args.episodes:
         raise SystemExit(f"--warmup must be in [0, --episodes), got {args.warmup}")
     default_threads = torch.get_num_threads()

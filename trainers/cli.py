@@ -78,9 +78,12 @@ def cache_key(argv: Sequence[str]) -> str | None:
 
 def quiet_libraries() -> None:
     """Keep TorchRL's INFO lines (with colour codes) off the user's stdout: warnings and
-    errors only, on stderr (unless the user's environment sets them otherwise)."""
+    errors only, on stderr (unless the user's environment sets them otherwise). TorchRL reads
+    the environment when it is imported; if it already is, its logger is set to WARNING."""
     os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
     os.environ.setdefault("TORCHRL_CONSOLE_STREAM", "stderr")
+    if "torchrl" in sys.modules and os.environ["RL_LOGGING_LEVEL"] == "WARNING":
+        logging.getLogger("torchrl").setLevel(logging.WARNING)  # imported before this ran
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -94,8 +97,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if key is not None and spec is None:
         cli_cache.save(key, parser)
     args = parser.parse_args(argv)
-    if "torchrl" in sys.modules and os.environ["RL_LOGGING_LEVEL"] == "WARNING":
-        logging.getLogger("torchrl").setLevel(logging.WARNING)  # imported before main ran
     try:
         return int(args.run(args))
     except (ValueError, FileNotFoundError, FileExistsError) as error:  # say what was wrong
