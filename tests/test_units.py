@@ -24,6 +24,7 @@ def test_resume_reuses_the_finished_units_and_runs_the_rest(tmp_path: Path) -> N
     store = UnitStore(tmp_path / "u", {"n": 3}, resume=False)
     assert run_units(square, [("a", 2), ("b", 3)], store=store) == {"a": [2, 4], "b": [3, 9]}
     again = UnitStore(tmp_path / "u", {"n": 3}, resume=True)
+    assert again.has("a") and again.has("b") and not again.has("c")
     done: list[str] = []
     assert run_units(refuse, [("b", 3), ("a", 2)], store=again) == {"b": [3, 9], "a": [2, 4]}
     assert run_units(square, [("a", 2), ("c", 5)], store=again,

@@ -57,6 +57,10 @@ class UnitStore:
             raise ValueError(f"unit key {key!r} is not a plain file name")
         return self.folder / f"{key}.json"
 
+    def has(self, key: str) -> bool:
+        """Whether the unit has finished (its result is stored)."""
+        return self.path(key).is_file()
+
     def load(self, key: str) -> Any | None:
         """The unit's stored result (None if it has not finished)."""
         path = self.path(key)

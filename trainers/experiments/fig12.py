@@ -330,7 +330,7 @@ def run(args: argparse.Namespace) -> int:
                            for surface, entry in skills.items()}}
     store = UnitStore(args.out / f"{name}.units", settings, args.resume)
     units = [(unit_key(job), job) for job in jobs]
-    resumed = sum(store.load(key) is not None for key, _ in units)
+    resumed = sum(store.has(key) for key, _ in units)
     start = time.perf_counter()
 
     def report_run(key: str, result: dict[str, Any], count: int, to_run: int) -> None:

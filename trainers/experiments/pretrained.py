@@ -188,12 +188,13 @@ def run(args: argparse.Namespace) -> int:
         def report(name: str, result: dict[str, Any], kept: bool = False) -> None:
             nonlocal mismatches
             path = Path(result["path"])
+            digest = file_sha256(path)
             line = (f"{name}: {path.stat().st_size / 1024:.0f} KiB, "
-                    f"sha256 {file_sha256(path)[:12]}, {result['seconds']:.1f} s")
+                    f"sha256 {digest[:12]}, {result['seconds']:.1f} s")
             if args.check:
                 tracked = args.out / path.name
                 if same_content(path, tracked):
-                    exact = file_sha256(path) == file_sha256(tracked)
+                    exact = digest == file_sha256(tracked)
                     line += ": matches " + str(tracked) + (
                         "" if exact else " (same records, compressed differently)")
                 else:
@@ -204,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
                 line += f": {'kept (made by an earlier run)' if kept else 'wrote'} {path}"
             print(line, flush=True)
 
-        kept = {r.name for r in chosen if store.load(r.name) is not None}
+        kept = {r.name for r in chosen if store.has(r.name)}
         results = run_units(made, [(release.name, (release.name, str(out_dir.resolve())))
                                    for release in chosen], executor, store,
                             lambda name, result, _, __: report(name, result))
