@@ -37,6 +37,7 @@ bench: install
 	$(BIN)/python benchmarks/update.py
 	$(BIN)/python benchmarks/hardware.py 60
 	$(BIN)/python benchmarks/fig5.py
+	$(BIN)/python benchmarks/fig5_parts.py
 	$(BIN)/python benchmarks/cli.py
 	$(BIN)/python benchmarks/sweep.py
 

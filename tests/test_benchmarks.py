@@ -39,3 +39,15 @@ def test_agent_benchmark_prints_its_rates():
     rates = [int(r) for r in re.findall(r"single agent, k = 4, chain walk: (\d+) episodes/s",
                                         out)]
     assert len(rates) == 2 and all(r > 0 for r in rates)
+
+
+def test_fig5_parts_benchmark_times_parts_inside_the_episode():
+    out = run_benchmark("fig5_parts.py", "--episodes", "3", "--agents", "3")
+    rows = [line.split() for line in out.splitlines() if re.match(r"\s*\d+\s+\d+\s", line)]
+    assert [(int(row[0]), int(row[1])) for row in rows] == [(4, 3), (7, 3), (10, 3), (10, 2)]
+    for row in rows:
+        total, solver, update, long_term, episode, steps = map(float, row[2:])
+        assert min(solver, update, long_term, episode) > 0
+        assert solver + update + episode <= total  # timed inside run_episode
+        assert long_term <= update  # a part of the model update
+        assert steps >= 1.0  # every module's policy is evaluated at least once
