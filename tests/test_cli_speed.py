@@ -50,6 +50,10 @@ def test_help_and_argument_errors_import_nothing_heavy_once_cached(tmp_path):
     wrong = python(CHECK, "explore", "--inskills", "x", cache=cache, cwd=tmp_path)
     assert "HEAVY [] EXIT 2" in wrong.stderr
     assert "argument --inskills: invalid int value: 'x'" in wrong.stderr
+    python(CHECK, "demo", "--help", cache=cache, cwd=tmp_path)  # builds demo's table
+    both = python(CHECK, "demo", "--chain-walk", "--random-walk", cache=cache, cwd=tmp_path)
+    assert "HEAVY [] EXIT 2" in both.stderr  # the cached table keeps the exclusive group
+    assert "argument --random-walk: not allowed with argument --chain-walk" in both.stderr
     top = python(CHECK, "--help", cache=tmp_path / "empty", cwd=tmp_path)  # nothing cached
     assert "HEAVY [] EXIT 0" in top.stderr and "exploit" in top.stdout
 

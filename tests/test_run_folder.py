@@ -196,6 +196,20 @@ def test_cli_errors_name_the_option(tmp_path, capsys):
     assert "chain-walk-study" in help_text and "issue" not in help_text.lower()
 
 
+def test_a_refused_command_leaves_no_run_folder_behind(tmp_path, capsys):
+    run = tmp_path / "runs" / "new"
+    assert cli.main(["explore", "--resume", "--run-dir", str(run)]) == 2
+    assert f"--run-dir {run} holds no last.pt to resume" in capsys.readouterr().err
+    assert not run.exists()  # made for the lock, removed with it
+    assert cli.main(["exploit", "--skills", str(tmp_path / "nope.pt"), "--run-dir",
+                     str(run)]) == 2
+    assert "nope.pt" in capsys.readouterr().err and not run.exists()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    assert cli.main(["explore", "--resume", "--run-dir", str(mine)]) == 2
+    assert mine.is_dir()  # a folder the user made is theirs
+
+
 @pytest.mark.parametrize(("world", "options", "steps"), [
     (ChainWalk, ("--episodes", "6"), 25),
     (FingerWorld, ("--env", "finger-sim", "--quick", "--episodes", "3"), 20)])
@@ -217,6 +231,7 @@ def test_ctrl_c_gives_the_resume_command_on_every_env(world, options, steps, tmp
     message = capsys.readouterr().err
     assert "interrupted (Ctrl-C) in episode 3" in message and "Traceback" not in message
     assert f"checkpointed at episode 2 ({run / 'last.pt'})" in message
+    assert "run again on resume. Resume with:" in message
     command = next(line.strip() for line in message.splitlines()
                    if line.strip().startswith("tactile-rl explore "))
     assert command.endswith(f"--run-dir {run} --resume")

@@ -64,6 +64,9 @@ def describe(parser: argparse.ArgumentParser) -> dict[str, Any]:
     """The parser as plain data: its groups with their options, and its sub-parsers."""
     groups = []
     sub: dict[str, Any] | None = None
+    exclusive = parser._mutually_exclusive_groups
+    exclusive_of = {id(action): i for i, group in enumerate(exclusive)
+                    for action in group._group_actions}
     for group in parser._action_groups:  # argparse keeps no public list of them
         actions = []
         for action in group._group_actions:
@@ -74,10 +77,11 @@ def describe(parser: argparse.ArgumentParser) -> dict[str, Any]:
                        "parsers": {name: {"help": helps.get(name), **describe(child)}
                                    for name, child in action.choices.items()}}
                 continue
-            actions.append(_action(action))
+            actions.append({**_action(action), "exclusive": exclusive_of.get(id(action))})
         groups.append({"title": group.title, "description": group.description,
                        "actions": actions})
     return {"prog": parser.prog, "description": parser.description, "groups": groups,
+            "exclusive": [{"required": group.required} for group in exclusive],
             "subparsers": sub}
 
 
@@ -88,11 +92,19 @@ def rebuild(spec: dict[str, Any], parser: argparse.ArgumentParser | None = None
         parser = argparse.ArgumentParser(prog=spec["prog"], description=spec["description"],
                                          add_help=False)
     known = {group.title: group for group in parser._action_groups}
+    exclusive: dict[int, Any] = {}  # the mutually exclusive groups, made at their first member
     for group_spec in spec["groups"]:
         group = known.get(group_spec["title"])
         if group is None:
             group = parser.add_argument_group(group_spec["title"], group_spec["description"])
         for action in group_spec["actions"]:
+            target = group
+            if action.get("exclusive") is not None:
+                index = action["exclusive"]
+                if index not in exclusive:
+                    exclusive[index] = group.add_mutually_exclusive_group(
+                        required=spec["exclusive"][index]["required"])
+                target = exclusive[index]
             kwargs: dict[str, Any] = {"dest": action["dest"], "help": action["help"],
                                       "action": action["kind"]}
             if action["kind"] == "help":
@@ -109,9 +121,9 @@ def rebuild(spec: dict[str, Any], parser: argparse.ArgumentParser | None = None
                     kwargs["required"] = action["required"]
             if not action["options"]:  # a positional: its name is its dest
                 kwargs.pop("dest")
-                group.add_argument(action["dest"], **kwargs)
+                target.add_argument(action["dest"], **kwargs)
             else:
-                group.add_argument(*action["options"], **kwargs)
+                target.add_argument(*action["options"], **kwargs)
     sub = spec["subparsers"]
     if sub is not None:
         subparsers = parser.add_subparsers(dest=sub["dest"], metavar=sub["metavar"],

@@ -51,7 +51,7 @@ CALIBRATION_FILE = "calibration.json"
 LOG_FILE = "hardware.log"
 FAULTS_FILE = "hardware-faults.csv"
 EXIT_FAULT = 1
-REMEDIES: dict[str, str] = {
+REMEDIES: dict[str, str | None] = {
     "OvertemperatureError": "Let the motors cool down",
     "PortLostError": "Reconnect the serial adapter (or restart the emulator)",
     "MotionTimeoutError": "Check the controllers' cable, power and baud rate",
@@ -59,7 +59,7 @@ REMEDIES: dict[str, str] = {
     "MemsWindowError": "Check the MEMS sensor's UDP stream (cable, --udp address)",
     "MemsLinkError": "Check the MEMS sensor's UDP stream (cable, --udp address, --chid-map)",
     "LinksDownError": "Restart the emulator (or check the finger's power and both cables)",
-    "KeyboardInterrupt": "When ready",
+    "KeyboardInterrupt": None,  # Ctrl-C: nothing to mend first
 }
 """What the message asks for before resuming, by fault."""
 
@@ -102,8 +102,8 @@ class HardwareStopError(RuntimeError):
         return not self.disable_failures
 
     @property
-    def remedy(self) -> str:
-        """What to do before resuming."""
+    def remedy(self) -> str | None:
+        """What to do before resuming (None: nothing, after Ctrl-C)."""
         name = self.what.partition(":")[0]
         return REMEDIES.get(name, "Fix the cause")
 

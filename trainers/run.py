@@ -184,12 +184,16 @@ os.register_at_fork(after_in_child=_drop_inherited_locks)
 def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
     """Hold the run folder's lock for the ``with`` block (the folder is made if absent).
 
+    A folder this call made is removed again if the block fails before writing anything
+    into it (a refused or failed command leaves no empty run folder behind).
+
     Raises:
         RunLockedError: another process holds it (its PID is named).
         RunFolderError: ``path`` exists and is not a folder.
     """
     if path.exists() and not path.is_dir():
         raise RunFolderError(f"{option} {path} is a file, not a folder: choose a folder")
+    made = not path.exists()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -210,10 +214,26 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
         handle.truncate()
         handle.write(f"{os.getpid()}\n")
         handle.flush()
-        yield
+        try:
+            yield
+        except BaseException:
+            if made:
+                _remove_if_only_lock(path)
+            raise
     finally:
         _HELD_LOCKS.discard(handle)
         handle.close()  # closing the file releases the lock
+
+
+def _remove_if_only_lock(path: Path) -> None:
+    """Remove the folder ``path`` if it holds nothing but its lock file (called with the lock
+    still held, so no other run is using it; a run that opens it meanwhile keeps it)."""
+    try:
+        if [entry.name for entry in path.iterdir()] == [LOCK_FILE]:
+            (path / LOCK_FILE).unlink()
+            path.rmdir()
+    except OSError:
+        pass  # another run made a file in it: the folder is theirs now
 
 
 @contextlib.contextmanager
@@ -395,16 +415,17 @@ def check_keep(keep: int) -> int:
 
 
 # ---- stopping and resuming -------------------------------------------------------------------
-def resume_hint(folder_path: Path, checkpoint_episode: int | None, remedy: str,
+def resume_hint(folder_path: Path, checkpoint_episode: int | None, remedy: str | None,
                 resume: str | None) -> list[str]:
     """The closing lines of a stopped run's message: where it is checkpointed and how to go
-    on (``remedy``: what to do first, e.g. "When ready")."""
+    on (``remedy``: what to do first, e.g. "Let the motors cool down"; None: nothing)."""
     if checkpoint_episode is None:
-        return [f"No checkpoint was written yet, so there is nothing to resume: "
-                f"{remedy.lower()}, then run the same command again (without --resume)."]
+        again = "run the same command again (without --resume)."
+        return ["No checkpoint was written yet, so there is nothing to resume: "
+                + (f"{remedy.lower()}, then {again}" if remedy else again)]
     return [f"The run is checkpointed at episode {checkpoint_episode} "
             f"({folder_path / LAST_FILE}); the episodes after it run again on resume. "
-            f"{remedy}, then resume with:",
+            + (f"{remedy}, then resume with:" if remedy else "Resume with:"),
             "  " + (resume or "the same command with --resume")]
 
 
@@ -422,7 +443,7 @@ class RunInterrupted(KeyboardInterrupt):
     def describe(self, resume: str | None = None) -> str:
         return "\n".join([f"interrupted (Ctrl-C) in episode {self.episode}; the episode is "
                           f"dropped.",
-                          *resume_hint(self.folder_path, self.checkpoint_episode, "When ready",
+                          *resume_hint(self.folder_path, self.checkpoint_episode, None,
                                        resume)])
 
 

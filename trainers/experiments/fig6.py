@@ -131,10 +131,13 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.out / "fig6.json", {
         "repetitions": reps, "seed": args.seed, "channels": list(channels),
         "frequencies_hz": freqs.tolist(), "mean_spectra_db": means, "slide_peaks": peaks})
+    print(f"fig6: wrote {args.out / 'fig6.png'} and fig6.json")
     for name, p in peaks.items():
         shown = "none" if p["peak_hz"] is None else f"{p['peak_hz']:.1f} Hz"
-        print(f"fig6: {name}: slide at {p['sensor_speed_mm_s']:.1f} mm/s, peak {shown} "
-              f"(paper {p['paper_peak_hz']}), prominence {p['prominence_db']:.1f} dB")
+        paper = ("" if p["paper_peak_hz"] is None
+                 else f" (paper {p['paper_peak_hz']} Hz)")
+        print(f"fig6: {name}: slide at {p['sensor_speed_mm_s']:.1f} mm/s, peak {shown}"
+              f"{paper}, prominence {p['prominence_db']:.1f} dB")
     return 0
 
 

@@ -85,9 +85,11 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fig9.json").write_text(json.dumps(data, indent=1) + "\n")
     plot(data, args.out / "fig9.png")
+    takeover = (f"the explorer took over (the inSkills stabilised) from episode "
+                f"{data['stable_from']}" if data["stable_from"] is not None else
+                "the inSkills did not stabilise (the explorer did not take over)")
     print(f"fig9: wrote {args.out / 'fig9.png'} and fig9.json (run {finger.run_dir}); "
-          f"inSkills {', '.join(f'I{j + 1}={n}' for j, n in enumerate(names))}; the explorer "
-          f"took over (the inSkills stabilised) from episode {data['stable_from']}")
+          f"inSkills {', '.join(f'I{j + 1}={n}' for j, n in enumerate(names))}; {takeover}")
     return 0
 
 
