@@ -17,6 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from trainers import cli_cache
+from trainers.cli_parser import CommandParser
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("trainers.demo", "the main job: curious exploration of the simulated finger, "
@@ -47,7 +48,7 @@ def _words(argv: Sequence[str]) -> list[str]:
 
 def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     """The parser, with the options of the subcommand ``argv`` names (the others listed)."""
-    parser = argparse.ArgumentParser(
+    parser = CommandParser(
         prog="tactile-rl",
         description="Curiosity-driven learning of tactile skills (Pape et al., 2012).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from trainers.cli_parser import CommandParser
 from trainers.config_cli import parse_bool
 from trainers.locations import cache_dir
 
@@ -89,8 +90,8 @@ def rebuild(spec: dict[str, Any], parser: argparse.ArgumentParser | None = None
             ) -> argparse.ArgumentParser:
     """A parser that parses, helps and errs as the described one."""
     if parser is None:
-        parser = argparse.ArgumentParser(prog=spec["prog"], description=spec["description"],
-                                         add_help=False)
+        parser = CommandParser(prog=spec["prog"], description=spec["description"],
+                               add_help=False)
     known = {group.title: group for group in parser._action_groups}
     exclusive: dict[int, Any] = {}  # the mutually exclusive groups, made at their first member
     for group_spec in spec["groups"]:
