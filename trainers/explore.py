@@ -365,7 +365,9 @@ def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, folder: 
     furthest = max((int(r["furthest_so_far"]) for r in rows), default=-1)
     remaining = range(int(agent.episode), config.episodes)
     try:
-        for _ in tqdm(remaining, disable=quiet, desc=config.default_name(), unit="episode"):
+        # Named by its folder (where it goes); none when nothing is left to run.
+        for _ in tqdm(remaining, disable=quiet or not remaining, desc=folder.path.name,
+                      unit="episode"):
             guard = (monitor.episode(int(agent.episode) + 1) if monitor is not None
                      else contextlib.nullcontext())
             with guard:
