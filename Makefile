@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet torch==2.13.0
 	$(BIN)/python -m pip install --quiet -e '.[test,dev,gym,ray]'
 	# Cache the command line's option tables, so every --help answers at once.
-	$(BIN)/python -m trainers.cli_cache
+	$(BIN)/python -m tactile_rl.trainers.cli_cache
 	touch $(STAMP)
 
 demo: install

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import torch
 
-from envs.chain_walk import ChainWalk
+from tactile_rl.envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 

@@ -43,7 +43,7 @@ def main() -> int:
         env = {**os.environ, "XDG_CACHE_HOME": str(Path(tmp) / "cache")}
         env.pop("TACTILE_RL_CACHE", None)
         cold = timed([str(TACTILE_RL), "explore", "--help"], env, tmp)
-        subprocess.run([sys.executable, "-m", "trainers.cli_cache"], env=env, cwd=tmp,
+        subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli_cache"], env=env, cwd=tmp,
                        check=True, capture_output=True)
         baseline = statistics.median(timed([sys.executable, "-c", "pass"], env, tmp)
                                      for _ in range(args.repeats))

@@ -35,7 +35,7 @@ import tactile_rl.agent.agent as agent_module
 import tactile_rl.agent.engine as engine_module
 import tactile_rl.agent.solve as solve_module
 import tactile_rl.markov_model as model_module
-from trainers.experiments import fig5
+from tactile_rl.trainers.experiments import fig5
 
 
 @contextmanager

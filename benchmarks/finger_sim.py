@@ -3,14 +3,14 @@
 Times one primitive (one MEMS window) on four paths, interleaved in rounds within one run
 (medians of the per-round means, so the ratios compare like with like on a shared machine):
 
-- ``physics``: the plain :class:`~envs.finger.simulation.FingerSimulation` step (MuJoCo at
+- ``physics``: the plain :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` step (MuJoCo at
   1140 Hz and the 16-channel MEMS synthesis at 4560 Hz, decimated to 380 Hz);
 - ``env``: the same through the TorchRL ``SimulatedFingerEnv`` (``env.step``);
 - ``physics + spectrum``: the plain step, then the streaming spectrum of its window by hand
   (``SpectrumTransform.spectrum``): the computation the agent needs, with no TorchRL at all;
 - ``world``: what training runs, one primitive through
   ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv, SpectrumTransform))``
-  (:class:`envs.finger_world.FingerWorld`).
+  (:class:`tactile_rl.envs.finger_world.FingerWorld`).
 
 The env overhead is ``world - (physics + spectrum)`` (TorchRL's tensordicts, the transform's
 hooks, the world's conversions), as a share of ``physics`` (target <= 10%). Each path is
@@ -34,9 +34,9 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from envs.finger.env import SimulatedFingerEnv
-from envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
-from envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl.envs.finger.env import SimulatedFingerEnv
+from tactile_rl.envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl import threads as threads_module
 from tactile_rl.transforms.spectrum import SpectrumTransform
 

@@ -6,7 +6,7 @@ its nominal wall time is 125 / 380 Hz = 0.329 s minus the time since that sample
 overhead quoted is the mean step time minus 0.329 s (the serial commands, the POS reads, the
 hold commands and the window assembly), and the time spent outside waiting for samples.
 
-``--world`` times the exploration's path instead: :class:`~envs.hardware_world.HardwareFingerWorld`
+``--world`` times the exploration's path instead: :class:`~tactile_rl.envs.hardware_world.HardwareFingerWorld`
 steps (the env's step plus the spectrum of the window), as ``explore --env finger-hw`` runs them.
 
 By default the emulator is its own ``tactile-rl emulate`` process, as a user runs it;
@@ -35,17 +35,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from envs.finger.simulation import FingerConfig
-from envs.finger_observer import POSITIONING_KEY
-from envs.finger_world import FingerWorldConfig
-from envs.hardware.calibration import EncoderCalibration
-from envs.hardware.emulator import EmulatorConfig, FingerEmulator
-from envs.hardware.env import FingerHardwareEnv, HardwareConfig
-from envs.hardware.faults import FaultSpec
-from envs.hardware.mems_udp import SAMPLE_RATE_HZ, MemsUdpReceiver
-from envs.hardware.motion import SerialMotionController
-from envs.hardware.transport import SerialTransport, UdpTransport
-from envs.hardware_world import HardwareFingerWorld
+from tactile_rl.envs.finger.simulation import FingerConfig
+from tactile_rl.envs.finger_observer import POSITIONING_KEY
+from tactile_rl.envs.finger_world import FingerWorldConfig
+from tactile_rl.envs.hardware.calibration import EncoderCalibration
+from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
+from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from tactile_rl.envs.hardware.faults import FaultSpec
+from tactile_rl.envs.hardware.mems_udp import SAMPLE_RATE_HZ, MemsUdpReceiver
+from tactile_rl.envs.hardware.motion import SerialMotionController
+from tactile_rl.envs.hardware.transport import SerialTransport, UdpTransport
+from tactile_rl.envs.hardware_world import HardwareFingerWorld
 
 SURFACE = "coarse_textile"
 
@@ -71,7 +71,7 @@ def emulator_link(udp_address: tuple[str, int], in_process: bool,
     with tempfile.TemporaryDirectory() as folder:
         link = Path(folder) / "finger"
         process = subprocess.Popen(
-            [sys.executable, "-m", "trainers.cli", "emulate", "--surface", SURFACE,
+            [sys.executable, "-m", "tactile_rl.trainers.cli", "emulate", "--surface", SURFACE,
              "--serial-link", str(link), "--udp", f"{udp_address[0]}:{udp_address[1]}",
              "--faults", faults],
             stdout=subprocess.DEVNULL, env={**os.environ, "OMP_NUM_THREADS": "1"})

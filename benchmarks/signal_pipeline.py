@@ -38,7 +38,7 @@ from tensordict import TensorDict
 import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
-from trainers.cli import quiet_libraries
+from tactile_rl.trainers.cli import quiet_libraries
 
 BATCH, CHANNELS, T = 500, 16, 125
 FEATURES, K = 3 * 63, 5

@@ -22,12 +22,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from trainers.cli import build_parser, quiet_libraries
+from tactile_rl.trainers.cli import build_parser, quiet_libraries
 
 
 def sweep(folder: Path, episodes: int, seeds: str, executor: list[str]) -> float:
     """Run the sweep into ``folder`` (its printing kept aside); its wall time in seconds."""
-    from trainers.sweep import run
+    from tactile_rl.trainers.sweep import run
 
     argv = ["sweep", "--grid", "inskills=4", "--grid", f"episodes={episodes}",
             "--seeds", seeds, "--sweep-dir", str(folder), *executor]
@@ -57,7 +57,7 @@ def main() -> None:
         import ray
     except ImportError:
         raise SystemExit("benchmarks/sweep.py needs Ray: pip install 'tactile-rl[ray]'") from None
-    import trainers.explore  # noqa: F401  (the driver's imports, before any timing)
+    import tactile_rl.trainers.explore  # noqa: F401  (the driver's imports, before any timing)
 
     with tempfile.TemporaryDirectory(prefix="sweep-bench-") as tmp:
         first = sweep(Path(tmp) / "local", args.episodes, args.seeds, ["--workers", "2"])

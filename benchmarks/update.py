@@ -24,11 +24,11 @@ from typing import Any
 
 import torch
 
-from envs.finger_world import FingerWorldConfig
+from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl import threads as threads_module
 from tactile_rl.agent import AgentConfig
-from trainers.cli import quiet_libraries
-from trainers.explore import RunConfig, build
+from tactile_rl.trainers.cli import quiet_libraries
+from tactile_rl.trainers.explore import RunConfig, build
 
 
 def _timed(store: list[float], function: Callable[..., Any]) -> Callable[..., Any]:

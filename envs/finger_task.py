@@ -6,7 +6,7 @@ one the abstractor clusters) is nearest, among seven reference classes, to the r
 slide spectrum of the surface on the platform, and 0 otherwise. The seven classes are those of
 Figure 11: free, tap, and slide on each of the five surfaces.
 
-The references come from the scripted movements (:mod:`envs.finger.scripted`), recorded on
+The references come from the scripted movements (:mod:`tactile_rl.envs.finger.scripted`), recorded on
 every surface with the world's calibration repetitions and seed, so they are deterministic
 (and cacheable on disk): each recording's stream runs through its own streaming filter with the
 world's channels, and each class's reference is the mean spectrum of its movement windows.
@@ -15,11 +15,11 @@ the calibration recordings; slide has one reference per surface, from a separate
 of slides performed with the finger's own primitives (:func:`slide_recordings`: from the
 scripted slide's pad-contact start pose, one extend or extend+pull primitive). Nearest means
 Euclidean distance in dB, as the inSkills are named by their nearest movement
-(:func:`envs.finger_world.nearest_movements`).
+(:func:`tactile_rl.envs.finger_world.nearest_movements`).
 
 Why the slides are the primitives' own (measured with ``python -m
-trainers.experiments.reward_accuracy``, random primitives labelled by what the physics did,
-:mod:`envs.finger.contact_labels`): the scripted recorder's slide is a steady ~13 mm/s ramp,
+tactile_rl.trainers.experiments.reward_accuracy``, random primitives labelled by what the physics did,
+:mod:`tactile_rl.envs.finger.contact_labels`): the scripted recorder's slide is a steady ~13 mm/s ramp,
 while a primitive's pad slide sticks, then speeds up to ~80 mm/s with contact chatter (its
 pad load's > 30 Hz content is ~200x the ramp's), a broadband spectrum nearer the tap. With
 the ramp slides as references (200 random episodes of 20 primitives per surface) 6 % of true
@@ -30,7 +30,7 @@ primitive slides: 40 % of pad slides (22-53 %), 1 % of no-slide windows rewarded
 the rewarded windows are slides of the pad or tip (36 % before). The calibration recordings
 (channels, Figs. 6, 7, 11, the skill sets) keep the ramp slide.
 
-:class:`SurfaceClassificationWorld` is the task's world: a :class:`~envs.finger_world.FingerWorld`
+:class:`SurfaceClassificationWorld` is the task's world: a :class:`~tactile_rl.envs.finger_world.FingerWorld`
 whose steps carry that reward. When the exSkill ends on a correct classification, the engine
 resets the world, which positions the finger at random encoders as at an episode start.
 """
@@ -44,10 +44,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from envs.finger.scripted import MOVEMENTS, Recording, SlideKind, record_scripted
-from envs.finger.surfaces import SURFACES
-from envs.finger_observer import reference_spectra, stream_spectra
-from envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
+from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording, SlideKind, record_scripted
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger_observer import reference_spectra, stream_spectra
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
 from tactile_rl.agent.world import WorldStep
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
@@ -70,7 +70,7 @@ def scripted_recordings(repetitions: int = 20, seed: int = 0,
 
 def slide_recordings(repetitions: int = 20, seed: int = 0, cache_dir: Path | None = None,
                      slide: SlideKind = "primitive") -> dict[str, Recording]:
-    """Slides alone on every surface, made by ``slide`` (:class:`~envs.finger.scripted.
+    """Slides alone on every surface, made by ``slide`` (:class:`~tactile_rl.envs.finger.scripted.
     ScriptedRecorder`; default: the finger's own extend primitives), cached in ``cache_dir``."""
     return {name: record_scripted(name, repetitions, seed=seed, cache_dir=cache_dir,
                                   movements=("slide",), slide=slide)

@@ -1,11 +1,11 @@
 """The simulated finger as the agent's inner loop sees it (``tactile_rl.agent.World``).
 
 :class:`FingerWorld` is ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv, SpectrumTransform))``
-(DESIGN 2.10): each step runs one primitive of :class:`~envs.finger.env.SimulatedFingerEnv`
+(DESIGN 2.10): each step runs one primitive of :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`
 through TorchRL, and the transform turns its MEMS window into the ``spectrum`` the
 abstractor clusters (paper section 3.2.1, DESIGN 2.6; the real finger's world,
-:mod:`envs.hardware_world`, is built the same way by
-:meth:`~envs.finger_observer.FingerCalibration.transformed`). The engine's state is the env's
+:mod:`tactile_rl.envs.hardware_world`, is built the same way by
+:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed`). The engine's state is the env's
 ``state`` (the 6 x 6 encoder bins). The stream is never cut: the positioning at every episode
 start runs through the filter too (its first window advances the filter, its last one is the
 reset's observation) and the filter state carries across the resets, as on the platform,
@@ -23,11 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from envs.finger.env import SimulatedFingerEnv
-from envs.finger.scripted import Recording, record_scripted
-from envs.finger.simulation import FingerConfig, FingerSimulation
-from envs.finger.surfaces import SURFACES
-from envs.finger_observer import POSITIONING_KEY, FingerCalibration
+from tactile_rl.envs.finger.env import SimulatedFingerEnv
+from tactile_rl.envs.finger.scripted import Recording, record_scripted
+from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger_observer import POSITIONING_KEY, FingerCalibration
 from tactile_rl.agent.torchrl_world import TorchRLWorld
 
 SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
@@ -71,7 +71,7 @@ class FingerWorldConfig:
     SIMULATION_FIELDS: ClassVar[tuple[str, ...]] = ("mcp_step_rad", "tension_step_n",
                                                     "anti_windup_rad")
     """The fields only the simulated finger uses (the real one's primitives are set by the
-    motors' current limits, :class:`envs.hardware.env.HardwareConfig`)."""
+    motors' current limits, :class:`tactile_rl.envs.hardware.env.HardwareConfig`)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "surface", surface_name(self.surface))
@@ -114,7 +114,7 @@ class FingerWorldConfig:
 class FingerWorld(TorchRLWorld):
     """One simulated finger (B = 1) for :class:`tactile_rl.agent.CuriousAgent`: a
     :class:`~tactile_rl.agent.torchrl_world.TorchRLWorld` over the spectrum-transformed
-    :class:`~envs.finger.env.SimulatedFingerEnv`.
+    :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`.
 
     Args:
         config: the world's configuration.

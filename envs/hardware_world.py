@@ -2,8 +2,8 @@
 
 :class:`HardwareFingerWorld` is ``TorchRLWorld(TransformedEnv(FingerHardwareEnv,
 SpectrumTransform))``, built by the same
-:meth:`~envs.finger_observer.FingerCalibration.transformed` as the simulated finger's world
-(:class:`~envs.finger_world.FingerWorld`): the same channel choice, streaming filter and
+:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed` as the simulated finger's world
+(:class:`~tactile_rl.envs.finger_world.FingerWorld`): the same channel choice, streaming filter and
 spectrum. The positioning at every episode start runs through the filter too (all but its
 last window advance the filter, the last one is the reset's observation).
 
@@ -20,7 +20,7 @@ filter restarts after it (its continuity is broken), as at a session start: both
 transform's ``valid_key`` rule. The world counts such steps and resets (``windows_lost``, a
 column of the run's ``metrics.csv``).
 
-Faults: the env's (module :mod:`envs.hardware.env`) come out of the world's ``reset`` and
+Faults: the env's (module :mod:`tactile_rl.envs.hardware.env`) come out of the world's ``reset`` and
 ``step`` unchanged, through TorchRL.
 """
 
@@ -33,14 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from envs.finger.scripted import Recording
-from envs.finger_observer import POSITIONING_KEY
-from envs.finger_world import FingerWorldConfig
-from envs.hardware.calibration import EncoderCalibration
-from envs.hardware.env import FingerHardwareEnv, HardwareConfig
-from envs.hardware.mems_udp import parse_chid_map
-from envs.hardware.motion import RetryPolicy
-from envs.hardware.transport import (
+from tactile_rl.envs.finger.scripted import Recording
+from tactile_rl.envs.finger_observer import POSITIONING_KEY
+from tactile_rl.envs.finger_world import FingerWorldConfig
+from tactile_rl.envs.hardware.calibration import EncoderCalibration
+from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from tactile_rl.envs.hardware.mems_udp import parse_chid_map
+from tactile_rl.envs.hardware.motion import RetryPolicy
+from tactile_rl.envs.hardware.transport import (
     DEFAULT_BAUDRATE,
     DEFAULT_UDP_HOST,
     DEFAULT_UDP_PORT,
@@ -101,7 +101,7 @@ class HardwareLink:
 class HardwareFingerWorld(TorchRLWorld):
     """One real finger (B = 1) for :class:`tactile_rl.agent.CuriousAgent`: a
     :class:`~tactile_rl.agent.torchrl_world.TorchRLWorld` over the spectrum-transformed
-    :class:`~envs.hardware.env.FingerHardwareEnv`.
+    :class:`~tactile_rl.envs.hardware.env.FingerHardwareEnv`.
 
     Args:
         env: the connected hardware env (the world closes it), built with

@@ -9,7 +9,7 @@ import pytest
 import torch
 from scripted_world import ScriptedWorld, scripted_agent
 
-from envs.chain_walk import ChainWalk
+from tactile_rl.envs.chain_walk import ChainWalk
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.kernels import call_stack
@@ -272,7 +272,7 @@ def test_agent_state_dict_round_trip_continues_identically():
 
 
 def test_a_torchrl_rollout_with_the_agent_policy_equals_the_engine_loop():
-    from envs.chain_walk import ChainWalkEnv
+    from tactile_rl.envs.chain_walk import ChainWalkEnv
     from tactile_rl.agent.policy import agent_policy
 
     config = AgentConfig(k=4)
@@ -326,7 +326,7 @@ def test_a_torchrl_collector_drives_the_agents_like_the_engine_loop():
     from torchrl.collectors import Collector
     from torchrl.envs import InitTracker, TransformedEnv
 
-    from envs.chain_walk import ChainWalkEnv
+    from tactile_rl.envs.chain_walk import ChainWalkEnv
     from tactile_rl.agent.policy import agent_policy
 
     config = AgentConfig(k=3)

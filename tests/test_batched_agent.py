@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from envs.chain_walk import ChainWalk, ChainWalkConfig
+from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.skills import load_skills

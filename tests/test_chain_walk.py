@@ -8,7 +8,7 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_tables
+from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_tables
 from tactile_rl.kernels.tabular_episode import tabular_step
 
 

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import torch
 
-from envs.finger.scripted import MOVEMENTS, record_scripted
-from envs.finger.surfaces import SURFACES
-from envs.finger_observer import stream_spectra
-from envs.finger_task import (
+from tactile_rl.envs.finger.scripted import MOVEMENTS, record_scripted
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger_observer import stream_spectra
+from tactile_rl.envs.finger_task import (
     CLASSES,
     SurfaceClassificationWorld,
     nearest_class,
@@ -26,12 +26,12 @@ from envs.finger_task import (
     slide_recordings,
     surface_references,
 )
-from envs.finger_world import FingerWorldConfig
+from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.agent import AgentConfig
 from tactile_rl.transforms.spectrum import SpectrumConfig
-from trainers.checkpoint import load_checkpoint, save_checkpoint
-from trainers.exploit import ExploitConfig, exploit, task_agent
-from trainers.explore import RunConfig, explore
+from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
+from tactile_rl.trainers.exploit import ExploitConfig, exploit, task_agent
+from tactile_rl.trainers.explore import RunConfig, explore
 
 ROOT = Path(__file__).resolve().parents[1]
 REPETITIONS = 3
@@ -166,7 +166,7 @@ def test_mismatched_skill_sets_and_options_are_clear_errors(skill_set, tmp_path)
 
 def test_cli_exploit_classify_surface_and_a_missing_skill_set(skill_set, cache, tmp_path,
                                                                capsys):
-    from trainers.cli import main
+    from tactile_rl.trainers.cli import main
 
     assert main(["exploit", "--skills", str(skill_set), "--task", "classify-surface",
                  "--surface", "coarse-textile", "--episodes", "2", "--cache", str(cache),
@@ -185,7 +185,7 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     skills.mkdir()
     shutil.copy(skill_set, skills / "finger-coarse-textile.pt")
     done = subprocess.run(
-        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
          str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig")],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -220,7 +220,7 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     moved = tmp_path / "moved"
     shutil.copytree(skills, moved)
     again = subprocess.run(
-        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
          str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig"), "--resume"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -233,7 +233,7 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     regenerated["note"] = "made again"
     save_checkpoint(moved / "finger-coarse-textile.pt", regenerated)
     refused = subprocess.run(
-        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
          str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig"), "--resume"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -241,7 +241,7 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert "made with other settings (skills differ)" in refused.stderr
     # --agents runs a subset only: the skilled agent and the paper's baseline, nothing else.
     subset = subprocess.run(
-        [sys.executable, "-m", "trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
          str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})

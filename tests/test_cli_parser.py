@@ -3,7 +3,7 @@ is for --help), exit status 2, for the parser and for the cached option table al
 
 import pytest
 
-from trainers import cli, cli_cache
+from tactile_rl.trainers import cli, cli_cache
 
 
 @pytest.mark.parametrize("cached", [False, True], ids=["parser", "cached-table"])

@@ -12,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from trainers import cli, cli_cache
-from trainers.locations import RELEASED_SKILLS, cache_dir, resolve_skills
-from trainers.reproduce import FIGURES
+from tactile_rl.trainers import cli, cli_cache
+from tactile_rl.trainers.locations import RELEASED_SKILLS, cache_dir, resolve_skills
+from tactile_rl.trainers.reproduce import FIGURES
 
 ROOT = Path(__file__).parents[1]
 CHECK = """
 import sys
-from trainers.cli import main
+from tactile_rl.trainers.cli import main
 try:
     main(sys.argv[1:])
 except SystemExit as done:
@@ -93,7 +93,7 @@ def test_a_changed_source_file_makes_the_cache_stale(tmp_path, monkeypatch):
 
 
 def test_torchrl_info_stays_off_stdout(tmp_path):
-    code = ("from trainers.cli import quiet_libraries\nquiet_libraries()\nimport torch\n"
+    code = ("from tactile_rl.trainers.cli import quiet_libraries\nquiet_libraries()\nimport torch\n"
             "from torchrl.data import LazyTensorStorage, ReplayBuffer\n"
             "buffer = ReplayBuffer(storage=LazyTensorStorage(10))\n"
             "buffer.extend(torch.zeros(3, 2))\nprint('done')\n")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from trainers.demo import solve_goal_task
+from tactile_rl.trainers.demo import solve_goal_task
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -15,9 +15,9 @@ import pytest
 import torch
 
 from tactile_rl.agent import AgentConfig
-from trainers.checkpoint import CheckpointError, load_checkpoint, records, save_checkpoint
-from trainers.explore import RunConfig, explore
-from trainers.run import RunFolderError
+from tactile_rl.trainers.checkpoint import CheckpointError, load_checkpoint, records, save_checkpoint
+from tactile_rl.trainers.explore import RunConfig, explore
+from tactile_rl.trainers.run import RunFolderError
 
 
 def flat_tensors(tree, prefix=""):
@@ -129,7 +129,7 @@ def test_the_write_is_atomic(tmp_path, monkeypatch):
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "trainers.cli", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=300,
                           env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
 
@@ -177,7 +177,7 @@ def test_cli_figures_quick(tmp_path, figure):
 
 def drawn_figure(figure: str, data: dict, path: Path):
     """The matplotlib figure ``reproduce FIGURE`` draws from ``data`` (left open)."""
-    module = importlib.import_module(f"trainers.experiments.{figure}")
+    module = importlib.import_module(f"tactile_rl.trainers.experiments.{figure}")
     kept = []
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(module.plt, "close", kept.append)

@@ -12,9 +12,9 @@ from torch import nn
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from envs.finger.env import SimulatedFingerEnv
-from envs.finger.faults import FaultConfig
-from envs.finger.simulation import FingerConfig, FingerSimulation
+from tactile_rl.envs.finger.env import SimulatedFingerEnv
+from tactile_rl.envs.finger.faults import FaultConfig
+from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
 

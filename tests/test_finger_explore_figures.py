@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from envs.finger.scripted import MOVEMENTS
-from envs.finger.simulation import PRIMITIVE_NAMES
-from trainers.experiments import fig9, fig10
+from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES
+from tactile_rl.trainers.experiments import fig9, fig10
 
 
 def parse(module, *argv: str) -> argparse.Namespace:

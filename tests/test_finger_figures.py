@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from trainers.experiments import fig6, fig7, fig11, run_as_script
+from tactile_rl.trainers.experiments import fig6, fig7, fig11, run_as_script
 
 
 @pytest.mark.parametrize("module", [fig6, fig7, fig11], ids=["fig6", "fig7", "fig11"])

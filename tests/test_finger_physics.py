@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.finger.physics import FingerPhysics
-from envs.finger.scripted import MOVEMENTS, ScriptedRecorder
-from envs.finger.simulation import FingerConfig
+from tactile_rl.envs.finger.physics import FingerPhysics
+from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder
+from tactile_rl.envs.finger.simulation import FingerConfig
 
 
 def _settle(physics: FingerPhysics, mcp_rad: float, tension_n: float) -> None:

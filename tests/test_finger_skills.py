@@ -2,7 +2,7 @@
 
 import json
 
-from trainers.cli import main
+from tactile_rl.trainers.cli import main
 
 
 def test_two_seed_study_writes_its_summary_and_figure_and_reuses_its_runs(tmp_path, capsys):

@@ -13,19 +13,19 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from envs.finger.env import SimulatedFingerEnv
-from envs.hardware.calibration import CalibrationSettings, EncoderCalibration, calibrate
-from envs.hardware.emulator import EmulatorConfig, FingerEmulator
-from envs.hardware.env import FingerHardwareEnv, HardwareConfig, LinksDownError
-from envs.hardware.faults import FaultSpec
-from envs.hardware.mems_udp import (
+from tactile_rl.envs.finger.env import SimulatedFingerEnv
+from tactile_rl.envs.hardware.calibration import CalibrationSettings, EncoderCalibration, calibrate
+from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
+from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig, LinksDownError
+from tactile_rl.envs.hardware.faults import FaultSpec
+from tactile_rl.envs.hardware.mems_udp import (
     MemsLinkError,
     MemsUdpReceiver,
     WindowPolicy,
     decode_datagram,
 )
-from envs.hardware.motion import OvertemperatureError, RetryPolicy, SerialMotionController
-from envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
+from tactile_rl.envs.hardware.motion import OvertemperatureError, RetryPolicy, SerialMotionController
+from tactile_rl.envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEED = 20.0
@@ -284,7 +284,7 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
     ignored = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         emulate = subprocess.Popen(
-            [sys.executable, "-m", "trainers.emulate", "--surface", "paper", "--serial-link",
+            [sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper", "--serial-link",
              str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     finally:
@@ -293,7 +293,7 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
         assert emulate.stdout is not None
         assert "emulated finger on" in emulate.stdout.readline()
         out = tmp_path / "cal.json"
-        command = [sys.executable, "-m", "trainers.calibrate", "--serial", str(link),
+        command = [sys.executable, "-m", "tactile_rl.trainers.calibrate", "--serial", str(link),
                    "--output", str(out), "--settle-s", "0.1", "--udp", "127.0.0.1:45991"]
         done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr
@@ -313,11 +313,11 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
             emulate.communicate()
             raise
     assert emulate.returncode == 0 and "injected faults" in rest
-    missing = subprocess.run([sys.executable, "-m", "trainers.calibrate", "--serial",
+    missing = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.calibrate", "--serial",
                               str(tmp_path / "nothing"), "--output", str(tmp_path / "c.json")],
                              cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert missing.returncode == 1 and "cannot open serial port" in missing.stderr
-    bad = subprocess.run([sys.executable, "-m", "trainers.emulate", "--surface", "paper",
+    bad = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper",
                           "--faults", "fog=1", "--duration-s", "0.1"], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0 and "unknown fault 'fog'" in bad.stderr

@@ -11,8 +11,8 @@ import struct
 import numpy as np
 import pytest
 
-from envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
-from envs.hardware.mems_udp import (
+from tactile_rl.envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
+from tactile_rl.envs.hardware.mems_udp import (
     CorruptedDatagramError,
     MemsLinkError,
     MemsUdpReceiver,
@@ -25,7 +25,7 @@ from envs.hardware.mems_udp import (
     mv_to_counts,
     parse_chid_map,
 )
-from envs.hardware.transport import UdpTransport
+from tactile_rl.envs.hardware.transport import UdpTransport
 
 C = 16
 

@@ -8,9 +8,9 @@ from typing import ClassVar
 
 import pytest
 
-from envs.hardware.emulator import EmulatorConfig, FingerEmulator
-from envs.hardware.faults import FaultSpec
-from envs.hardware.motion import (
+from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
+from tactile_rl.envs.hardware.faults import FaultSpec
+from tactile_rl.envs.hardware.motion import (
     CommandNotAvailableError,
     GarbageReplyError,
     InvalidParameterError,
@@ -21,7 +21,7 @@ from envs.hardware.motion import (
     UnknownCommandError,
     encode_command,
 )
-from envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
+from tactile_rl.envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
 
 
 class ScriptedPort:

@@ -11,13 +11,13 @@ from pathlib import Path
 import pytest
 import torch
 
-from envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.abstractors import make_abstractor
 from tactile_rl.agent import CuriousAgent
 from tactile_rl.agent.skills import load_skills
-from trainers.checkpoint import load_checkpoint, records, save_checkpoint
-from trainers.experiments import pretrained
-from trainers.explore import RunConfig
+from tactile_rl.trainers.checkpoint import load_checkpoint, records, save_checkpoint
+from tactile_rl.trainers.experiments import pretrained
+from tactile_rl.trainers.explore import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKED = ROOT / "checkpoints" / "pretrained"
@@ -79,7 +79,7 @@ def test_a_released_finger_skill_set_loads_into_a_task_agent():
 @pytest.mark.parametrize("k", [4, 7, 10])
 def test_a_released_chain_walk_skill_set_runs_the_goal_task(tmp_path, k):
     result = subprocess.run(
-        [sys.executable, "-m", "trainers.cli", "exploit", "--skills",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "exploit", "--skills",
          str(TRACKED / f"chain-walk-k{k}.pt"), "--task", "chain-goal", "--episodes", "2",
          "--run-dir", str(tmp_path / "run")],
         cwd=tmp_path, capture_output=True, text=True, timeout=300,

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.finger.contact_labels import LABELS, label_trace
-from envs.finger.scripted import MOVEMENTS, ScriptedRecorder, record_scripted
-from envs.finger.simulation import PRIMITIVE_NAMES, FingerConfig
-from envs.finger_task import CLASSES, scripted_recordings, slide_recordings
-from envs.finger_world import FingerWorldConfig
-from trainers.experiments.reward_accuracy import NO_SLIDE, confusion, summarise
+from tactile_rl.envs.finger.contact_labels import LABELS, label_trace
+from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder, record_scripted
+from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES, FingerConfig
+from tactile_rl.envs.finger_task import CLASSES, scripted_recordings, slide_recordings
+from tactile_rl.envs.finger_world import FingerWorldConfig
+from tactile_rl.trainers.experiments.reward_accuracy import NO_SLIDE, confusion, summarise
 
 
 @pytest.mark.parametrize("slide", ["ramp", "primitive"])

@@ -14,20 +14,20 @@ from pathlib import Path
 import pytest
 import torch
 
-from envs.chain_walk import ChainWalk
-from envs.finger_world import FingerWorld
-from trainers import cli
-from trainers.checkpoint import load_checkpoint, save_checkpoint
-from trainers.exploit import ExploitConfig, exploit
-from trainers.explore import RunConfig, explore
-from trainers.locations import RELEASED_SKILLS
-from trainers.run import RunFolderError, read_metrics
+from tactile_rl.envs.chain_walk import ChainWalk
+from tactile_rl.envs.finger_world import FingerWorld
+from tactile_rl.trainers import cli
+from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
+from tactile_rl.trainers.exploit import ExploitConfig, exploit
+from tactile_rl.trainers.explore import RunConfig, explore
+from tactile_rl.trainers.locations import RELEASED_SKILLS
+from tactile_rl.trainers.run import RunFolderError, read_metrics
 
 ROOT = Path(__file__).parents[1]
 
 
 def tactile_rl(*args: str, cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "trainers.cli", *args], cwd=cwd,
+    return subprocess.Popen([sys.executable, "-m", "tactile_rl.trainers.cli", *args], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
 
@@ -100,7 +100,7 @@ def test_the_metrics_are_rewritten_aside_and_moved_into_place(tmp_path, monkeypa
     def killed(*args, **kwargs):
         raise KeyboardInterrupt  # the resume is killed while it rewrites the metrics
 
-    monkeypatch.setattr("trainers.run.os.replace", killed)
+    monkeypatch.setattr("tactile_rl.trainers.run.os.replace", killed)
     with pytest.raises(KeyboardInterrupt):
         explore(RunConfig(episodes=9, seed=1, checkpoint_every=5), tmp_path, resume=True)
     assert (tmp_path / "metrics.csv").read_bytes() == before  # all 7 rows, not truncated

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from trainers.executors import LocalExecutor
-from trainers.units import UnitStore, run_units
+from tactile_rl.trainers.executors import LocalExecutor
+from tactile_rl.trainers.units import UnitStore, run_units
 
 
 def square(x: int) -> list[int]:
@@ -57,7 +57,7 @@ def test_a_forked_worker_does_not_keep_its_parents_run_lock(tmp_path: Path) -> N
     """The pool's workers start while this process holds a run's lock; once it lets go, the
     run can be locked again while those workers still run (an inherited flock would keep it
     held until they end)."""
-    from trainers.run import run_lock
+    from tactile_rl.trainers.run import run_lock
 
     with run_lock(tmp_path / "run"):
         results = LocalExecutor(2).imap(nap, [0.0, 3.0])
@@ -72,7 +72,7 @@ def test_the_pool_spawns_instead_of_forking_in_a_process_that_started_ray(monkey
     import sys
     import types
 
-    from trainers.executors import start_method
+    from tactile_rl.trainers.executors import start_method
 
     fake_ray = types.ModuleType("ray")
     fake_ray.is_initialized = lambda: False  # type: ignore[attr-defined]

@@ -13,10 +13,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from envs.hardware.calibration import CalibrationError, CalibrationSettings, calibrate
-from envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError, parse_chid_map
-from envs.hardware.motion import RetryPolicy, SerialMotionController
-from envs.hardware.transport import (
+from tactile_rl.envs.hardware.calibration import CalibrationError, CalibrationSettings, calibrate
+from tactile_rl.envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError, parse_chid_map
+from tactile_rl.envs.hardware.motion import RetryPolicy, SerialMotionController
+from tactile_rl.envs.hardware.transport import (
     DEFAULT_BAUDRATE,
     DEFAULT_UDP_HOST,
     DEFAULT_UDP_PORT,

@@ -23,7 +23,7 @@ from typing import Any
 
 import torch
 
-from trainers.atomic import write_bytes_atomically
+from tactile_rl.trainers.atomic import write_bytes_atomically
 
 FORMAT_VERSION = 3
 """3: one batch-first agent (every agent tensor has a leading agent dimension, the decision

@@ -4,7 +4,7 @@ Each subcommand lives in its own module and registers an ``add_arguments(parser)
 ``run(args) -> int``; this file only lists them, so ``tactile-rl --help`` shows exactly the
 subcommands that exist. Only the subcommand named on the command line is imported (its
 modules pull in torch, TorchRL and the finger's physics), and its option table is cached
-(:mod:`trainers.cli_cache`), so ``--help`` and argument errors answer at once.
+(:mod:`tactile_rl.trainers.cli_cache`), so ``--help`` and argument errors answer at once.
 """
 
 from __future__ import annotations
@@ -16,24 +16,24 @@ import os
 import sys
 from collections.abc import Sequence
 
-from trainers import cli_cache
-from trainers.cli_parser import CommandParser
+from tactile_rl.trainers import cli_cache
+from tactile_rl.trainers.cli_parser import CommandParser
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("trainers.demo", "the main job: curious exploration of the simulated finger, "
+    "demo": ("tactile_rl.trainers.demo", "the main job: curious exploration of the simulated finger, "
              "Figs. 9-10 and the surface-classification task (--chain-walk: Figs. 3-4)"),
-    "explore": ("trainers.explore",
+    "explore": ("tactile_rl.trainers.explore",
                 "curious exploration of the chain walk or the simulated finger (--resume)"),
-    "exploit": ("trainers.exploit", "learn an external task with saved skills, or from scratch "
+    "exploit": ("tactile_rl.trainers.exploit", "learn an external task with saved skills, or from scratch "
                 "(--resume)"),
-    "sweep": ("trainers.sweep", "a grid of explore or exploit options times seeds, one run "
+    "sweep": ("tactile_rl.trainers.sweep", "a grid of explore or exploit options times seeds, one run "
               "folder each, with a summary table and plot (resumes; --ray)"),
-    "emulate": ("trainers.emulate", "serve the simulated finger over the real finger's serial "
+    "emulate": ("tactile_rl.trainers.emulate", "serve the simulated finger over the real finger's serial "
                 "and UDP protocols, with fault injection"),
-    "calibrate": ("trainers.calibrate", "measure the finger's encoder calibration by driving "
+    "calibrate": ("tactile_rl.trainers.calibrate", "measure the finger's encoder calibration by driving "
                   "both motors to their limits"),
-    "reproduce": ("trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
-    "cluster": ("trainers.cluster", "cluster a folder of recordings offline with the agent's "
+    "reproduce": ("tactile_rl.trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
+    "cluster": ("tactile_rl.trainers.cluster", "cluster a folder of recordings offline with the agent's "
                 "spectrum and abstractor (purity, ARI, confusion, mean spectra)"),
 }
 """name -> (module with add_arguments/run, one-line help)."""

@@ -3,7 +3,7 @@
 Building ``tactile-rl explore``'s options imports the config dataclasses they are made from,
 and with them torch, TorchRL and the finger's physics (seconds). The first time a subcommand
 runs, its options (every ``argparse`` action: flags, types, choices, help, groups) are written
-to the user's cache folder (:func:`trainers.locations.cache_dir`) with the size and time of
+to the user's cache folder (:func:`tactile_rl.trainers.locations.cache_dir`) with the size and time of
 every project source file that building them read. Afterwards, while those files are
 unchanged, the options are rebuilt from the cache without importing anything heavy: ``--help``
 and argument errors come from it. A command line that parses is parsed again by the real
@@ -20,9 +20,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from trainers.cli_parser import CommandParser
-from trainers.config_cli import parse_bool
-from trainers.locations import cache_dir
+from tactile_rl.trainers.cli_parser import CommandParser
+from tactile_rl.trainers.config_cli import parse_bool
+from tactile_rl.trainers.locations import cache_dir
 
 VERSION = 1
 TYPES: dict[str, Any] = {"int": int, "float": float, "str": str, "Path": Path,
@@ -200,8 +200,8 @@ def save(key: str, parser: argparse.ArgumentParser) -> None:
 
 def warm() -> list[str]:
     """Cache every subcommand's (and every figure's) option table now; returns the keys."""
-    from trainers.cli import SUBCOMMANDS, build_parser
-    from trainers.reproduce import FIGURES
+    from tactile_rl.trainers.cli import SUBCOMMANDS, build_parser
+    from tactile_rl.trainers.reproduce import FIGURES
 
     keys = []
     for argv in [[name] for name in SUBCOMMANDS if name != "reproduce"] + [

@@ -16,13 +16,13 @@ import json
 import signal
 import sys
 
-from envs.finger.simulation import FingerConfig
-from envs.finger.surfaces import SURFACES
-from envs.finger_world import surface_name
-from envs.hardware.emulator import EmulatorConfig, FingerEmulator
-from envs.hardware.faults import FaultSpec
-from envs.hardware.mems_udp import describe_chids, parse_chid_map
-from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, parse_host_port
+from tactile_rl.envs.finger.simulation import FingerConfig
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger_world import surface_name
+from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
+from tactile_rl.envs.hardware.faults import FaultSpec
+from tactile_rl.envs.hardware.mems_udp import describe_chids, parse_chid_map
+from tactile_rl.envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, parse_host_port
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -4,11 +4,11 @@ Three worlds: the chain walk (``--env chain-walk``, section 3.1), the simulated 
 (``--env finger-sim --surface coarse-textile``, section 3.2.2: Table 1's finger parameters,
 k-means on 3-channel spectra, or ``--abstractor autoencoder``) and the real finger or its
 emulator (``--env finger-hw --serial PATH --udp HOST:PORT``: the same agent, abstractor and
-observation processing over the hardware env; :mod:`trainers.hardware_run` adds the hardware
+observation processing over the hardware env; :mod:`tactile_rl.trainers.hardware_run` adds the hardware
 counters, the run log and the clean stop on a fault).
 
 A run folder (default ``./runs/<env>-k<k>-seed<seed>``; its layout, lock, checkpoint
-retention and resume checks: :mod:`trainers.run`) holds ``config.json``, ``metrics.csv`` (one
+retention and resume checks: :mod:`tactile_rl.trainers.run`) holds ``config.json``, ``metrics.csv`` (one
 row per episode), the newest ``checkpoint-<episode>.pt`` (every ``--checkpoint-every``
 episodes, ``--keep-checkpoints`` of them) and ``last.pt``. ``--resume`` continues from
 ``last.pt`` bit-exactly: the agent, its generator, the abstractor, the model and the world's
@@ -32,16 +32,16 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
-from envs.chain_walk import ChainWalk, ChainWalkConfig
-from envs.finger_observer import nearest_movements
-from envs.finger_world import FingerWorld, FingerWorldConfig
-from envs.hardware_world import HardwareFingerWorld, HardwareLink
+from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
+from tactile_rl.envs.finger_observer import nearest_movements
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
 from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
 from tactile_rl.config import ModelConfig
-from trainers.checkpoint import load_checkpoint
-from trainers.config_cli import add_config_arguments, overrides_from_args
-from trainers.hardware_run import (
+from tactile_rl.trainers.checkpoint import load_checkpoint
+from tactile_rl.trainers.config_cli import add_config_arguments, overrides_from_args
+from tactile_rl.trainers.hardware_run import (
     EXIT_FAULT,
     SETUP_FAULTS,
     HardwareMonitor,
@@ -51,7 +51,7 @@ from trainers.hardware_run import (
     run_log,
     setup_fault_message,
 )
-from trainers.run import (
+from tactile_rl.trainers.run import (
     ABSTRACTOR_SEED_OFFSET,
     AGENT_SEED_OFFSET,
     DEFAULT_KEEP,
@@ -74,8 +74,8 @@ from trainers.run import (
     saved_episodes,
     write_config,
 )
-from trainers.run_summary import coverage_episode
-from trainers.stabilisation import stabilisation
+from tactile_rl.trainers.run_summary import coverage_episode
+from tactile_rl.trainers.stabilisation import stabilisation
 
 ENVS = ("chain-walk", "finger-sim", "finger-hw")
 FINGER_ENVS = ("finger-sim", "finger-hw")
@@ -185,7 +185,7 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
 
     On the finger the world records its calibration (channel selection, reference spectra)
     first; the abstractor clusters the world's flattened spectra. On the real finger the world
-    connects to it (its encoder calibration: :func:`trainers.hardware_run.calibration_for`,
+    connects to it (its encoder calibration: :func:`tactile_rl.trainers.hardware_run.calibration_for`,
     which may keep it in ``run_dir``); close it with ``world.close()``.
     """
     world: World
@@ -299,7 +299,7 @@ def _setup_line(config: RunConfig) -> str | None:
 def explore(config: RunConfig, run_dir: Path, *, resume: bool = False, quiet: bool = True,
             keep: int = DEFAULT_KEEP) -> CuriousAgent:
     """Run (or continue) curious exploration in the run folder ``run_dir`` (locked for the
-    run, see :mod:`trainers.run`); returns the trained agent.
+    run, see :mod:`tactile_rl.trainers.run`); returns the trained agent.
 
     Args:
         config: the run (on resume: the saved one, ``episodes`` and ``hardware`` aside).

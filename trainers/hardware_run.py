@@ -4,7 +4,7 @@
   else measured now by driving both motors to their limits (as ``tactile-rl calibrate``) and
   saved there, so a resumed run uses the same one.
 - **Lost windows are not faults**: a step whose MEMS window was lost is recorded without its
-  sensor reading (see :mod:`envs.hardware_world`) and counted (``windows_lost``).
+  sensor reading (see :mod:`tactile_rl.envs.hardware_world`) and counted (``windows_lost``).
 - **Counters per episode**: every counter of the serial link and of the MEMS stream
   (:meth:`FingerHardwareEnv.counter_names`), as the change over the episode, in the
   episode's ``metrics.csv`` row and in the run log ``hardware.log`` (with every warning the
@@ -12,14 +12,14 @@
 - **A clean stop on an unrecoverable fault** (a lost port, a controller error reply such as
   ``Overtemperature``, a timeout or garbage reply repeated ``max_attempts`` times, a failing
   MEMS link (more than ``max_invalid_windows`` of the last ``recent_windows`` windows lost,
-  see :class:`~envs.hardware.mems_udp.WindowPolicy`, or no datagram for a window's timeout;
-  both links silent is :class:`~envs.hardware.env.LinksDownError`), Ctrl-C): the motors get
+  see :class:`~tactile_rl.envs.hardware.mems_udp.WindowPolicy`, or no datagram for a window's timeout;
+  both links silent is :class:`~tactile_rl.envs.hardware.env.LinksDownError`), Ctrl-C): the motors get
   ``DI``, the episode in progress
   is dropped, ``last.pt`` stays at the last completed episode (written after every episode,
   atomically), the fault and the dropped episode's counters go to ``hardware-faults.csv`` and
   the log, and :class:`HardwareStopError` says what happened. The command line turns it into
   a message with the exact command that resumes the run
-  (:func:`trainers.run.resume_command`).
+  (:func:`tactile_rl.trainers.run.resume_command`).
 """
 
 from __future__ import annotations
@@ -31,13 +31,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from envs.hardware.calibration import CalibrationError, EncoderCalibration, calibrate
-from envs.hardware.env import FingerHardwareEnv
-from envs.hardware.mems_udp import MemsWindowError
-from envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
-from envs.hardware.transport import SerialTransport, TransportError
-from envs.hardware_world import HardwareFingerWorld, HardwareLink
-from trainers.run import resume_hint
+from tactile_rl.envs.hardware.calibration import CalibrationError, EncoderCalibration, calibrate
+from tactile_rl.envs.hardware.env import FingerHardwareEnv
+from tactile_rl.envs.hardware.mems_udp import MemsWindowError
+from tactile_rl.envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
+from tactile_rl.envs.hardware.transport import SerialTransport, TransportError
+from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
+from tactile_rl.trainers.run import resume_hint
 
 LOG = logging.getLogger(__name__)
 HARDWARE_FAULTS: tuple[type[BaseException], ...] = (MotionError, TransportError,
@@ -155,7 +155,7 @@ def run_log(run_dir: Path) -> Iterator[Path]:
     path = run_dir / LOG_FILE
     handler = logging.FileHandler(path)
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    loggers = (logging.getLogger("envs"), LOG)
+    loggers = (logging.getLogger("tactile_rl.envs"), LOG)
     levels = [logger.level for logger in loggers]
     for logger in loggers:
         logger.addHandler(handler)

@@ -17,8 +17,12 @@ from pathlib import Path
 
 RUNS_ROOT = Path("runs")
 """Where runs go without ``--run-dir`` (relative: under the current folder)."""
-RELEASED_SKILLS = Path(__file__).resolve().parents[1] / "checkpoints" / "pretrained"
-"""The released skill sets, beside the package (``tactile-rl reproduce pretrained``)."""
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+RELEASED_SKILLS = (_PACKAGE_ROOT / "checkpoints" / "pretrained"
+                   if (_PACKAGE_ROOT / "checkpoints" / "pretrained").is_dir()
+                   else _PACKAGE_ROOT / "pretrained")
+"""The released skill sets (``tactile-rl reproduce pretrained``): ``checkpoints/pretrained/``
+of the checkout for an editable install, ``tactile_rl/pretrained/`` inside a wheel's."""
 RELEASED_SKILLS_IN_CHECKOUT = Path("checkpoints/pretrained")
 """How the README names that folder (relative to the checkout)."""
 

@@ -1,6 +1,6 @@
 """``tactile-rl reproduce FIGURE``: regenerate one of the paper's figures from a real run.
 
-Each figure is a module of ``trainers.experiments`` with ``add_arguments(parser)`` and
+Each figure is a module of ``tactile_rl.trainers.experiments`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; it writes a PNG and the JSON of its numbers.
 """
 
@@ -11,34 +11,34 @@ import importlib
 from collections.abc import Sequence
 
 FIGURES: dict[str, tuple[str, str]] = {
-    "fig3": ("trainers.experiments.fig3",
+    "fig3": ("tactile_rl.trainers.experiments.fig3",
              "Fig. 3: each module's reward, greedy action and max Q on the chain walk"),
-    "fig4": ("trainers.experiments.fig4",
+    "fig4": ("tactile_rl.trainers.experiments.fig4",
              "Fig. 4: intrinsic reward per inSkill, cluster boundaries, explorer episodes"),
-    "fig5": ("trainers.experiments.fig5",
+    "fig5": ("tactile_rl.trainers.experiments.fig5",
              "Fig. 5: the goal task with and without skills learned by curiosity"),
-    "fig9": ("trainers.experiments.fig9",
+    "fig9": ("tactile_rl.trainers.experiments.fig9",
              "Fig. 9: intrinsic reward per inSkill over episodes on the simulated finger"),
-    "fig10": ("trainers.experiments.fig10",
+    "fig10": ("tactile_rl.trainers.experiments.fig10",
               "Fig. 10: each inSkill's cluster mean spectrum, max Q and greedy actions"),
-    "finger-skills": ("trainers.experiments.finger_skills",
+    "finger-skills": ("tactile_rl.trainers.experiments.finger_skills",
                       "which inSkills are nearest free/tap/slide on each surface (JSON)"),
-    "chain-walk-study": ("trainers.experiments.chain_walk_study",
+    "chain-walk-study": ("tactile_rl.trainers.experiments.chain_walk_study",
                          "the chain walk over 20 seeds: when the whole chain is reached, "
                          "the pinned choices against the literal reading (DESIGN 2.0)"),
-    "gym-study": ("trainers.experiments.gym_study",
+    "gym-study": ("tactile_rl.trainers.experiments.gym_study",
                   "curious exploration on gymnasium envs (FrozenLake 4x4 and 8x8, CliffWalking)"),
-    "fig6": ("trainers.experiments.fig6",
+    "fig6": ("tactile_rl.trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
-    "fig7": ("trainers.experiments.fig7",
+    "fig7": ("tactile_rl.trainers.experiments.fig7",
              "Fig. 7: k-means (k = 3, 4, 5) free/tap/slide accuracy per surface"),
-    "fig11": ("trainers.experiments.fig11",
+    "fig11": ("tactile_rl.trainers.experiments.fig11",
               "Fig. 11: 10-means accuracy over 7 classes, with the confusion matrix"),
-    "pretrained": ("trainers.experiments.pretrained",
+    "pretrained": ("tactile_rl.trainers.experiments.pretrained",
                    "the released skill sets in checkpoints/pretrained (--check compares)"),
-    "fig12": ("trainers.experiments.fig12",
+    "fig12": ("tactile_rl.trainers.experiments.fig12",
               "Fig. 12: surface classification with and without saved skills (finger)"),
-    "finger": ("trainers.experiments.finger_picture",
+    "finger": ("tactile_rl.trainers.experiments.finger_picture",
                "a drawing of the simulated finger in its three movements (docs/finger.png)"),
 }
 """figure name -> (module, one-line help)."""

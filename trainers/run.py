@@ -21,7 +21,7 @@ The rules, written once here:
   is named field by field), its episode not past ``--episodes``, and ``metrics.csv`` must
   hold every episode up to it (a missing or malformed row is named). Then the rows after the
   checkpoint are dropped by writing the kept rows aside and moving them into place.
-- **Checkpoints** are atomic (:func:`trainers.checkpoint.save_checkpoint`); only the newest
+- **Checkpoints** are atomic (:func:`tactile_rl.trainers.checkpoint.save_checkpoint`); only the newest
   ``keep`` periodic ones stay, with ``last.pt``.
 - **Ctrl-C** ends the run with :class:`RunInterrupted`, whose message says where the run is
   checkpointed and gives the exact command that resumes it (:func:`resume_command`).
@@ -45,8 +45,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from trainers.atomic import write_bytes_atomically
-from trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.atomic import write_bytes_atomically
+from tactile_rl.trainers.locations import RUNS_ROOT
 
 DEFAULT_KEEP = 3
 """Periodic checkpoints kept besides ``last.pt`` (``--keep-checkpoints``)."""
@@ -255,7 +255,7 @@ def open_run(path: Path, *, resume: bool, option: str = "--run-dir") -> Iterator
 # ---- config ----------------------------------------------------------------------------------
 def write_atomically(path: Path, text: str) -> None:
     """Write ``text`` (UTF-8) beside ``path`` and move it into place (never a half-written
-    file; :mod:`trainers.atomic`)."""
+    file; :mod:`tactile_rl.trainers.atomic`)."""
     write_bytes_atomically(path, text.encode("utf-8"))
 
 
@@ -398,7 +398,7 @@ def save_run_checkpoint(folder: RunFolder, payload: dict[str, Any], episode: int
                         periodic: bool, keep: int) -> None:
     """Write ``last.pt`` (and, if ``periodic``, ``checkpoint-<episode>.pt``), then delete
     all but the newest ``keep`` periodic checkpoints."""
-    from trainers.checkpoint import save_checkpoint
+    from tactile_rl.trainers.checkpoint import save_checkpoint
 
     if periodic and keep > 0:
         save_checkpoint(folder.checkpoint(episode), payload)

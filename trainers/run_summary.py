@@ -1,11 +1,11 @@
 """A run folder's summary figures, read from what its ``config.json`` and ``metrics.csv`` record.
 
-One row of a sweep's table (:mod:`trainers.sweep`); the same measures the figures report:
+One row of a sweep's table (:mod:`tactile_rl.trainers.sweep`); the same measures the figures report:
 
 - an exploration run (``tactile-rl explore``): ``coverage_episode``, the first episode whose
   walk had reached the chain's last state (the chain walk only); ``takeover_episode``, from
   which the explorer holds the majority of the progressor's steps to the end
-  (:func:`trainers.stabilisation.explorer_takeover_from`, the reported stabilisation
+  (:func:`tactile_rl.trainers.stabilisation.explorer_takeover_from`, the reported stabilisation
   episode); ``rewards_below_r_x_from``, the paper's reward criterion; ``furthest_state``, the
   furthest state reached in the run;
 - an exploitation run (``tactile-rl exploit``): ``task_success``, the share of episodes in
@@ -22,8 +22,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from trainers.run import CONFIG_FILE, METRICS_FILE, read_metrics
-from trainers.stabilisation import (
+from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, read_metrics
+from tactile_rl.trainers.stabilisation import (
     explorer_takeover_from,
     has_explorer_steps,
     rewards_below_r_x_from,

@@ -15,7 +15,7 @@ The sweep folder (``--sweep-dir``)::
                              and attempts
     logs/<cell>.log          what the cell's command printed (with a failure's traceback)
     summary.csv, summary.json  every cell's parameters, state and summary figures
-                             (:mod:`trainers.run_summary`) and wall time
+                             (:mod:`tactile_rl.trainers.run_summary`) and wall time
     <figure>-vs-<param>.png  one figure against one parameter: the mean over seeds with its
                              95% interval (Student's t), one line per value of the other keys
 
@@ -26,7 +26,7 @@ Rerunning the same command resumes the sweep: cells that are done are skipped, a
 A cell that fails (an error, a non-zero exit, a worker that died) is recorded with its error
 and the others go on; the summary names the failed cells and the command exits 1.
 
-Executors (:mod:`trainers.executors`): ``--workers N`` local processes of one torch thread each
+Executors (:mod:`tactile_rl.trainers.executors`): ``--workers N`` local processes of one torch thread each
 (the default, 2), or ``--ray`` (a local Ray instance) or ``--ray ADDRESS`` (a running cluster;
 the sweep folder must then be on a file system every node shares). A cell's run folder does
 not depend on the executor: the same sweep gives the same run folders and the same table
@@ -52,8 +52,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trainers.atomic import write_bytes_atomically
-from trainers.executors import (
+from tactile_rl.trainers.atomic import write_bytes_atomically
+from tactile_rl.trainers.executors import (
     LOCAL_RAY,
     Executor,
     Failure,
@@ -61,11 +61,11 @@ from trainers.executors import (
     add_executor_arguments,
     executor_from_args,
 )
-from trainers.locations import RUNS_ROOT
-from trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder, write_atomically
-from trainers.run_summary import FIGURES, summary_figures
+from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder, write_atomically
+from tactile_rl.trainers.run_summary import FIGURES, summary_figures
 
-COMMANDS = {"explore": "trainers.explore", "exploit": "trainers.exploit"}
+COMMANDS = {"explore": "tactile_rl.trainers.explore", "exploit": "tactile_rl.trainers.exploit"}
 """The commands a sweep runs -> their modules (``add_arguments``, ``run``)."""
 RESERVED = ("seed", "run_dir", "resume", "quiet", "help")
 """Options the sweep sets itself for every cell."""
@@ -136,7 +136,7 @@ def option_words(parser: argparse.ArgumentParser, key: str, value: str) -> list[
     assert action is not None
     flag = action.option_strings[-1]
     if action.nargs == 0:  # a flag (store_true)
-        from trainers.config_cli import parse_bool
+        from tactile_rl.trainers.config_cli import parse_bool
 
         try:
             return [flag] if parse_bool(value) else []
@@ -242,7 +242,7 @@ def write_status(cell: Cell, state: str, error: str | None, seconds: float) -> d
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Run (or resume) one cell's command in its run folder and record how it ended; never
     raises for the cell's own errors (they are recorded)."""
-    from trainers.cli import quiet_libraries
+    from tactile_rl.trainers.cli import quiet_libraries
 
     quiet_libraries()  # as the command line does (a Ray worker has not run it)
     folder = RunFolder(cell.run_dir)

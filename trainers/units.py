@@ -1,7 +1,7 @@
 """An experiment's finished work units, kept on disk so that ``--resume`` does only the rest.
 
 The figures that repeat one experiment many times (the chain-walk study, Figures 5 and 12,
-the released skill sets) hand their units to one executor (:mod:`trainers.executors`) through
+the released skill sets) hand their units to one executor (:mod:`tactile_rl.trainers.executors`) through
 :func:`run_units`. Each finished unit's result is written at once (atomically, as JSON) to
 ``<folder>/<key>.json``, beside ``settings.json``, the settings the units were made with. A
 rerun with ``resume`` loads the units found there (after checking the settings are the same)
@@ -17,8 +17,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from trainers.executors import Executor, LocalExecutor
-from trainers.run import write_atomically
+from tactile_rl.trainers.executors import Executor, LocalExecutor
+from tactile_rl.trainers.run import write_atomically
 
 Job = TypeVar("Job")
 

@@ -2,7 +2,7 @@
 
 :func:`label_trace` names a window by its contact pattern, from the physics trace alone (the
 sensor, the spectrum and the references play no part), so it can judge a classifier of
-spectra, e.g. the surface-classification reward (:mod:`envs.finger_task`):
+spectra, e.g. the surface-classification reward (:mod:`tactile_rl.envs.finger_task`):
 
 - ``free``: no finger-surface contact at all;
 - ``tap``: contact that starts and ends within the window (an impact, then release);
@@ -15,14 +15,14 @@ spectra, e.g. the surface-classification reward (:mod:`envs.finger_task`):
   fingertip travels at least 3 mm while touching; ``press`` otherwise (contact, little
   sliding).
 
-Contact means a load above 0.05 N (as :func:`envs.finger.scripted.summarise_contact`).
+Contact means a load above 0.05 N (as :func:`tactile_rl.envs.finger.scripted.summarise_contact`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from envs.finger.physics import PhysicsTrace
+from tactile_rl.envs.finger.physics import PhysicsTrace
 
 LABELS: tuple[str, ...] = ("free", "tap", "onset", "lift-off", "pad slide", "partial slide",
                            "tip slide", "press")

@@ -13,11 +13,11 @@ One finger (``batch_size=[]``). Keys:
 - ``reward`` [1]: always 0 (curiosity needs none; tasks add their own);
 - ``done``/``terminated``/``truncated`` [1]: always False (episodes are cut by tau_e).
 
-Actions: 0..7, the primitives of :data:`~envs.finger.simulation.PRIMITIVES`.
+Actions: 0..7, the primitives of :data:`~tactile_rl.envs.finger.simulation.PRIMITIVES`.
 The finger's physical state lives in the env (it cannot travel in the tensordict), so
 ``state_dict`` carries everything as extra state: the generator, the MuJoCo state and the
 sensor's stream state. A trainer may call :attr:`simulation` (a
-:class:`~envs.finger.simulation.FingerSimulation`) directly for the same trajectories.
+:class:`~tactile_rl.envs.finger.simulation.FingerSimulation`) directly for the same trajectories.
 
 Examples:
     >>> env = SimulatedFingerEnv(surface="paper", seed=0)
@@ -36,9 +36,9 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from envs.finger.faults import FaultConfig
-from envs.finger.sensor import N_CHANNELS
-from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
+from tactile_rl.envs.finger.faults import FaultConfig
+from tactile_rl.envs.finger.sensor import N_CHANNELS
+from tactile_rl.envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
 
 
 def to_plain(value: Any) -> Any:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from envs.finger.sensor import N_CHANNELS
+from tactile_rl.envs.finger.sensor import N_CHANNELS
 
 ENCODERS = ("none", "mcp", "pdip")
 ENCODER_MODES = ("stuck", "jump")

@@ -16,7 +16,7 @@ import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.finger.model import FingerGeometry, build_mjcf
+from tactile_rl.envs.finger.model import FingerGeometry, build_mjcf
 
 FloatArray = NDArray[np.float64]
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS

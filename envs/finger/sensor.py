@@ -1,11 +1,11 @@
 """The 2x2 MEMS tactile array's signal model (paper section 2.2.2, DESIGN 2.8).
 
-It reads a :class:`~envs.finger.physics.PhysicsTrace` (the physics never sees the sensor)
+It reads a :class:`~tactile_rl.envs.finger.physics.PhysicsTrace` (the physics never sees the sensor)
 and turns it into 16 channels at 380 Hz, as a stream: filters and noise processes carry
 their state from one window to the next.
 
 1. Mechanics at ``oversampling x 380 Hz`` (4560 Hz: the trace is linearly interpolated):
-   each sensor's normal load and its two shear loads (:mod:`envs.finger.skin` spreads the
+   each sensor's normal load and its two shear loads (:mod:`tactile_rl.envs.finger.skin` spreads the
    pad's force over the contact patch), modulated by the skin-filtered surface height under
    the sensor's pin at its current position, so sliding at speed v over a period lambda gives
    a line at v / lambda; a small micro-slip noise grows with load and sliding speed.
@@ -28,9 +28,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from envs.finger.physics import PhysicsTrace
-from envs.finger.skin import MemsArrayGeometry, sensor_load_weights, skin_texture
-from envs.finger.surfaces import Surface
+from tactile_rl.envs.finger.physics import PhysicsTrace
+from tactile_rl.envs.finger.skin import MemsArrayGeometry, sensor_load_weights, skin_texture
+from tactile_rl.envs.finger.surfaces import Surface
 
 FloatArray = NDArray[np.float64]
 N_CHANNELS = 16

@@ -1,6 +1,6 @@
 """The simulated finger as plain Python: physics + sensor + encoders + primitives + faults.
 
-:class:`FingerSimulation` is what :class:`~envs.finger.env.SimulatedFingerEnv` wraps, and
+:class:`FingerSimulation` is what :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv` wraps, and
 the fast path a trainer may call per step without TorchRL's ~370 us per ``step`` (DESIGN 4);
 both give the same trajectories for the same seed (tested).
 
@@ -26,12 +26,12 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from envs.finger.faults import FaultConfig
-from envs.finger.model import MM, FingerGeometry
-from envs.finger.physics import FingerPhysics, PhysicsTrace, concat_traces
-from envs.finger.sensor import MemsImperfections, MemsResponse, MemsSensor
-from envs.finger.skin import MemsArrayGeometry
-from envs.finger.surfaces import get_surface
+from tactile_rl.envs.finger.faults import FaultConfig
+from tactile_rl.envs.finger.model import MM, FingerGeometry
+from tactile_rl.envs.finger.physics import FingerPhysics, PhysicsTrace, concat_traces
+from tactile_rl.envs.finger.sensor import MemsImperfections, MemsResponse, MemsSensor
+from tactile_rl.envs.finger.skin import MemsArrayGeometry
+from tactile_rl.envs.finger.surfaces import get_surface
 
 FloatArray = NDArray[np.float64]
 WINDOW_SAMPLES = 125

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.finger.surfaces import GRID_UM, Surface, grid_x_mm
+from tactile_rl.envs.finger.surfaces import GRID_UM, Surface, grid_x_mm
 
 FloatArray = NDArray[np.float64]
 

@@ -14,8 +14,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from envs.hardware.motion import MCP_NODE, PDIP_NODE, MotionError, SerialMotionController
-from envs.hardware.transport import TransportError
+from tactile_rl.envs.hardware.motion import MCP_NODE, PDIP_NODE, MotionError, SerialMotionController
+from tactile_rl.envs.hardware.transport import TransportError
 
 LOG = logging.getLogger(__name__)
 

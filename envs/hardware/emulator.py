@@ -1,14 +1,14 @@
 """``FingerEmulator``: the simulated finger behind the real finger's two wire protocols.
 
-It runs :class:`~envs.finger.simulation.FingerSimulation` in ticks of
+It runs :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` in ticks of
 ``scans_per_datagram`` samples (5 scans = 13 ms), paced at ``speed`` x real time, and
 
-- answers the controller protocol (:mod:`envs.hardware.motion`) on a pseudo-terminal
+- answers the controller protocol (:mod:`tactile_rl.envs.hardware.motion`) on a pseudo-terminal
   (``os.openpty``; the slave's path is :attr:`FingerEmulator.serial_path`, and
   ``serial_link`` makes a symlink to it);
-- sends each tick's 16 channels as one ``MEMS`` datagram (:mod:`envs.hardware.mems_udp`) to
+- sends each tick's 16 channels as one ``MEMS`` datagram (:mod:`tactile_rl.envs.hardware.mems_udp`) to
   ``udp_target``;
-- injects the faults of a :class:`~envs.hardware.faults.FaultSpec` (at rates, or scheduled
+- injects the faults of a :class:`~tactile_rl.envs.hardware.faults.FaultSpec` (at rates, or scheduled
   at a command number) and counts them.
 
 The motor model, per tick of ``dt`` (the simulated finger's primitive semantics, DESIGN 2.8):
@@ -47,16 +47,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envs.finger.simulation import WINDOW_SAMPLES, FingerConfig, FingerSimulation
-from envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
-from envs.hardware.mems_udp import (
+from tactile_rl.envs.finger.simulation import WINDOW_SAMPLES, FingerConfig, FingerSimulation
+from tactile_rl.envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
+from tactile_rl.envs.hardware.mems_udp import (
     SAMPLE_RATE_HZ,
     SINGLE_ENDED_CHIDS,
     encode_datagram,
     mv_to_counts,
 )
-from envs.hardware.motion import MCP_NODE, PDIP_NODE
-from envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, UdpTransport
+from tactile_rl.envs.hardware.motion import MCP_NODE, PDIP_NODE
+from tactile_rl.envs.hardware.transport import DEFAULT_UDP_HOST, DEFAULT_UDP_PORT, UdpTransport
 
 LOG = logging.getLogger(__name__)
 PRIMITIVE_S = WINDOW_SAMPLES / SAMPLE_RATE_HZ

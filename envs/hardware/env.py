@@ -1,14 +1,14 @@
 """``FingerHardwareEnv``: the real finger (or its emulator) as a TorchRL environment.
 
-The keys and specs are those of :class:`~envs.finger.env.SimulatedFingerEnv`: ``state``
+The keys and specs are those of :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`: ``state``
 (0..35), ``encoders`` [2] in [0, 1], ``mems`` [16, 125] float64 (mV), ``reward`` [1] (0), the
 positioning's samples before the reset's window under ``positioning_key`` when it is set, and
 ``done``/``terminated``/``truncated`` [1] (False), plus ``window_valid`` [1] (bool): False
 when the step's MEMS window lost more than the repair rule allows (its ``mems`` then holds
 NaN where samples are missing; the primitive was executed and ``state``/``encoders`` are
 real). Only the layer below differs: a
-:class:`~envs.hardware.motion.SerialMotionController` and a
-:class:`~envs.hardware.mems_udp.MemsUdpReceiver`; this module never handles bytes.
+:class:`~tactile_rl.envs.hardware.motion.SerialMotionController` and a
+:class:`~tactile_rl.envs.hardware.mems_udp.MemsUdpReceiver`; this module never handles bytes.
 
 A primitive (DESIGN 2.9): set the current limits (only when they changed), command each
 moving motor to a goal ``far_fraction`` of its calibrated span past the limit in the
@@ -44,17 +44,17 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite
 from torchrl.envs import EnvBase
 
-from envs.finger.env import set_finger_specs
-from envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
-from envs.hardware.calibration import EncoderCalibration
-from envs.hardware.mems_udp import (
+from tactile_rl.envs.finger.env import set_finger_specs
+from tactile_rl.envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
+from tactile_rl.envs.hardware.calibration import EncoderCalibration
+from tactile_rl.envs.hardware.mems_udp import (
     SINGLE_ENDED_CHIDS,
     MemsCounters,
     MemsLinkError,
     MemsUdpReceiver,
     WindowPolicy,
 )
-from envs.hardware.motion import (
+from tactile_rl.envs.hardware.motion import (
     MCP_NODE,
     PDIP_NODE,
     GarbageReplyError,
@@ -64,7 +64,7 @@ from envs.hardware.motion import (
     RetryPolicy,
     SerialMotionController,
 )
-from envs.hardware.transport import (
+from tactile_rl.envs.hardware.transport import (
     DEFAULT_UDP_HOST,
     DEFAULT_UDP_PORT,
     PortLostError,
@@ -144,7 +144,7 @@ class FingerHardwareEnv(EnvBase):
         config: how primitives and resets are driven.
         seed: seed of the reset positions.
         positioning_key: where a reset writes the positioning's samples before its window
-            (as :class:`~envs.finger.env.SimulatedFingerEnv`'s); None: it does not.
+            (as :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`'s); None: it does not.
         device: TorchRL device.
     """
 

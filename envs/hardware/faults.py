@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from envs.hardware.mems_udp import HEADER_BYTES
+from tactile_rl.envs.hardware.mems_udp import HEADER_BYTES
 
 DATAGRAM_FAULTS = ("drop", "duplicate", "reorder", "corrupt", "truncate")
 SERIAL_FAULTS = ("timeout", "garbage", "overtemp")

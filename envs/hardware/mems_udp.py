@@ -65,7 +65,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from envs.hardware.transport import UdpTransport
+from tactile_rl.envs.hardware.transport import UdpTransport
 
 LOG = logging.getLogger(__name__)
 MAGIC = b"MEMS"

@@ -2,7 +2,7 @@
 
 The lowest of the three layers (STYLE habit 7): a transport moves bytes and reports a lost
 link as :class:`PortLostError`; it knows nothing about commands or datagram fields. The codecs
-(:mod:`envs.hardware.motion`, :mod:`envs.hardware.mems_udp`) sit on top of it.
+(:mod:`tactile_rl.envs.hardware.motion`, :mod:`tactile_rl.envs.hardware.mems_udp`) sit on top of it.
 
 Examples:
     >>> port = SerialTransport("loop://", timeout_s=0.01)

@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from tactile_rl.agent import AgentConfig, CuriousAgent
-from trainers.checkpoint import load_checkpoint
-from trainers.explore import RUNS_ROOT, RunConfig, build, explore
+from tactile_rl.trainers.checkpoint import load_checkpoint
+from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, build, explore
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:

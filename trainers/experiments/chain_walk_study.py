@@ -9,7 +9,7 @@ For every run (k inSkills, 200 episodes, one seed) it measures:
   (a primitive or a module call alike);
 * ``explorer_share``: the share of the last 50 episodes in which the progressor's greedy
   choice at the start state was the explorer;
-* when the inSkills stabilise (:mod:`trainers.stabilisation`): ``rewards_below_r_x_from``
+* when the inSkills stabilise (:mod:`tactile_rl.trainers.stabilisation`): ``rewards_below_r_x_from``
   (the paper's criterion: every inSkill's intrinsic reward below r_x to the end of the run),
   ``explorer_takeover_from`` (the explorer holds the majority of the progressor's steps over
   the last 10 episodes to the end) and the explorer's share of the steps in episodes 1-20.
@@ -18,11 +18,11 @@ For every run (k inSkills, 200 episodes, one seed) it measures:
 always uses Eq. 10's sum, so it runs only with the default form).
 
 The runs go to ``--workers`` local processes (default 2) or, with ``--ray [ADDRESS]``, to Ray
-(:mod:`trainers.executors`); each finished run's measures are kept in
+(:mod:`tactile_rl.trainers.executors`); each finished run's measures are kept in
 ``<out>/chain_walk_study[-progress-<form>].units/`` and ``--resume`` runs only the missing
-ones (:mod:`trainers.units`). A run's measures do not depend on where it ran.
+ones (:mod:`tactile_rl.trainers.units`). A run's measures do not depend on where it ran.
 
-Run: ``python -m trainers.experiments.chain_walk_study [--seeds 20] [--progress per-state]
+Run: ``python -m tactile_rl.trainers.experiments.chain_walk_study [--seeds 20] [--progress per-state]
 [--out figures]``.
 """
 
@@ -41,17 +41,17 @@ import torch
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.config import PROGRESS_FORMS, ModelConfig
-from trainers.executors import add_executor_arguments, executor_from_args
-from trainers.experiments import run_as_script
-from trainers.explore import RunConfig, explore, read_metrics
-from trainers.run_summary import coverage_episode
-from trainers.stabilisation import stabilisation
-from trainers.units import UnitStore, run_units
+from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.explore import RunConfig, explore, read_metrics
+from tactile_rl.trainers.run_summary import coverage_episode
+from tactile_rl.trainers.stabilisation import stabilisation
+from tactile_rl.trainers.units import UnitStore, run_units
 
 EARLY = 20
 """The first episodes, over which the explorer's share of the steps is reported."""
 STABLE_FROM = ("rewards_below_r_x_from", "reward_mean_below_r_x_from", "explorer_takeover_from")
-"""The stabilisation measures summarised over seeds (:mod:`trainers.stabilisation`)."""
+"""The stabilisation measures summarised over seeds (:mod:`tactile_rl.trainers.stabilisation`)."""
 
 
 def toward_share(agent: CuriousAgent) -> list[float]:

@@ -22,10 +22,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from envs.finger.scripted import MOVEMENTS
-from envs.finger.simulation import PRIMITIVE_NAMES, PRIMITIVES
-from trainers.experiments import run_as_script
-from trainers.experiments.finger_run import (
+from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES, PRIMITIVES
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.finger_run import (
     FingerRun,
     add_run_arguments,
     coverage,

@@ -21,9 +21,9 @@ from matplotlib.ticker import MaxNLocator
 
 from tactile_rl.agent import CuriousAgent
 from tactile_rl.agent.problems import novelty
-from trainers.experiments import run_as_script
-from trainers.experiments.chain_walk_run import add_run_arguments, trained_run
-from trainers.explore import module_name
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.chain_walk_run import add_run_arguments, trained_run
+from tactile_rl.trainers.explore import module_name
 
 
 def action_name(agent: CuriousAgent, action: int) -> str:

@@ -16,9 +16,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.ticker import MaxNLocator
 
-from trainers.experiments import run_as_script
-from trainers.experiments.chain_walk_run import add_run_arguments, trained_run
-from trainers.explore import read_metrics
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.chain_walk_run import add_run_arguments, trained_run
+from tactile_rl.trainers.explore import read_metrics
 
 
 def figure_data(rows: list[dict[str, str]], k: int, r_x: float) -> dict:

@@ -19,10 +19,10 @@ import numpy as np
 import torch
 from scipy.ndimage import median_filter
 
-from envs.finger.scripted import MOVEMENTS
-from envs.finger.surfaces import SURFACES
-from trainers.experiments import run_as_script
-from trainers.experiments.finger_data import (
+from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.finger_data import (
     PAPER_PEAKS_HZ,
     add_common_arguments,
     choose_channels,

@@ -14,8 +14,8 @@ import argparse
 import numpy as np
 import torch
 
-from trainers.experiments import run_as_script
-from trainers.experiments.finger_data import (
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.finger_data import (
     add_common_arguments,
     choose_channels,
     kmeans,

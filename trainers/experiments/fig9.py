@@ -3,7 +3,7 @@
 From a finger exploration run's metrics: each inSkill's intrinsic reward (its progress, the
 progressor's reward for calling it), the r_x line, the share of the progressor's steps that
 went to the explorer, and the stabilisation episode: from then on the explorer holds the
-majority of the progressor's steps over the last 10 episodes (``trainers.stabilisation``;
+majority of the progressor's steps over the last 10 episodes (``tactile_rl.trainers.stabilisation``;
 the paper: "the inSkills stabilize, and the exploring module takes over"). The JSON also has
 the reward criterion (every intrinsic reward below r_x from then on), which the default
 ``max`` progress form meets from episode 1 (docs/finger-curiosity.md).
@@ -22,10 +22,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from trainers.experiments import run_as_script
-from trainers.experiments.finger_run import add_run_arguments, inskill_names, trained_run
-from trainers.explore import read_metrics
-from trainers.stabilisation import stabilisation
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.finger_run import add_run_arguments, inskill_names, trained_run
+from tactile_rl.trainers.explore import read_metrics
+from tactile_rl.trainers.stabilisation import stabilisation
 
 
 def figure_data(rows: list[dict[str, str]], k: int, r_x: float, tau_e: int) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """Shared by the finger figures (6, 7, 11): scripted recordings, spectra, k-means accuracy.
 
-The recordings come from :func:`envs.finger.scripted.record_scripted` (cached under
-the user's cache folder, :func:`trainers.locations.recordings_cache`, unless
+The recordings come from :func:`tactile_rl.envs.finger.scripted.record_scripted` (cached under
+the user's cache folder, :func:`tactile_rl.trainers.locations.recordings_cache`, unless
 ``--no-cache``). Channels are chosen
 automatically by :func:`tactile_rl.transforms.channel_selection.select_channels` from the
 recordings themselves (contact = tap and slide windows, no contact = free windows), the
@@ -27,12 +27,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from envs.finger.scripted import MOVEMENTS, Recording, record_scripted
-from envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording, record_scripted
+from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.abstractors.lloyd import fit_from_scratch
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
-from trainers.locations import recordings_cache
+from tactile_rl.trainers.locations import recordings_cache
 
 DEFAULT_CACHE = recordings_cache()
 PAPER_PEAKS_HZ: dict[str, float | None] = {

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.finger.model import MM, FingerGeometry
-from envs.finger.scripted import MOVEMENTS, ScriptedRecorder
-from envs.finger.simulation import FingerConfig
-from trainers.experiments import run_as_script
-from trainers.experiments.finger_data import write_json
+from tactile_rl.envs.finger.model import MM, FingerGeometry
+from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder
+from tactile_rl.envs.finger.simulation import FingerConfig
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.finger_data import write_json
 
 
 def joint_points_mm(geometry: FingerGeometry, joints_rad: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ lives in ``./runs/figures-<name>-<episodes>`` and is made on first use.
 Each inSkill is named by its nearest scripted movement class: the Euclidean distance of its
 cluster centre (a flattened spectrum) to the mean spectrum of the scripted free, tap and slide
 windows recorded on the same surface with the same channels and filter
-(:func:`envs.finger_observer.reference_spectra`).
+(:func:`tactile_rl.envs.finger_observer.reference_spectra`).
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from envs.finger.scripted import MOVEMENTS
-from envs.finger_observer import nearest_movements
-from envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger_observer import nearest_movements
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.agent import AgentConfig, CuriousAgent
-from trainers.checkpoint import load_checkpoint
-from trainers.explore import (
+from tactile_rl.trainers.checkpoint import load_checkpoint
+from tactile_rl.trainers.explore import (
     QUICK_CALIBRATION_REPETITIONS,
     RUNS_ROOT,
     RunConfig,

@@ -19,9 +19,9 @@ compares ``torch.save``'s bytes (the uncompressed records) with the tracked file
 on a mismatch. ``--only NAME`` makes one file.
 
 The releases are made by ``--workers`` local processes (default 2) or, with ``--ray
-[ADDRESS]``, on Ray (:mod:`trainers.executors`). ``--resume`` skips the files this command
+[ADDRESS]``, on Ray (:mod:`tactile_rl.trainers.executors`). ``--resume`` skips the files this command
 already wrote into ``--out`` that are still unchanged (recorded with their SHA-256 in
-``<out>/.units``, :mod:`trainers.units`).
+``<out>/.units``, :mod:`tactile_rl.trainers.units`).
 """
 
 from __future__ import annotations
@@ -35,16 +35,16 @@ from typing import Any
 
 import torch
 
-from envs.finger.surfaces import SURFACES
-from trainers.checkpoint import file_sha256, load_checkpoint, records, save_checkpoint
-from trainers.executors import add_executor_arguments, executor_from_args
-from trainers.experiments import run_as_script
-from trainers.explore import RunConfig, config_from_args, explore, read_metrics
-from trainers.explore import add_arguments as add_explore_arguments
-from trainers.locations import RELEASED_SKILLS
-from trainers.run_summary import coverage_episode
-from trainers.stabilisation import stabilisation
-from trainers.units import UnitStore, run_units
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint, records, save_checkpoint
+from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.explore import RunConfig, config_from_args, explore, read_metrics
+from tactile_rl.trainers.explore import add_arguments as add_explore_arguments
+from tactile_rl.trainers.locations import RELEASED_SKILLS
+from tactile_rl.trainers.run_summary import coverage_episode
+from tactile_rl.trainers.stabilisation import stabilisation
+from tactile_rl.trainers.units import UnitStore, run_units
 
 RELEASE_DIR = RELEASED_SKILLS
 SEED = 0

@@ -1,11 +1,11 @@
-"""How well the surface-classification reward (:mod:`envs.finger_task`) recognises slides.
+"""How well the surface-classification reward (:mod:`tactile_rl.envs.finger_task`) recognises slides.
 
 The reward of the Fig. 12 task is 1 for a primitive whose spectrum is nearest, among the
 seven references (free, tap, slide on each surface), to the slide of the surface on the
 platform. This measures that rule against ground truth that does not come from the sensor:
 the finger runs uniformly random primitives (``--episodes`` episodes of ``--steps`` steps on
 every surface, seeded), each primitive window is labelled by what the physics did
-(:func:`envs.finger.contact_labels.label_trace`: free, tap, onset, lift-off, pad slide,
+(:func:`tactile_rl.envs.finger.contact_labels.label_trace`: free, tap, onset, lift-off, pad slide,
 partial slide, tip slide, press), and the table counts, per surface and true label, the class
 the nearest-reference rule assigns.
 
@@ -16,9 +16,9 @@ free, tap, onset, lift-off and press, classified as that surface's slide), ``pre
 tip slides too) and ``reward_rate`` (fraction of all windows rewarded).
 
 ``--slide`` picks the slide references: ``primitive`` (the task's: slides made by the
-finger's own extend primitives, :func:`envs.finger_task.slide_recordings`) or ``ramp`` (the
+finger's own extend primitives, :func:`tactile_rl.envs.finger_task.slide_recordings`) or ``ramp`` (the
 scripted recorder's steady slide, the task's references before). Run with
-``python -m trainers.experiments.reward_accuracy``.
+``python -m tactile_rl.trainers.experiments.reward_accuracy``.
 """
 
 from __future__ import annotations
@@ -31,18 +31,18 @@ from typing import Any
 import numpy as np
 import torch
 
-from envs.finger.contact_labels import LABELS, label_trace
-from envs.finger.surfaces import SURFACES
-from envs.finger_task import (
+from tactile_rl.envs.finger.contact_labels import LABELS, label_trace
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger_task import (
     CLASSES,
     SurfaceClassificationWorld,
     nearest_class,
     scripted_recordings,
     slide_recordings,
 )
-from envs.finger_world import FingerWorldConfig
-from trainers.experiments import run_as_script
-from trainers.exploit import RECORDINGS_CACHE
+from tactile_rl.envs.finger_world import FingerWorldConfig
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.exploit import RECORDINGS_CACHE
 
 NO_SLIDE: tuple[str, ...] = ("free", "tap", "onset", "lift-off", "press")
 """True labels for which a reward is false."""
