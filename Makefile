@@ -25,9 +25,18 @@ demo: install
 test: install
 	$(BIN)/python -m pytest
 
+# mypy checks the installed layout (envs/ as tactile_rl/envs, trainers/ as tactile_rl/trainers,
+# as pyproject.toml's package-dir maps them), here a tree of symbolic links to the sources.
+TYPECHECK := build/typecheck
 lint: install
 	$(BIN)/ruff check .
-	$(BIN)/mypy
+	rm -rf $(TYPECHECK) && mkdir -p $(TYPECHECK)
+	cp -rs $(CURDIR)/tactile_rl $(TYPECHECK)/tactile_rl
+	cp -rs $(CURDIR)/envs $(TYPECHECK)/tactile_rl/envs
+	cp -rs $(CURDIR)/trainers $(TYPECHECK)/tactile_rl/trainers
+	cp -rs $(CURDIR)/benchmarks $(TYPECHECK)/benchmarks
+	cd $(TYPECHECK) && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml \
+		tactile_rl benchmarks
 
 bench: install
 	$(BIN)/python benchmarks/lspi.py

@@ -31,8 +31,8 @@ import time
 from pathlib import Path
 
 import torch
-
 from tactile_rl.envs.chain_walk import ChainWalk
+
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 

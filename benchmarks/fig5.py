@@ -18,11 +18,11 @@ import resource
 import time
 
 import torch
-
-from tactile_rl.agent import TASK, AgentConfig
 from tactile_rl.trainers.experiments.fig5 import experiment
 from tactile_rl.trainers.exploit import ExploitConfig, task_agent
 from tactile_rl.trainers.explore import RunConfig, build
+
+from tactile_rl.agent import TASK, AgentConfig
 
 
 def single_agent_seconds(repeats: int, epsilon: float) -> float:

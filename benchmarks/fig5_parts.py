@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 import torch
+from tactile_rl.trainers.experiments import fig5
 
 import tactile_rl.agent.agent as agent_module
 import tactile_rl.agent.engine as engine_module
 import tactile_rl.agent.solve as solve_module
 import tactile_rl.markov_model as model_module
-from tactile_rl.trainers.experiments import fig5
 
 
 @contextmanager

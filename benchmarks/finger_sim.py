@@ -3,7 +3,8 @@
 Times one primitive (one MEMS window) on four paths, interleaved in rounds within one run
 (medians of the per-round means, so the ratios compare like with like on a shared machine):
 
-- ``physics``: the plain :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` step (MuJoCo at
+- ``physics``: the plain :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` step (MuJoCo
+at
   1140 Hz and the 16-channel MEMS synthesis at 4560 Hz, decimated to 380 Hz);
 - ``env``: the same through the TorchRL ``SimulatedFingerEnv`` (``env.step``);
 - ``physics + spectrum``: the plain step, then the streaming spectrum of its window by hand
@@ -33,10 +34,10 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
+
 from tactile_rl import threads as threads_module
 from tactile_rl.transforms.spectrum import SpectrumTransform
 

@@ -6,7 +6,8 @@ its nominal wall time is 125 / 380 Hz = 0.329 s minus the time since that sample
 overhead quoted is the mean step time minus 0.329 s (the serial commands, the POS reads, the
 hold commands and the window assembly), and the time spent outside waiting for samples.
 
-``--world`` times the exploration's path instead: :class:`~tactile_rl.envs.hardware_world.HardwareFingerWorld`
+``--world`` times the exploration's path instead:
+:class:`~tactile_rl.envs.hardware_world.HardwareFingerWorld`
 steps (the env's step plus the spectrum of the window), as ``explore --env finger-hw`` runs them.
 
 By default the emulator is its own ``tactile-rl emulate`` process, as a user runs it;
@@ -34,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.envs.finger_observer import POSITIONING_KEY
 from tactile_rl.envs.finger_world import FingerWorldConfig

@@ -33,12 +33,12 @@ from collections.abc import Callable
 import numpy as np
 import scipy.signal
 import torch
+from tactile_rl.trainers.cli import quiet_libraries
 from tensordict import TensorDict
 
 import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
-from tactile_rl.trainers.cli import quiet_libraries
 
 BATCH, CHANNELS, T = 500, 16, 125
 FEATURES, K = 3 * 63, 5

@@ -23,12 +23,12 @@ from collections.abc import Callable
 from typing import Any
 
 import torch
-
 from tactile_rl.envs.finger_world import FingerWorldConfig
-from tactile_rl import threads as threads_module
-from tactile_rl.agent import AgentConfig
 from tactile_rl.trainers.cli import quiet_libraries
 from tactile_rl.trainers.explore import RunConfig, build
+
+from tactile_rl import threads as threads_module
+from tactile_rl.agent import AgentConfig
 
 
 def _timed(store: list[float], function: Callable[..., Any]) -> Callable[..., Any]:

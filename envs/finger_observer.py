@@ -9,7 +9,8 @@ filter state carries across the agent's episode restarts (``stream_across_resets
 positioning at an episode start runs through it too (the env's ``positioning`` key, the
 transform's ``lead_key``), as on the platform, where the sensor runs on between episodes.
 
-The channels are chosen from a scripted calibration recording (:mod:`tactile_rl.envs.finger.scripted`):
+The channels are chosen from a scripted calibration recording
+(:mod:`tactile_rl.envs.finger.scripted`):
 the ``n_channels`` best by contact-band SNR, contact = the tap and slide windows, no contact =
 the free windows (unless given by hand). The same recording gives the reference spectrum of
 each scripted movement class (free, tap, slide), used to name the inSkills by their nearest
@@ -22,10 +23,10 @@ from typing import Any
 
 import numpy as np
 import torch
+from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording
 from torch import Tensor
 from torchrl.envs import EnvBase, TransformedEnv
 
-from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 

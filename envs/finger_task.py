@@ -6,7 +6,8 @@ one the abstractor clusters) is nearest, among seven reference classes, to the r
 slide spectrum of the surface on the platform, and 0 otherwise. The seven classes are those of
 Figure 11: free, tap, and slide on each of the five surfaces.
 
-The references come from the scripted movements (:mod:`tactile_rl.envs.finger.scripted`), recorded on
+The references come from the scripted movements (:mod:`tactile_rl.envs.finger.scripted`), recorded
+on
 every surface with the world's calibration repetitions and seed, so they are deterministic
 (and cacheable on disk): each recording's stream runs through its own streaming filter with the
 world's channels, and each class's reference is the mean spectrum of its movement windows.
@@ -18,8 +19,10 @@ Euclidean distance in dB, as the inSkills are named by their nearest movement
 (:func:`tactile_rl.envs.finger_world.nearest_movements`).
 
 Why the slides are the primitives' own (measured with ``python -m
-tactile_rl.trainers.experiments.reward_accuracy``, random primitives labelled by what the physics did,
-:mod:`tactile_rl.envs.finger.contact_labels`): the scripted recorder's slide is a steady ~13 mm/s ramp,
+tactile_rl.trainers.experiments.reward_accuracy``, random primitives labelled by what the physics
+did,
+:mod:`tactile_rl.envs.finger.contact_labels`): the scripted recorder's slide is a steady ~13 mm/s
+ramp,
 while a primitive's pad slide sticks, then speeds up to ~80 mm/s with contact chatter (its
 pad load's > 30 Hz content is ~200x the ramp's), a broadband spectrum nearer the tap. With
 the ramp slides as references (200 random episodes of 20 primitives per surface) 6 % of true
@@ -30,7 +33,8 @@ primitive slides: 40 % of pad slides (22-53 %), 1 % of no-slide windows rewarded
 the rewarded windows are slides of the pad or tip (36 % before). The calibration recordings
 (channels, Figs. 6, 7, 11, the skill sets) keep the ramp slide.
 
-:class:`SurfaceClassificationWorld` is the task's world: a :class:`~tactile_rl.envs.finger_world.FingerWorld`
+:class:`SurfaceClassificationWorld` is the task's world: a
+:class:`~tactile_rl.envs.finger_world.FingerWorld`
 whose steps carry that reward. When the exSkill ends on a correct classification, the engine
 resets the world, which positions the finger at random encoders as at an episode start.
 """
@@ -42,12 +46,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording, SlideKind, record_scripted
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_observer import reference_spectra, stream_spectra
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
+from torch import Tensor
+
 from tactile_rl.agent.world import WorldStep
 from tactile_rl.transforms.spectrum import SpectrumConfig
 

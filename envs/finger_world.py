@@ -1,11 +1,13 @@
 """The simulated finger as the agent's inner loop sees it (``tactile_rl.agent.World``).
 
 :class:`FingerWorld` is ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv, SpectrumTransform))``
-(DESIGN 2.10): each step runs one primitive of :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`
+(DESIGN 2.10): each step runs one primitive of
+:class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`
 through TorchRL, and the transform turns its MEMS window into the ``spectrum`` the
 abstractor clusters (paper section 3.2.1, DESIGN 2.6; the real finger's world,
 :mod:`tactile_rl.envs.hardware_world`, is built the same way by
-:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed`). The engine's state is the env's
+:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed`). The engine's state is the
+env's
 ``state`` (the 6 x 6 encoder bins). The stream is never cut: the positioning at every episode
 start runs through the filter too (its first window advances the filter, its last one is the
 reset's observation) and the filter state carries across the resets, as on the platform,
@@ -28,6 +30,7 @@ from tactile_rl.envs.finger.scripted import Recording, record_scripted
 from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_observer import POSITIONING_KEY, FingerCalibration
+
 from tactile_rl.agent.torchrl_world import TorchRLWorld
 
 SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}

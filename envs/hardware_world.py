@@ -2,7 +2,8 @@
 
 :class:`HardwareFingerWorld` is ``TorchRLWorld(TransformedEnv(FingerHardwareEnv,
 SpectrumTransform))``, built by the same
-:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed` as the simulated finger's world
+:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed` as the simulated finger's
+world
 (:class:`~tactile_rl.envs.finger_world.FingerWorld`): the same channel choice, streaming filter and
 spectrum. The positioning at every episode start runs through the filter too (all but its
 last window advance the filter, the last one is the reset's observation).
@@ -32,7 +33,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
 from tactile_rl.envs.finger.scripted import Recording
 from tactile_rl.envs.finger_observer import POSITIONING_KEY
 from tactile_rl.envs.finger_world import FingerWorldConfig
@@ -46,6 +46,7 @@ from tactile_rl.envs.hardware.transport import (
     DEFAULT_UDP_PORT,
     parse_host_port,
 )
+
 from tactile_rl.agent.torchrl_world import TorchRLWorld
 from tactile_rl.agent.world import WorldStep, check_one_member
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 from scripted_world import ScriptedWorld, scripted_agent
-
 from tactile_rl.envs.chain_walk import ChainWalk
+
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.kernels import call_stack
@@ -273,6 +273,7 @@ def test_agent_state_dict_round_trip_continues_identically():
 
 def test_a_torchrl_rollout_with_the_agent_policy_equals_the_engine_loop():
     from tactile_rl.envs.chain_walk import ChainWalkEnv
+
     from tactile_rl.agent.policy import agent_policy
 
     config = AgentConfig(k=4)
@@ -323,10 +324,10 @@ def test_the_external_reward_is_added_to_the_inskills_that_made_the_rewarded_sam
 
 
 def test_a_torchrl_collector_drives_the_agents_like_the_engine_loop():
+    from tactile_rl.envs.chain_walk import ChainWalkEnv
     from torchrl.collectors import Collector
     from torchrl.envs import InitTracker, TransformedEnv
 
-    from tactile_rl.envs.chain_walk import ChainWalkEnv
     from tactile_rl.agent.policy import agent_policy
 
     config = AgentConfig(k=3)

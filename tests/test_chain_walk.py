@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_tables
 from torchrl.envs.utils import check_env_specs
 
-from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig, ChainWalkEnv, chain_walk_tables
 from tactile_rl.kernels.tabular_episode import tabular_step
 
 

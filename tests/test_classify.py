@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS, record_scripted
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_observer import stream_spectra
@@ -27,11 +26,12 @@ from tactile_rl.envs.finger_task import (
     surface_references,
 )
 from tactile_rl.envs.finger_world import FingerWorldConfig
-from tactile_rl.agent import AgentConfig
-from tactile_rl.transforms.spectrum import SpectrumConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.exploit import ExploitConfig, exploit, task_agent
 from tactile_rl.trainers.explore import RunConfig, explore
+
+from tactile_rl.agent import AgentConfig
+from tactile_rl.transforms.spectrum import SpectrumConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 REPETITIONS = 3
@@ -185,7 +185,8 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     skills.mkdir()
     shutil.copy(skill_set, skills / "finger-coarse-textile.pt")
     done = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
+         "--skills-dir",
          str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig")],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -220,7 +221,8 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     moved = tmp_path / "moved"
     shutil.copytree(skills, moved)
     again = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
+         "--skills-dir",
          str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig"), "--resume"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -233,7 +235,8 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     regenerated["note"] = "made again"
     save_checkpoint(moved / "finger-coarse-textile.pt", regenerated)
     refused = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
+         "--skills-dir",
          str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "fig"), "--resume"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -241,7 +244,8 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert "made with other settings (skills differ)" in refused.stderr
     # --agents runs a subset only: the skilled agent and the paper's baseline, nothing else.
     subset = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
+        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
+         "--skills-dir",
          str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
          "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills"],
         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})

@@ -2,7 +2,6 @@
 is for --help), exit status 2, for the parser and for the cached option table alike."""
 
 import pytest
-
 from tactile_rl.trainers import cli, cli_cache
 
 

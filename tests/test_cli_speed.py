@@ -11,7 +11,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from tactile_rl.trainers import cli, cli_cache
 from tactile_rl.trainers.locations import RELEASED_SKILLS, cache_dir, resolve_skills
 from tactile_rl.trainers.reproduce import FIGURES

@@ -10,14 +10,14 @@ import re
 import numpy as np
 import pytest
 import torch
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS, record_scripted
+from tactile_rl.trainers.cli import main
+from tactile_rl.trainers.experiments.finger_data import export_movements
+
 from tactile_rl.abstractors import KMeansAbstractor
 from tactile_rl.abstractors.scores import adjusted_rand_index, purity
 from tactile_rl.recordings import read_folder, write_recording
 from tactile_rl.transforms import SpectrumTransform
-from tactile_rl.trainers.cli import main
-from tactile_rl.trainers.experiments.finger_data import export_movements
 
 CHANNELS = (8, 10, 11)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from tactile_rl.trainers.demo import solve_goal_task
 
 

@@ -1,4 +1,5 @@
-"""Each figure's module also runs as a script (``python -m tactile_rl.trainers.experiments.NAME``): its
+"""Each figure's module also runs as a script (``python -m tactile_rl.trainers.experiments.NAME``):
+its
 ``if __name__ == "__main__"`` block must come last, or the script calls functions the module
 has not defined yet (``finger_skills`` once drew its PNG with a ``plot`` defined below it)."""
 

@@ -13,11 +13,16 @@ from pathlib import Path
 
 import pytest
 import torch
-
-from tactile_rl.agent import AgentConfig
-from tactile_rl.trainers.checkpoint import CheckpointError, load_checkpoint, records, save_checkpoint
+from tactile_rl.trainers.checkpoint import (
+    CheckpointError,
+    load_checkpoint,
+    records,
+    save_checkpoint,
+)
 from tactile_rl.trainers.explore import RunConfig, explore
 from tactile_rl.trainers.run import RunFolderError
+
+from tactile_rl.agent import AgentConfig
 
 
 def flat_tensors(tree, prefix=""):

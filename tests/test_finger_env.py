@@ -7,14 +7,14 @@ import io
 import numpy as np
 import pytest
 import torch
+from tactile_rl.envs.finger.env import SimulatedFingerEnv
+from tactile_rl.envs.finger.faults import FaultConfig
+from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from tactile_rl.envs.finger.env import SimulatedFingerEnv
-from tactile_rl.envs.finger.faults import FaultConfig
-from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
 

@@ -12,13 +12,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
-from tactile_rl.agent import AgentConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from tactile_rl.trainers.explore import RunConfig, add_arguments, config_from_args, explore, read_metrics
+from tactile_rl.trainers.explore import (
+    RunConfig,
+    add_arguments,
+    config_from_args,
+    explore,
+    read_metrics,
+)
 from tactile_rl.trainers.stabilisation import (
     explorer_greedy_from,
     explorer_takeover_from,
@@ -29,6 +33,8 @@ from tactile_rl.trainers.stabilisation import (
     stabilisation,
     takeover_from,
 )
+
+from tactile_rl.agent import AgentConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_WORLD = FingerWorldConfig(calibration_repetitions=3)
@@ -125,7 +131,8 @@ def test_bad_abstractor_for_the_env_is_named():
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    code = ("import sys; from tactile_rl.trainers.explore import add_arguments, run; import argparse; "
+    code = ("import sys; from tactile_rl.trainers.explore import add_arguments, run; "
+            "import argparse; "
             "p = argparse.ArgumentParser(); add_arguments(p); "
             "sys.exit(run(p.parse_args(sys.argv[1:])))")
     return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True,

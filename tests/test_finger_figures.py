@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from tactile_rl.trainers.experiments import fig6, fig7, fig11, run_as_script
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from tactile_rl.envs.finger.physics import FingerPhysics
 from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder
 from tactile_rl.envs.finger.simulation import FingerConfig

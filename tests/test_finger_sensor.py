@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
 from tactile_rl.envs.finger.physics import PhysicsTrace
 from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder
 from tactile_rl.envs.finger.sensor import N_CHANNELS, MemsImperfections, MemsSensor
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.envs.finger.surfaces import SURFACES, get_surface
+
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
 QUIET = MemsImperfections(hum_mv=0.0, noise_mv=0.0, drift_mv=0.0, bad_channels=(),

@@ -10,9 +10,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from tensordict import TensorDict
-from torchrl.envs.utils import check_env_specs
-
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.hardware.calibration import CalibrationSettings, EncoderCalibration, calibrate
 from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
@@ -24,8 +21,14 @@ from tactile_rl.envs.hardware.mems_udp import (
     WindowPolicy,
     decode_datagram,
 )
-from tactile_rl.envs.hardware.motion import OvertemperatureError, RetryPolicy, SerialMotionController
+from tactile_rl.envs.hardware.motion import (
+    OvertemperatureError,
+    RetryPolicy,
+    SerialMotionController,
+)
 from tactile_rl.envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEED = 20.0
@@ -284,7 +287,8 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
     ignored = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         emulate = subprocess.Popen(
-            [sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper", "--serial-link",
+            [sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper",
+             "--serial-link",
              str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     finally:

@@ -23,17 +23,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.envs.hardware.calibration import EncoderCalibration
 from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from tactile_rl.envs.hardware.faults import FaultSpec
 from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
-from tactile_rl.agent import AgentConfig
 from tactile_rl.trainers import cli as tactile_rl
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.explore import RunConfig, add_arguments, read_metrics, run
+
+from tactile_rl.agent import AgentConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 SURFACE = "coarse_textile"
@@ -279,7 +279,8 @@ def test_ctrl_c_stops_cleanly_with_the_resume_command(bench: Bench, capsys, monk
 
 def test_the_process_exits_non_zero_with_the_message_and_no_traceback(bench: Bench):
     bench.start(f"overtemp@{IN_EPISODE_2}")
-    done = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli", "explore", *bench.args()],
+    done = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli", "explore",
+                           *bench.args()],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 1, done.stderr
     assert "Traceback" not in done.stderr

@@ -10,8 +10,12 @@ import struct
 
 import numpy as np
 import pytest
-
-from tactile_rl.envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
+from tactile_rl.envs.hardware.faults import (
+    DATAGRAM_FAULTS,
+    DatagramFaultInjector,
+    FaultSpec,
+    InjectedFaults,
+)
 from tactile_rl.envs.hardware.mems_udp import (
     CorruptedDatagramError,
     MemsLinkError,

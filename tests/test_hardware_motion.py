@@ -7,7 +7,6 @@ import os
 from typing import ClassVar
 
 import pytest
-
 from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from tactile_rl.envs.hardware.faults import FaultSpec
 from tactile_rl.envs.hardware.motion import (

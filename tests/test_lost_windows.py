@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 from scripted_world import ScriptedWorld, scripted_agent
-
 from tactile_rl.envs.chain_walk import ChainWalk
+
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 

@@ -10,14 +10,14 @@ from pathlib import Path
 
 import pytest
 import torch
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS
-from tactile_rl.abstractors import make_abstractor
-from tactile_rl.agent import CuriousAgent
-from tactile_rl.agent.skills import load_skills
 from tactile_rl.trainers.checkpoint import load_checkpoint, records, save_checkpoint
 from tactile_rl.trainers.experiments import pretrained
 from tactile_rl.trainers.explore import RunConfig
+
+from tactile_rl.abstractors import make_abstractor
+from tactile_rl.agent import CuriousAgent
+from tactile_rl.agent.skills import load_skills
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKED = ROOT / "checkpoints" / "pretrained"

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from tactile_rl.envs.finger.contact_labels import LABELS, label_trace
 from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder, record_scripted
 from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES, FingerConfig

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pytest
 import torch
-
 from tactile_rl.envs.chain_walk import ChainWalk
 from tactile_rl.envs.finger_world import FingerWorld
 from tactile_rl.trainers import cli

@@ -13,10 +13,15 @@ import time
 from pathlib import Path
 
 import pytest
-
 from tactile_rl.trainers import cli
 from tactile_rl.trainers.executors import RayExecutor
-from tactile_rl.trainers.sweep import GridError, command_parser, mean_interval, parse_grid, parse_seeds
+from tactile_rl.trainers.sweep import (
+    GridError,
+    command_parser,
+    mean_interval,
+    parse_grid,
+    parse_seeds,
+)
 
 TINY = ["--grid", "episodes=2", "--grid", "checkpoint_every=1"]
 """Tiny chain-walk cells (2 episodes, a checkpoint after each)."""
@@ -97,7 +102,8 @@ def test_killed_sweep_reruns_only_the_missing_cells(tmp_path: Path,
     process, which has the imports already) skips those, their checkpoints untouched, and
     finishes the rest."""
     root = tmp_path / "s"
-    argv = [sys.executable, "-m", "tactile_rl.trainers.cli", "sweep", "--grid", "inskills=2,4", *TINY,
+    argv = [sys.executable, "-m", "tactile_rl.trainers.cli", "sweep", "--grid", "inskills=2,4",
+            *TINY,
             "--seeds", "0-9", "--workers", "1", "--sweep-dir", str(root)]
     process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                cwd=tmp_path)

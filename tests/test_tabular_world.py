@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
 from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
+
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent, engine
 from tactile_rl.agent.skills import load_skills

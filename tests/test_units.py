@@ -7,7 +7,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
 from tactile_rl.trainers.executors import LocalExecutor
 from tactile_rl.trainers.units import UnitStore, run_units
 

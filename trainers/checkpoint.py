@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-
 from tactile_rl.trainers.atomic import write_bytes_atomically
 
 FORMAT_VERSION = 3

@@ -19,21 +19,23 @@ from collections.abc import Sequence
 from tactile_rl.trainers import cli_cache
 from tactile_rl.trainers.cli_parser import CommandParser
 
+PACKAGE = "tactile_rl.trainers"
+
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("tactile_rl.trainers.demo", "the main job: curious exploration of the simulated finger, "
+    "demo": (f"{PACKAGE}.demo", "the main job: curious exploration of the simulated finger, "
              "Figs. 9-10 and the surface-classification task (--chain-walk: Figs. 3-4)"),
-    "explore": ("tactile_rl.trainers.explore",
+    "explore": (f"{PACKAGE}.explore",
                 "curious exploration of the chain walk or the simulated finger (--resume)"),
-    "exploit": ("tactile_rl.trainers.exploit", "learn an external task with saved skills, or from scratch "
+    "exploit": (f"{PACKAGE}.exploit", "learn an external task with saved skills, or from scratch "
                 "(--resume)"),
-    "sweep": ("tactile_rl.trainers.sweep", "a grid of explore or exploit options times seeds, one run "
+    "sweep": (f"{PACKAGE}.sweep", "a grid of explore or exploit options times seeds, one run "
               "folder each, with a summary table and plot (resumes; --ray)"),
-    "emulate": ("tactile_rl.trainers.emulate", "serve the simulated finger over the real finger's serial "
+    "emulate": (f"{PACKAGE}.emulate", "serve the simulated finger over the real finger's serial "
                 "and UDP protocols, with fault injection"),
-    "calibrate": ("tactile_rl.trainers.calibrate", "measure the finger's encoder calibration by driving "
+    "calibrate": (f"{PACKAGE}.calibrate", "measure the finger's encoder calibration by driving "
                   "both motors to their limits"),
-    "reproduce": ("tactile_rl.trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
-    "cluster": ("tactile_rl.trainers.cluster", "cluster a folder of recordings offline with the agent's "
+    "reproduce": (f"{PACKAGE}.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
+    "cluster": (f"{PACKAGE}.cluster", "cluster a folder of recordings offline with the agent's "
                 "spectrum and abstractor (purity, ARI, confusion, mean spectra)"),
 }
 """name -> (module with add_arguments/run, one-line help)."""

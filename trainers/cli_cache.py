@@ -3,7 +3,8 @@
 Building ``tactile-rl explore``'s options imports the config dataclasses they are made from,
 and with them torch, TorchRL and the finger's physics (seconds). The first time a subcommand
 runs, its options (every ``argparse`` action: flags, types, choices, help, groups) are written
-to the user's cache folder (:func:`tactile_rl.trainers.locations.cache_dir`) with the size and time of
+to the user's cache folder (:func:`tactile_rl.trainers.locations.cache_dir`) with the size and time
+of
 every project source file that building them read. Afterwards, while those files are
 unchanged, the options are rebuilt from the cache without importing anything heavy: ``--help``
 and argument errors come from it. A command line that parses is parsed again by the real

@@ -27,14 +27,7 @@ import argparse
 from pathlib import Path
 
 import torch
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule
-from torch import nn
-
 from tactile_rl.envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
-from tactile_rl.config import ModelConfig
-from tactile_rl.lspi import solve_model
-from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.trainers import exploit
 from tactile_rl.trainers.experiments import fig3, fig4, fig9, fig10
 from tactile_rl.trainers.experiments.chain_walk_run import trained_run
@@ -42,6 +35,13 @@ from tactile_rl.trainers.experiments.finger_run import add_run_arguments
 from tactile_rl.trainers.explore import read_metrics
 from tactile_rl.trainers.locations import released_skill_set
 from tactile_rl.trainers.run_summary import coverage_episode
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from tactile_rl.config import ModelConfig
+from tactile_rl.lspi import solve_model
+from tactile_rl.markov_model import AugmentedMarkovModel
 
 SURFACE = "coarse-textile"
 SKILLS = released_skill_set(f"finger-{SURFACE}")

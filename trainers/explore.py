@@ -4,11 +4,13 @@ Three worlds: the chain walk (``--env chain-walk``, section 3.1), the simulated 
 (``--env finger-sim --surface coarse-textile``, section 3.2.2: Table 1's finger parameters,
 k-means on 3-channel spectra, or ``--abstractor autoencoder``) and the real finger or its
 emulator (``--env finger-hw --serial PATH --udp HOST:PORT``: the same agent, abstractor and
-observation processing over the hardware env; :mod:`tactile_rl.trainers.hardware_run` adds the hardware
+observation processing over the hardware env; :mod:`tactile_rl.trainers.hardware_run` adds the
+hardware
 counters, the run log and the clean stop on a fault).
 
 A run folder (default ``./runs/<env>-k<k>-seed<seed>``; its layout, lock, checkpoint
-retention and resume checks: :mod:`tactile_rl.trainers.run`) holds ``config.json``, ``metrics.csv`` (one
+retention and resume checks: :mod:`tactile_rl.trainers.run`) holds ``config.json``, ``metrics.csv``
+(one
 row per episode), the newest ``checkpoint-<episode>.pt`` (every ``--checkpoint-every``
 episodes, ``--keep-checkpoints`` of them) and ``last.pt``. ``--resume`` continues from
 ``last.pt`` bit-exactly: the agent, its generator, the abstractor, the model and the world's
@@ -30,15 +32,10 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from tqdm import tqdm
-
 from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
-from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
-from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
-from tactile_rl.config import ModelConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.config_cli import add_config_arguments, overrides_from_args
 from tactile_rl.trainers.hardware_run import (
@@ -76,6 +73,11 @@ from tactile_rl.trainers.run import (
 )
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
+from tqdm import tqdm
+
+from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
+from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
+from tactile_rl.config import ModelConfig
 
 ENVS = ("chain-walk", "finger-sim", "finger-hw")
 FINGER_ENVS = ("finger-sim", "finger-hw")
@@ -185,7 +187,8 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
 
     On the finger the world records its calibration (channel selection, reference spectra)
     first; the abstractor clusters the world's flattened spectra. On the real finger the world
-    connects to it (its encoder calibration: :func:`tactile_rl.trainers.hardware_run.calibration_for`,
+    connects to it (its encoder calibration:
+    :func:`tactile_rl.trainers.hardware_run.calibration_for`,
     which may keep it in ``run_dir``); close it with ``world.close()``.
     """
     world: World

@@ -12,8 +12,10 @@
 - **A clean stop on an unrecoverable fault** (a lost port, a controller error reply such as
   ``Overtemperature``, a timeout or garbage reply repeated ``max_attempts`` times, a failing
   MEMS link (more than ``max_invalid_windows`` of the last ``recent_windows`` windows lost,
-  see :class:`~tactile_rl.envs.hardware.mems_udp.WindowPolicy`, or no datagram for a window's timeout;
-  both links silent is :class:`~tactile_rl.envs.hardware.env.LinksDownError`), Ctrl-C): the motors get
+  see :class:`~tactile_rl.envs.hardware.mems_udp.WindowPolicy`, or no datagram for a window's
+  timeout;
+  both links silent is :class:`~tactile_rl.envs.hardware.env.LinksDownError`), Ctrl-C): the motors
+  get
   ``DI``, the episode in progress
   is dropped, ``last.pt`` stays at the last completed episode (written after every episode,
   atomically), the fault and the dropped episode's counters go to ``hardware-faults.csv`` and

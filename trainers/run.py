@@ -21,7 +21,8 @@ The rules, written once here:
   is named field by field), its episode not past ``--episodes``, and ``metrics.csv`` must
   hold every episode up to it (a missing or malformed row is named). Then the rows after the
   checkpoint are dropped by writing the kept rows aside and moving them into place.
-- **Checkpoints** are atomic (:func:`tactile_rl.trainers.checkpoint.save_checkpoint`); only the newest
+- **Checkpoints** are atomic (:func:`tactile_rl.trainers.checkpoint.save_checkpoint`); only the
+newest
   ``keep`` periodic ones stay, with ``last.pt``.
 - **Ctrl-C** ends the run with :class:`RunInterrupted`, whose message says where the run is
   checkpointed and gives the exact command that resumes it (:func:`resume_command`).

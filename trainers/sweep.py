@@ -26,7 +26,8 @@ Rerunning the same command resumes the sweep: cells that are done are skipped, a
 A cell that fails (an error, a non-zero exit, a worker that died) is recorded with its error
 and the others go on; the summary names the failed cells and the command exits 1.
 
-Executors (:mod:`tactile_rl.trainers.executors`): ``--workers N`` local processes of one torch thread each
+Executors (:mod:`tactile_rl.trainers.executors`): ``--workers N`` local processes of one torch
+thread each
 (the default, 2), or ``--ray`` (a local Ray instance) or ``--ray ADDRESS`` (a running cluster;
 the sweep folder must then be on a file system every node shares). A cell's run folder does
 not depend on the executor: the same sweep gives the same run folders and the same table

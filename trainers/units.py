@@ -1,7 +1,8 @@
 """An experiment's finished work units, kept on disk so that ``--resume`` does only the rest.
 
 The figures that repeat one experiment many times (the chain-walk study, Figures 5 and 12,
-the released skill sets) hand their units to one executor (:mod:`tactile_rl.trainers.executors`) through
+the released skill sets) hand their units to one executor (:mod:`tactile_rl.trainers.executors`)
+through
 :func:`run_units`. Each finished unit's result is written at once (atomically, as JSON) to
 ``<folder>/<key>.json``, beside ``settings.json``, the settings the units were made with. A
 rerun with ``resume`` loads the units found there (after checking the settings are the same)

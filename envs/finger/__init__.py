@@ -1,7 +1,9 @@
 """The simulated tactile finger (paper section 2.2, DESIGN 2.8).
 
-Physics (:mod:`~tactile_rl.envs.finger.model`, :mod:`~tactile_rl.envs.finger.physics`) and the MEMS signal model
-(:mod:`~tactile_rl.envs.finger.skin`, :mod:`~tactile_rl.envs.finger.sensor`, :mod:`~tactile_rl.envs.finger.surfaces`) are
+Physics (:mod:`~tactile_rl.envs.finger.model`, :mod:`~tactile_rl.envs.finger.physics`) and the MEMS
+signal model
+(:mod:`~tactile_rl.envs.finger.skin`, :mod:`~tactile_rl.envs.finger.sensor`,
+:mod:`~tactile_rl.envs.finger.surfaces`) are
 kept apart: the sensor model only reads the physics' contact traces.
 :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` is the plain-Python finger,
 :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv` its TorchRL ``EnvBase``, and
@@ -11,7 +13,12 @@ kept apart: the sensor model only reads the physics' contact traces.
 from __future__ import annotations
 
 from tactile_rl.envs.finger.faults import FaultConfig
-from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES, PRIMITIVES, FingerConfig, FingerSimulation
+from tactile_rl.envs.finger.simulation import (
+           PRIMITIVE_NAMES,
+           PRIMITIVES,
+           FingerConfig,
+           FingerSimulation,
+)
 from tactile_rl.envs.finger.surfaces import SURFACES, Surface, get_surface
 
 __all__ = ["PRIMITIVES", "PRIMITIVE_NAMES", "SURFACES", "FaultConfig", "FingerConfig",

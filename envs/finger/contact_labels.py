@@ -21,7 +21,6 @@ Contact means a load above 0.05 N (as :func:`tactile_rl.envs.finger.scripted.sum
 from __future__ import annotations
 
 import numpy as np
-
 from tactile_rl.envs.finger.physics import PhysicsTrace
 
 LABELS: tuple[str, ...] = ("free", "tap", "onset", "lift-off", "pad slide", "partial slide",

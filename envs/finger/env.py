@@ -32,13 +32,17 @@ from typing import Any
 
 import numpy as np
 import torch
+from tactile_rl.envs.finger.faults import FaultConfig
+from tactile_rl.envs.finger.sensor import N_CHANNELS
+from tactile_rl.envs.finger.simulation import (
+    PRIMITIVES,
+    WINDOW_SAMPLES,
+    FingerConfig,
+    FingerSimulation,
+)
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
-
-from tactile_rl.envs.finger.faults import FaultConfig
-from tactile_rl.envs.finger.sensor import N_CHANNELS
-from tactile_rl.envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES, FingerConfig, FingerSimulation
 
 
 def to_plain(value: Any) -> Any:

@@ -15,7 +15,6 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
-
 from tactile_rl.envs.finger.model import FingerGeometry, build_mjcf
 
 FloatArray = NDArray[np.float64]

@@ -15,7 +15,8 @@ at a jittered start pose, a lead-in window, then the labelled movement window:
 
 The recorder can instead perform the slide with the finger's own primitives (``slide=
 "primitive"``): from the same pad-contact start pose and a still lead-in window, one extend or
-extend+pull primitive (:data:`tactile_rl.envs.finger.simulation.PRIMITIVES`, with its anti-windup, ramps
+extend+pull primitive (:data:`tactile_rl.envs.finger.simulation.PRIMITIVES`, with its anti-windup,
+ramps
 and window) is the movement window. That is a slide as the agent's steps make it: the pad
 sticks, then slides, speeding up (median ~19 mm/s, up to ~80 mm/s) with contact chatter,
 where the ramp slide is steady; the classification task takes its slide references from it
@@ -36,7 +37,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tactile_rl.envs.finger.physics import PhysicsTrace
 from tactile_rl.envs.finger.simulation import (
     PRIMITIVE_NAMES,

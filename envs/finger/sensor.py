@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
-
 from tactile_rl.envs.finger.physics import PhysicsTrace
 from tactile_rl.envs.finger.skin import MemsArrayGeometry, sensor_load_weights, skin_texture
 from tactile_rl.envs.finger.surfaces import Surface

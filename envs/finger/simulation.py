@@ -25,7 +25,6 @@ import mujoco
 import numpy as np
 import torch
 from numpy.typing import NDArray
-
 from tactile_rl.envs.finger.faults import FaultConfig
 from tactile_rl.envs.finger.model import MM, FingerGeometry
 from tactile_rl.envs.finger.physics import FingerPhysics, PhysicsTrace, concat_traces

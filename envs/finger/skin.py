@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tactile_rl.envs.finger.surfaces import GRID_UM, Surface, grid_x_mm
 
 FloatArray = NDArray[np.float64]

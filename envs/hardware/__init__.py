@@ -3,9 +3,11 @@
 - :mod:`~tactile_rl.envs.hardware.transport`: bytes over a serial port or a UDP socket;
 - :mod:`~tactile_rl.envs.hardware.motion` (:class:`SerialMotionController`) and
   :mod:`~tactile_rl.envs.hardware.mems_udp` (:class:`MemsUdpReceiver`): the two wire protocols;
-- :mod:`~tactile_rl.envs.hardware.env` (:class:`FingerHardwareEnv`): the TorchRL env, with the keys and
+- :mod:`~tactile_rl.envs.hardware.env` (:class:`FingerHardwareEnv`): the TorchRL env, with the keys
+and
   specs of the simulated finger; :mod:`~tactile_rl.envs.hardware.calibration`: encoder calibration;
-- :mod:`~tactile_rl.envs.hardware.emulator` (:class:`FingerEmulator`) and :mod:`~tactile_rl.envs.hardware.faults`:
+- :mod:`~tactile_rl.envs.hardware.emulator` (:class:`FingerEmulator`) and
+:mod:`~tactile_rl.envs.hardware.faults`:
   the simulated finger behind both protocols, with fault injection.
 """
 

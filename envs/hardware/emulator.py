@@ -6,9 +6,11 @@ It runs :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` in ticks of
 - answers the controller protocol (:mod:`tactile_rl.envs.hardware.motion`) on a pseudo-terminal
   (``os.openpty``; the slave's path is :attr:`FingerEmulator.serial_path`, and
   ``serial_link`` makes a symlink to it);
-- sends each tick's 16 channels as one ``MEMS`` datagram (:mod:`tactile_rl.envs.hardware.mems_udp`) to
+- sends each tick's 16 channels as one ``MEMS`` datagram (:mod:`tactile_rl.envs.hardware.mems_udp`)
+to
   ``udp_target``;
-- injects the faults of a :class:`~tactile_rl.envs.hardware.faults.FaultSpec` (at rates, or scheduled
+- injects the faults of a :class:`~tactile_rl.envs.hardware.faults.FaultSpec` (at rates, or
+scheduled
   at a command number) and counts them.
 
 The motor model, per tick of ``dt`` (the simulated finger's primitive semantics, DESIGN 2.8):
@@ -46,9 +48,13 @@ import tty
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from tactile_rl.envs.finger.simulation import WINDOW_SAMPLES, FingerConfig, FingerSimulation
-from tactile_rl.envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
+from tactile_rl.envs.hardware.faults import (
+    DATAGRAM_FAULTS,
+    DatagramFaultInjector,
+    FaultSpec,
+    InjectedFaults,
+)
 from tactile_rl.envs.hardware.mems_udp import (
     SAMPLE_RATE_HZ,
     SINGLE_ENDED_CHIDS,

@@ -40,10 +40,6 @@ from typing import Any, NoReturn, cast
 import numpy as np
 import torch
 from numpy.typing import NDArray
-from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Categorical, Composite
-from torchrl.envs import EnvBase
-
 from tactile_rl.envs.finger.env import set_finger_specs
 from tactile_rl.envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
 from tactile_rl.envs.hardware.calibration import EncoderCalibration
@@ -72,6 +68,9 @@ from tactile_rl.envs.hardware.transport import (
     TransportError,
     UdpTransport,
 )
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Categorical, Composite
+from torchrl.envs import EnvBase
 
 LOG = logging.getLogger(__name__)
 NODES = (MCP_NODE, PDIP_NODE)

@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-
 from tactile_rl.envs.hardware.mems_udp import HEADER_BYTES
 
 DATAGRAM_FAULTS = ("drop", "duplicate", "reorder", "corrupt", "truncate")

@@ -64,7 +64,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-
 from tactile_rl.envs.hardware.transport import UdpTransport
 
 LOG = logging.getLogger(__name__)

@@ -19,7 +19,8 @@ Retry rule (:class:`RetryPolicy`): a command whose reply does not arrive within
 is flushed, up to ``max_attempts`` sends in all; then :class:`MotionTimeoutError` or
 :class:`GarbageReplyError` is raised. Every command used is idempotent (set a value, start the
 move to the same target), so a repeat is safe. Error replies are never retried: the device
-said what is wrong. A lost port (:class:`~tactile_rl.envs.hardware.transport.PortLostError`) is never
+said what is wrong. A lost port (:class:`~tactile_rl.envs.hardware.transport.PortLostError`) is
+never
 retried.
 """
 

@@ -3,7 +3,8 @@
 A :class:`WorldTables` holds a finite world's dynamics: for each state and primitive a short
 list of outcomes (next states) with their cumulative probabilities, the external reward for
 arriving in each state, and a sensor that reads the state except with probability ``noise``,
-when it reads a state drawn uniformly. The chain walk is one (``tactile_rl.envs.chain_walk``); any finite
+when it reads a state drawn uniformly. The chain walk is one (``tactile_rl.envs.chain_walk``); any
+finite
 MDP with such a sensor can be written so.
 
 A :class:`TabularWorld` is B members of one such world, each drawing from its own random

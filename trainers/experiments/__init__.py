@@ -1,8 +1,10 @@
 """One script per figure of the paper; each writes a PNG and the JSON of its numbers.
 
 Each module has ``add_arguments(parser)`` and ``run(args) -> int``; ``tactile-rl reproduce``
-lists them, and ``python -m tactile_rl.trainers.experiments.<name>`` runs one directly. Those that repeat
-an experiment many times hand the repeats to one executor (:mod:`tactile_rl.trainers.executors`: local
+lists them, and ``python -m tactile_rl.trainers.experiments.<name>`` runs one directly. Those that
+repeat
+an experiment many times hand the repeats to one executor (:mod:`tactile_rl.trainers.executors`:
+local
 processes or Ray) and keep the finished ones for ``--resume`` (:mod:`tactile_rl.trainers.units`).
 """
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, build, explore
+
+from tactile_rl.agent import AgentConfig, CuriousAgent
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:

@@ -22,7 +22,8 @@ The runs go to ``--workers`` local processes (default 2) or, with ``--ray [ADDRE
 ``<out>/chain_walk_study[-progress-<form>].units/`` and ``--resume`` runs only the missing
 ones (:mod:`tactile_rl.trainers.units`). A run's measures do not depend on where it ran.
 
-Run: ``python -m tactile_rl.trainers.experiments.chain_walk_study [--seeds 20] [--progress per-state]
+Run: ``python -m tactile_rl.trainers.experiments.chain_walk_study [--seeds 20] [--progress
+per-state]
 [--out figures]``.
 """
 
@@ -37,16 +38,16 @@ from pathlib import Path
 from typing import Any
 
 import torch
-
-from tactile_rl.abstractors import EqualDivision
-from tactile_rl.agent import AgentConfig, CuriousAgent
-from tactile_rl.config import PROGRESS_FORMS, ModelConfig
 from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.explore import RunConfig, explore, read_metrics
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
 from tactile_rl.trainers.units import UnitStore, run_units
+
+from tactile_rl.abstractors import EqualDivision
+from tactile_rl.agent import AgentConfig, CuriousAgent
+from tactile_rl.config import PROGRESS_FORMS, ModelConfig
 
 EARLY = 20
 """The first episodes, over which the explorer's share of the steps is reported."""

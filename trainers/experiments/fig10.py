@@ -21,7 +21,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES, PRIMITIVES
 from tactile_rl.trainers.experiments import run_as_script

@@ -1,7 +1,8 @@
 """``tactile-rl reproduce fig12``: surface classification with and without saved skills (Fig. 12).
 
 Four agents learn the classification task (``exploit --task classify-surface``, section
-3.2.3; :mod:`tactile_rl.envs.finger_task`) on each of the five surfaces, 30 episodes of 20 primitives,
+3.2.3; :mod:`tactile_rl.envs.finger_task`) on each of the five surfaces, 30 episodes of 20
+primitives,
 10 repeats each (``--repeats``):
 
 - ``saved skills``: the skill set ``finger-<surface>.pt`` of ``--skills-dir`` (an exploration
@@ -30,7 +31,8 @@ nearest each inSkill's cluster centre before and after the task.
 
 ``--agents`` runs a subset of the four (e.g. ``saved-skills untrained`` for a variant).
 Each finished run is kept at once in ``<out>/<name>.units/``
-(:class:`tactile_rl.trainers.units.UnitStore`); ``--resume`` reuses the runs there if the settings match
+(:class:`tactile_rl.trainers.units.UnitStore`); ``--resume`` reuses the runs there if the settings
+match
 and runs only the rest. The runs go to ``--workers`` local processes or, with ``--ray
 [ADDRESS]``, to Ray (:mod:`tactile_rl.trainers.executors`).
 """
@@ -47,11 +49,14 @@ from pathlib import Path
 from typing import Any
 
 import torch
-
 from tactile_rl.envs.finger.surfaces import SURFACES
-from tactile_rl.envs.finger_task import CLASSES, nearest_class, scripted_recordings, slide_recordings
+from tactile_rl.envs.finger_task import (
+    CLASSES,
+    nearest_class,
+    scripted_recordings,
+    slide_recordings,
+)
 from tactile_rl.envs.finger_world import surface_name
-from tactile_rl.agent import TASK
 from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint
 from tactile_rl.trainers.executors import LocalExecutor, add_executor_arguments, executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
@@ -66,6 +71,8 @@ from tactile_rl.trainers.exploit import (
 from tactile_rl.trainers.explore import module_name
 from tactile_rl.trainers.locations import RELEASED_SKILLS
 from tactile_rl.trainers.units import UnitStore, run_units
+
+from tactile_rl.agent import TASK
 
 WITH_SKILLS = "saved skills"
 UNTRAINED = "untrained inSkills"

@@ -18,12 +18,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
-
-from tactile_rl.agent import CuriousAgent
-from tactile_rl.agent.problems import novelty
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.chain_walk_run import add_run_arguments, trained_run
 from tactile_rl.trainers.explore import module_name
+
+from tactile_rl.agent import CuriousAgent
+from tactile_rl.agent.problems import novelty
 
 
 def action_name(agent: CuriousAgent, action: int) -> str:

@@ -15,7 +15,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 from matplotlib.ticker import MaxNLocator
-
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.chain_walk_run import add_run_arguments, trained_run
 from tactile_rl.trainers.explore import read_metrics

@@ -31,14 +31,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
-
 from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
+from tactile_rl.trainers.executors import (
+    Executor,
+    LocalExecutor,
+    add_executor_arguments,
+    executor_from_args,
+)
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.units import UnitStore, run_units
+
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.skills import load_skills
-from tactile_rl.trainers.executors import Executor, LocalExecutor, add_executor_arguments, executor_from_args
-from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.units import UnitStore, run_units
 
 AGENTS: dict[str, tuple[int, str]] = {
     "no modules": (0, "primitives"),

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 import torch
 from scipy.ndimage import median_filter
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.trainers.experiments import run_as_script

@@ -13,7 +13,6 @@ import argparse
 
 import numpy as np
 import torch
-
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_data import (
     add_common_arguments,

@@ -21,7 +21,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_run import add_run_arguments, inskill_names, trained_run
 from tactile_rl.trainers.explore import read_metrics

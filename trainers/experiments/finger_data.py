@@ -26,13 +26,13 @@ from typing import Any
 
 import numpy as np
 import torch
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording, record_scripted
 from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.trainers.locations import recordings_cache
+
 from tactile_rl.abstractors.lloyd import fit_from_scratch
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
-from tactile_rl.trainers.locations import recordings_cache
 
 DEFAULT_CACHE = recordings_cache()
 PAPER_PEAKS_HZ: dict[str, float | None] = {

@@ -11,7 +11,6 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-
 from tactile_rl.envs.finger.model import MM, FingerGeometry
 from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder
 from tactile_rl.envs.finger.simulation import FingerConfig

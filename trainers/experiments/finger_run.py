@@ -18,12 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from torch import Tensor
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
-from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.explore import (
     QUICK_CALIBRATION_REPETITIONS,
@@ -32,6 +29,9 @@ from tactile_rl.trainers.explore import (
     build,
     explore,
 )
+from torch import Tensor
+
+from tactile_rl.agent import AgentConfig, CuriousAgent
 
 QUICK_EPISODES = 6
 """Episodes of a ``--quick`` figure run (seconds, for tests)."""

@@ -4,7 +4,8 @@ For every surface (seed ``--seed``): a finger exploration run of ``--episodes`` 
 (made, timed, or reused from ``./runs/finger-skills-<surface>-seed<seed>`` when
 finished), each inSkill named by its nearest scripted movement class, whether free, tap and
 slide each have an inSkill, the stabilisation episode (from which the explorer holds the
-majority of the progressor's steps, ``tactile_rl.trainers.stabilisation``) with the other stabilisation
+majority of the progressor's steps, ``tactile_rl.trainers.stabilisation``) with the other
+stabilisation
 measures (among them the paper's reward criterion, every inSkill's intrinsic reward below r_x
 to the end of the run), the explorer's share of the steps over episodes 1-20 (the paper: the
 inSkills were learned "without calling the explorer"), and the run's wall time. ``--seeds``
@@ -24,16 +25,16 @@ from pathlib import Path
 from typing import Any
 
 import torch
-
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_world import FingerWorldConfig
-from tactile_rl.agent import AgentConfig
-from tactile_rl.config import PROGRESS_FORMS, ModelConfig
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_run import coverage, inskill_names, load_run
 from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, explore, read_metrics
 from tactile_rl.trainers.stabilisation import stabilisation
+
+from tactile_rl.agent import AgentConfig
+from tactile_rl.config import PROGRESS_FORMS, ModelConfig
 
 EARLY = 20
 """The first episodes, over which the explorer's share of the steps is reported."""

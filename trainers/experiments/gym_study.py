@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.explore import RunConfig, build
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
-from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.explore import RunConfig, build
 
 ENVS = ("FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1")
 """FrozenLake's 4x4 and 8x8 maps (slippery: a move goes sideways 2/3 of the time) and the

@@ -19,7 +19,8 @@ compares ``torch.save``'s bytes (the uncompressed records) with the tracked file
 on a mismatch. ``--only NAME`` makes one file.
 
 The releases are made by ``--workers`` local processes (default 2) or, with ``--ray
-[ADDRESS]``, on Ray (:mod:`tactile_rl.trainers.executors`). ``--resume`` skips the files this command
+[ADDRESS]``, on Ray (:mod:`tactile_rl.trainers.executors`). ``--resume`` skips the files this
+command
 already wrote into ``--out`` that are still unchanged (recorded with their SHA-256 in
 ``<out>/.units``, :mod:`tactile_rl.trainers.units`).
 """
@@ -34,7 +35,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint, records, save_checkpoint
 from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args

@@ -1,4 +1,5 @@
-"""How well the surface-classification reward (:mod:`tactile_rl.envs.finger_task`) recognises slides.
+"""How well the surface-classification reward (:mod:`tactile_rl.envs.finger_task`) recognises
+slides.
 
 The reward of the Fig. 12 task is 1 for a primitive whose spectrum is nearest, among the
 seven references (free, tap, slide on each surface), to the slide of the surface on the
@@ -16,7 +17,8 @@ free, tap, onset, lift-off and press, classified as that surface's slide), ``pre
 tip slides too) and ``reward_rate`` (fraction of all windows rewarded).
 
 ``--slide`` picks the slide references: ``primitive`` (the task's: slides made by the
-finger's own extend primitives, :func:`tactile_rl.envs.finger_task.slide_recordings`) or ``ramp`` (the
+finger's own extend primitives, :func:`tactile_rl.envs.finger_task.slide_recordings`) or ``ramp``
+(the
 scripted recorder's steady slide, the task's references before). Run with
 ``python -m tactile_rl.trainers.experiments.reward_accuracy``.
 """
@@ -30,7 +32,6 @@ from typing import Any
 
 import numpy as np
 import torch
-
 from tactile_rl.envs.finger.contact_labels import LABELS, label_trace
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_task import (
