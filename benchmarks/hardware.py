@@ -89,7 +89,8 @@ def emulator_link(udp_address: tuple[str, int], in_process: bool,
 
 def main(steps: int = 30, world: bool = False, in_process: bool = False,
          faults: str = "") -> None:
-    torch.set_num_threads(1)  # as explore runs the finger (DESIGN 4): threads only contend
+    # as explore runs the finger: threads only contend (docs/design.md#threads)
+    torch.set_num_threads(1)
     udp = UdpTransport("127.0.0.1", 0)
     with emulator_link(udp.address, in_process, faults) as serial_path:
         measure(udp, serial_path, steps, world, in_process)

@@ -1,4 +1,4 @@
-"""The noisy restricted chain walk of the paper's section 3.1 (DESIGN 2.7).
+"""The noisy restricted chain walk of the paper's section 3.1 (docs/design.md#chain-walk).
 
 States are numbered from 0 here: state i is the paper's state i + 1, so the paper's goal
 region 16..20 is ``range(15, 20)``. Action 0 moves left, 1 moves right; a primitive has the
@@ -101,7 +101,7 @@ def _chain_walk_tables(config: ChainWalkConfig) -> WorldTables:
 
 
 class ChainWalk(TabularWorld):
-    """``len(seeds)`` chain walks stepped together (the engine's world, DESIGN 2.10).
+    """``len(seeds)`` chain walks stepped together (the engine's world, docs/design.md#torchrl).
 
     Observations: ``state`` (the true state) and ``sensor`` (the noisy reading), long
     ``[B]``. A reset puts walks at the start state, where the reading is the state itself.
@@ -188,7 +188,8 @@ class ChainWalkEnv(EnvBase):
              "reward": reward.reshape(*self.batch_size, 1), **self._done_flags()},
             batch_size=self.batch_size, device=self.device)
 
-    # The streams' state is in no state_dict by itself (DESIGN 5): carry it as extra state.
+    # The streams' state is in no state_dict by itself (docs/design.md#torchrl-facts): carry it as
+    # extra state.
     def get_extra_state(self) -> dict[str, Any]:
         return self.walks.state_dict()
 

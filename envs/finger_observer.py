@@ -1,5 +1,5 @@
 """The finger's MEMS windows as the abstractor sees them, shared by the simulated and the real
-finger (paper section 3.2.1, DESIGN 2.6).
+finger (paper section 3.2.1, docs/design.md#signal-pipeline).
 
 :class:`FingerCalibration` puts a finger env (simulated or real) into a TorchRL
 ``TransformedEnv`` whose :class:`~tactile_rl.transforms.SpectrumTransform` turns each step's

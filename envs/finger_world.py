@@ -1,9 +1,10 @@
 """The simulated finger as the agent's inner loop sees it (``tactile_rl.agent.World``).
 
 :class:`FingerWorld` is ``TorchRLWorld(TransformedEnv(SimulatedFingerEnv, SpectrumTransform))``
-(DESIGN 2.10): each step runs one primitive of :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`
+(docs/design.md#torchrl): each step runs one primitive of
+:class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv`
 through TorchRL, and the transform turns its MEMS window into the ``spectrum`` the
-abstractor clusters (paper section 3.2.1, DESIGN 2.6; the real finger's world,
+abstractor clusters (paper section 3.2.1, docs/design.md#signal-pipeline; the real finger's world,
 :mod:`tactile_rl.envs.hardware_world`, is built the same way by
 :meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed`). The engine's state is the env's
 ``state`` (the 6 x 6 encoder bins). The stream is never cut: the positioning at every episode

@@ -51,7 +51,7 @@ class ModelConfig:
     w_f: float = 0.1
     """Failure penalty added to r_j(s, a, .) when module j ends by reaching tau_z."""
     progress: ProgressForm = "max"
-    """Form of an inSkill's progress (DESIGN 2.3): ``max`` over (s, a) of sum_s' |p dq|
+    """Form of an inSkill's progress (docs/design.md#progress): ``max`` over (s, a) of sum_s' |p dq|
     (default), ``sum`` over all (s, a, s') as Eq. 10 is printed, ``mean`` over supported
     (s, a), or ``per-state``: r_j(s) = sum over a, s' of |p dq|, the progressor's reward for
     calling inSkill j in state s, with max_s r_j(s) as the inSkill's intrinsic reward (stable

@@ -1,4 +1,4 @@
-"""The augmented Markov model of the paper's section 2.1.2 (DESIGN 2.3).
+"""The augmented Markov model of the paper's section 2.1.2 (docs/design.md#model-updates).
 
 For every transition (s, a, s') the model keeps a raw count c, a transition probability p, a
 duration d and, for each tracked module j, a short-term reward r_j, a termination
@@ -132,7 +132,8 @@ class AugmentedMarkovModel(BufferViews):
 
     # ----------------------------------------------------------------- updates
     def update_episode(self, samples: Mapping[str, Tensor]) -> Tensor:
-        """Process one episode's samples in time order, then update q (DESIGN 2.3).
+        """Process one episode's samples in time order, then update q
+        (docs/design.md#model-updates).
 
         Args:
             samples: tensors of shape ``[*B, N]`` (``reward``, ``termination`` and
@@ -261,7 +262,8 @@ class AugmentedMarkovModel(BufferViews):
         return kernel.PROGRESS_FORMS.index(form)
 
     def progress(self, form: str | None = None) -> Tensor:
-        """Each tracked module's progress from the last q update, ``[*B, M]`` (DESIGN 2.3).
+        """Each tracked module's progress from the last q update, ``[*B, M]``
+        (docs/design.md#progress).
 
         ``max`` (default): max over (s, a) of sum_s' |p(s'|s,a) dq_j(s,a,s')|;
         ``sum``: Eq. 10 as printed, the sum over all (s, a, s');

@@ -1,8 +1,8 @@
 """NumPy views of a module's buffers, made once: the core computes in NumPy, torch holds state.
 
 The learning core keeps its state in CPU tensor buffers (so ``state_dict`` saves it) and
-computes on NumPy views of them (compiled kernels, DESIGN 2.3). Making a view costs a few
-microseconds (``nn.Module`` attribute lookup, ``Tensor.numpy``, a reshape), and one agent
+computes on NumPy views of them (compiled kernels, docs/design.md#one-engine). Making a view costs a
+few microseconds (``nn.Module`` attribute lookup, ``Tensor.numpy``, a reshape), and one agent
 episode needs dozens, which made them a large part of a single agent's time. A
 :class:`BufferViews` module keeps the views it is asked for and drops them whenever a buffer
 may have been replaced (any attribute assignment or ``register_buffer``, and

@@ -3,17 +3,17 @@
 On this project's tensors (one window is 16 x 125 samples, a k-means buffer 500 x 189) torch's
 default of one intra-op thread per core made the work slower, not faster: the threads wait
 for each other and for the machine's other processes on every small kernel. Measured on 2
-cores (``benchmarks/signal_pipeline.py``; README, "Signal pipeline speed"): one-window
+cores (``benchmarks/signal_pipeline.py``; docs/design.md#threads): one-window
 streaming about 10x and batches of 256 windows about 6x slower at 2 threads than at 1.
 
 So the first time the library does such work at more than one thread
 (:func:`one_thread_for_small_work`), it sets torch to one intra-op thread for the rest of
-the process, as the project's own commands do from their start (DESIGN 4), and logs it. It
-does not set the old count back afterwards, on purpose: with torch 2.13.0's CPU wheel any
+the process, as the project's own commands do from their start (docs/design.md#threads), and logs
+it. It does not set the old count back afterwards, on purpose: with torch 2.13.0's CPU wheel any
 ``torch.set_num_threads(2)`` call makes a later batched float64 solve of 400 x 400 systems
-fail in oneMKL ("Parameter 6 was incorrect on entry to DLASWP") and hang (measured; README,
-"Benchmarks"), so a scoped switch that restores two threads would plant that fault in the
-user's process. Set ``AUTO_ONE_THREAD = False`` to keep torch's setting untouched.
+fail in oneMKL ("Parameter 6 was incorrect on entry to DLASWP") and hang (measured;
+docs/design.md#onemkl-fault), so a scoped switch that restores two threads would plant that fault in
+the user's process. Set ``AUTO_ONE_THREAD = False`` to keep torch's setting untouched.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The curious agent: call-stack rules, samples, rewards and epsilon-greedy (DESIGN 2.1-2.4)."""
+"""The curious agent: call-stack rules, samples, rewards and epsilon-greedy
+(docs/design.md#algorithm)."""
 
 from __future__ import annotations
 

@@ -27,9 +27,10 @@ def trained_agent(config, seed, episodes=6, task_episodes=3):
 
 
 def module_rewards(agent):
-    """Every module's r and z, ``[modules, S, A, S]`` each, written from DESIGN 2.1 for the
-    test (agent 0): the inSkills' and exSkills' from the model, the explorer's exp(-c(s'))
-    over the primitives' arrivals, the progressor's per call (progress, or r_x)."""
+    """Every module's r and z, ``[modules, S, A, S]`` each, written from
+    docs/design.md#module-problems for the test (agent 0): the inSkills' and exSkills' from
+    the model, the explorer's exp(-c(s')) over the primitives' arrivals, the progressor's per
+    call (progress, or r_x)."""
     layout, model = agent.layout, agent.model
     S, A, k = agent.n_states, layout.n_actions, layout.k
     shape = (S, A, S)

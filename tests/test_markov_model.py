@@ -1,4 +1,4 @@
-"""The augmented Markov model against hand-computed updates (DESIGN 2.3)."""
+"""The augmented Markov model against hand-computed updates (docs/design.md#model-updates)."""
 
 from __future__ import annotations
 

@@ -16,9 +16,9 @@ Figures 3 and 4). ``--random-walk`` runs the earliest, model-only demo:
 The random walk runs through the TorchRL env (``ChainWalkEnv.rollout`` with a seeded random
 policy); its transitions update an :class:`AugmentedMarkovModel` whose one tracked module
 is the goal task's exSkill: rewarded by the env's external reward for arriving in the paper's
-states 16..20, and terminating there (DESIGN 2.1). LSPI's fast path on that model gives the
-greedy policy, printed state by state. The task never acts inside the goal region (it ends on
-arrival), so those states print ``G``.
+states 16..20, and terminating there (docs/design.md#module-problems). LSPI's fast path on that
+model gives the greedy policy, printed state by state. The task never acts inside the goal
+region (it ends on arrival), so those states print ``G``.
 """
 
 from __future__ import annotations
@@ -108,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_finger(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
+    # small solves and windows: threads only contend (docs/design.md#threads)
+    torch.set_num_threads(1)
     parser = argparse.ArgumentParser()
     add_run_arguments(parser)
     figure_args = parser.parse_args(["--surface", SURFACE, "--seed", str(args.seed),

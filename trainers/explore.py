@@ -414,8 +414,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"finger) unless given")
     add_run_arguments(parser, "<env>[-<surface>]-k<k>-seed<seed>")
     parser.add_argument("--literal", action="store_true",
-                        help="the literal reading of the paper (DESIGN 2.0) instead of the "
-                             "pinned choices")
+                        help="the literal reading of the paper (docs/design.md#validation) "
+                             "instead of the pinned choices")
     add_config_arguments(parser, AgentConfig, skip=("k",),
                          title="agent (Table 1; the finger column with --env finger-sim or "
                                "finger-hw)")
@@ -481,7 +481,8 @@ def run(args: argparse.Namespace) -> int:
             config = dataclasses.replace(config, episodes=episodes)
     torch.manual_seed(config.seed)  # nothing should draw from it; seeded in case a library does
     if config.env in FINGER_ENVS:
-        torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
+        # small solves and windows: threads only contend (docs/design.md#threads)
+        torch.set_num_threads(1)
     try:
         agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet,
                         keep=args.keep_checkpoints)

@@ -25,7 +25,8 @@ FIGURES: dict[str, tuple[str, str]] = {
                       "which inSkills are nearest free/tap/slide on each surface (JSON)"),
     "chain-walk-study": ("tactile_rl.trainers.experiments.chain_walk_study",
                          "the chain walk over 20 seeds: when the whole chain is reached, "
-                         "the pinned choices against the literal reading (DESIGN 2.0)"),
+                         "the pinned choices against the literal reading "
+                         "(docs/design.md#validation)"),
     "gym-study": ("tactile_rl.trainers.experiments.gym_study",
                   "curious exploration on gymnasium envs (FrozenLake 4x4 and 8x8, CliffWalking)"),
     "fig6": ("tactile_rl.trainers.experiments.fig6",

@@ -9,7 +9,7 @@ The reported stabilisation episode is :func:`explorer_takeover_from`: the first 
 which the explorer has had the majority of the progressor's primitive steps over the last 10
 episodes, and keeps it to the end of the run (short exceptions pass, as in the paper). It
 watches what the progressor does, not the scale of its rewards. That matters on the finger:
-with DESIGN 2.3's ``max`` progress form an inSkill's intrinsic reward is at most
+with the ``max`` progress form (docs/design.md#progress) an inSkill's intrinsic reward is at most
 w_q = 0.2 = r_x, so the reward criterion (:func:`rewards_below_r_x_from`) holds from episode 1
 there; with Eq. 10's ``sum`` it never holds (docs/finger-curiosity.md has the numbers). The
 reward criteria stay reported beside it.

@@ -1,4 +1,4 @@
-"""The simulated tactile finger (paper section 2.2, DESIGN 2.8).
+"""The simulated tactile finger (paper section 2.2, docs/design.md#simulated-finger).
 
 Physics (:mod:`~tactile_rl.envs.finger.model`, :mod:`~tactile_rl.envs.finger.physics`) and the MEMS signal model
 (:mod:`~tactile_rl.envs.finger.skin`, :mod:`~tactile_rl.envs.finger.sensor`, :mod:`~tactile_rl.envs.finger.surfaces`) are

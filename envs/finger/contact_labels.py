@@ -1,4 +1,5 @@
-"""What the physics did in one window, as a movement label (the ground truth of DESIGN 2.8).
+"""What the physics did in one window, as a movement label (the ground truth of
+docs/design.md#finger-feasibility).
 
 :func:`label_trace` names a window by its contact pattern, from the physics trace alone (the
 sensor, the spectrum and the references play no part), so it can judge a classifier of

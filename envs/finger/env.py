@@ -1,4 +1,5 @@
-"""SimulatedFingerEnv: the simulated finger as a TorchRL environment (DESIGN 2.8, 2.10).
+"""SimulatedFingerEnv: the simulated finger as a TorchRL environment
+(docs/design.md#simulated-finger).
 
 One finger (``batch_size=[]``). Keys:
 
@@ -88,7 +89,7 @@ class SimulatedFingerEnv(EnvBase):
     """The tendon-driven finger with its 2x2 MEMS array over one surface.
 
     Args:
-        config: the finger's configuration (defaults: DESIGN 2.8).
+        config: the finger's configuration (defaults: docs/design.md#finger-primitives).
         surface: surface name; overrides ``config.surface`` when given.
         faults: injected faults; overrides ``config.faults`` when given.
         seed: seed of start positions, faults and sensor noise.
@@ -150,7 +151,8 @@ class SimulatedFingerEnv(EnvBase):
         out["reward"] = torch.zeros(1, dtype=torch.float32, device=self.device)
         return TensorDict(out, batch_size=(), device=self.device)
 
-    # The finger's physics and the generators are in no state_dict by themselves (DESIGN 5).
+    # The finger's physics and the generators are in no state_dict by themselves
+    # (docs/design.md#torchrl-facts).
     def get_extra_state(self) -> dict[str, Any]:
         return to_plain(self.simulation.get_state())
 

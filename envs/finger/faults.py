@@ -1,4 +1,5 @@
-"""Faults of the real platform, simulated on request (DESIGN 2.8, paper section 3.2.2).
+"""Faults of the real platform, simulated on request (docs/design.md#finger-faults, paper section
+3.2.2).
 
 All are off by default. An encoder fault corrupts what the agent reads, not the motor's own
 control loop; the paper saw the finger "getting stuck (caused by faulty encoder readouts)".

@@ -1,4 +1,5 @@
-"""The finger's MuJoCo model (paper section 2.2.1, DESIGN 2.8), built from a geometry dataclass.
+"""The finger's MuJoCo model (paper section 2.2.1, docs/design.md#finger-feasibility), built from a
+geometry dataclass.
 
 The finger lies in the world's x-z plane: the MCP sits ``mcp_height_mm`` above the surface
 top (z = 0), the extended finger points along +x, and every hinge turns about +y so that a
@@ -52,13 +53,14 @@ class FingerGeometry:
     mcp_range_rad: tuple[float, float] = (-0.4, 0.8)
     """MCP joint range; also the range the MCP encoder is normalised over."""
     pip_range_rad: tuple[float, float] = (0.0, 1.6)
-    """PIP range (the stop at 0 lets contact flatten the pad, DESIGN 2.8)."""
+    """PIP range (the stop at 0 lets contact flatten the pad, docs/design.md#finger-feasibility)."""
     dip_range_rad: tuple[float, float] = (-0.3, 1.3)
     """DIP range (hyperextension to -0.3 rad under contact)."""
     pip_moment_arm_mm: float = 6.0
     """Tendon moment arm at the PIP."""
     dip_moment_arm_mm: float = 2.0
-    """Tendon moment arm at the DIP (3:1 with the PIP; 6:4 curls the distal, DESIGN 2.8)."""
+    """Tendon moment arm at the DIP (3:1 with the PIP; 6:4 curls the distal,
+    docs/design.md#finger-feasibility)."""
     pip_stiffness_nm_per_rad: float = 0.045
     """Torsional extension spring of the PIP."""
     dip_stiffness_nm_per_rad: float = 0.02

@@ -3,8 +3,8 @@
 A primitive is a linear ramp of the MCP servo target (rad) and the tendon tension (N). The
 whole ramp is one ``mujoco.rollout.rollout`` call: MuJoCo steps it in C and records the
 model's sensors (contact force and position, MEMS site pose and velocity, joint angles) at
-every physics step, so there is no Python work inside the physics loop (DESIGN 2.8: per-step
-Python probing cut the real-time factor from 74x to 22x).
+every physics step, so there is no Python work inside the physics loop (docs/design.md#mujoco-speed:
+per-step Python probing cut the real-time factor from 74x to 22x).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The 2x2 MEMS tactile array's signal model (paper section 2.2.2, DESIGN 2.8).
+"""The 2x2 MEMS tactile array's signal model (paper section 2.2.2, docs/design.md#mems-signal).
 
 It reads a :class:`~tactile_rl.envs.finger.physics.PhysicsTrace` (the physics never sees the sensor)
 and turns it into 16 channels at 380 Hz, as a stream: filters and noise processes carry

@@ -1,15 +1,16 @@
 """The simulated finger as plain Python: physics + sensor + encoders + primitives + faults.
 
 :class:`FingerSimulation` is what :class:`~tactile_rl.envs.finger.env.SimulatedFingerEnv` wraps, and
-the fast path a trainer may call per step without TorchRL's ~370 us per ``step`` (DESIGN 4);
-both give the same trajectories for the same seed (tested).
+the fast path a trainer may call per step without TorchRL's ~370 us per ``step``
+(docs/design.md#torchrl-cost); both give the same trajectories for the same seed (tested).
 
 - Encoders, normalised to [0, 1]: MCP = the joint angle over its range; PDIP = how far the
   tendon is pulled in, over its span from full extension (0) to full flexion (1).
 - The RL state: each encoder cut into 6 bins, ``state = 6 * bin(MCP) + bin(PDIP)`` (0..35).
-- Primitives (DESIGN 2.8): MCP in {flex, extend, hold} x PDIP in {pull, release, hold} minus
-  (hold, hold); a primitive ramps the MCP servo target by +-``mcp_step_rad`` and the tendon
-  tension by +-``tension_step_n`` over one MEMS window (125 samples at 380 Hz = 0.329 s).
+- Primitives (docs/design.md#finger-primitives): MCP in {flex, extend, hold} x PDIP in
+  {pull, release, hold} minus (hold, hold); a primitive ramps the MCP servo target by
+  +-``mcp_step_rad`` and the tendon tension by +-``tension_step_n`` over one MEMS window
+  (125 samples at 380 Hz = 0.329 s).
   Before it, the MCP target is clipped to the actual angle +-``anti_windup_rad``.
 - Reset: a positioning phase drives the finger to uniformly drawn encoder positions (MCP
   0.1-0.9, PDIP 0.1-0.5): a ramp of the MCP target and of the tension that the free finger's
@@ -35,7 +36,7 @@ from tactile_rl.envs.finger.surfaces import get_surface
 
 FloatArray = NDArray[np.float64]
 WINDOW_SAMPLES = 125
-"""MEMS samples per primitive (DESIGN 2.6: round(0.33 s * 380 Hz))."""
+"""MEMS samples per primitive (docs/design.md#signal-pipeline: round(0.33 s * 380 Hz))."""
 STEPS_PER_SAMPLE = 3
 """Physics steps per MEMS sample (the physics runs at 1140 Hz)."""
 PRIMITIVES: tuple[tuple[int, int], ...] = (
@@ -56,7 +57,7 @@ def _default_pdip_start() -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class FingerConfig:
-    """Everything that defines a simulated finger run (DESIGN 2.8)."""
+    """Everything that defines a simulated finger run (docs/design.md#simulated-finger)."""
 
     surface: str = "grating320"
     """Surface under the finger: grating320, grating480, paper, fine_textile, coarse_textile."""

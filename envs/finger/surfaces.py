@@ -1,8 +1,9 @@
 """The five surface samples of the paper's section 2.2.3 as data: friction and height profile.
 
-MuJoCo does not produce texture vibration from geometry (DESIGN 2.8), so each surface is a
-flat block in the physics with its friction, and a height profile h(x, y) that only the sensor
-model sees. x runs along the sliding direction (the finger's plane), y across it. Profiles are
+MuJoCo does not produce texture vibration from geometry (docs/design.md#mems-signal), so each
+surface is a flat block in the physics with its friction, and a height profile h(x, y) that
+only the sensor model sees. x runs along the sliding direction (the finger's plane), y across
+it. Profiles are
 sampled on a fine grid (``GRID_UM``) along x for each y the sensor rows sit at, from a fixed
 per-surface seed: a surface is one physical sample, the same in every run.
 

@@ -1,4 +1,4 @@
-"""The real finger (DESIGN 2.9): transports under codecs under an env, and an emulator.
+"""The real finger (docs/design.md#hardware): transports under codecs under an env, and an emulator.
 
 - :mod:`~tactile_rl.envs.hardware.transport`: bytes over a serial port or a UDP socket;
 - :mod:`~tactile_rl.envs.hardware.motion` (:class:`SerialMotionController`) and

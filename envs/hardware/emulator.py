@@ -11,7 +11,8 @@ It runs :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` in ticks of
 - injects the faults of a :class:`~tactile_rl.envs.hardware.faults.FaultSpec` (at rates, or scheduled
   at a command number) and counts them.
 
-The motor model, per tick of ``dt`` (the simulated finger's primitive semantics, DESIGN 2.8):
+The motor model, per tick of ``dt`` (the simulated finger's primitive semantics,
+docs/design.md#finger-primitives):
 
 - node 1 (MCP, a position servo): its servo target moves toward the ``LA`` goal at
   ``mcp_step_rad / 0.329 s``; ``M`` first clips the target to the angle +-``anti_windup_rad``.

@@ -10,8 +10,8 @@ real). Only the layer below differs: a
 :class:`~tactile_rl.envs.hardware.motion.SerialMotionController` and a
 :class:`~tactile_rl.envs.hardware.mems_udp.MemsUdpReceiver`; this module never handles bytes.
 
-A primitive (DESIGN 2.9): set the current limits (only when they changed), command each
-moving motor to a goal ``far_fraction`` of its calibrated span past the limit in the
+A primitive (docs/design.md#motion-protocol): set the current limits (only when they changed),
+command each moving motor to a goal ``far_fraction`` of its calibrated span past the limit in the
 primitive's direction (a holding motor to its last position), record the 125 MEMS samples
 that follow the last one received before the command (the step's time span, 0.329 s on the
 sensor's clock), then read ``POS`` of both and hold them there. Reset: the same with goals at

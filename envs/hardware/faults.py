@@ -1,4 +1,5 @@
-"""Fault injection for the emulator (DESIGN 2.9): rates, a spec string, the datagram injector.
+"""Fault injection for the emulator (docs/design.md#emulator): rates, a spec string, the datagram
+injector.
 
 A spec is ``name=value`` pairs joined by commas, e.g. ``drop=0.05,garbage=0.01,lose_port=200``:
 

@@ -1,4 +1,5 @@
-"""``MemsUdpReceiver``: the MEMS datagram codec and the window assembler (DESIGN 2.9).
+"""``MemsUdpReceiver``: the MEMS datagram codec and the window assembler
+(docs/design.md#mems-datagram).
 
 Datagram layout (big-endian)::
 

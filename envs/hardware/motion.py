@@ -1,4 +1,5 @@
-"""``SerialMotionController``: the Faulhaber MCDC-style ASCII codec (DESIGN 2.9).
+"""``SerialMotionController``: the Faulhaber MCDC-style ASCII codec
+(docs/design.md#motion-protocol).
 
 Wire format: a command is an optional node number, letters, an optional signed integer and
 CR (``b"1LA-1200\\r"``); every reply is one line ended by CR LF. Node 1 drives the MCP, node 2

@@ -1,4 +1,5 @@
-"""Byte transports for the finger hardware: a serial port and a UDP socket (DESIGN 2.9).
+"""Byte transports for the finger hardware: a serial port and a UDP socket
+(docs/design.md#hardware).
 
 The lowest of the three layers (STYLE habit 7): a transport moves bytes and reports a lost
 link as :class:`PortLostError`; it knows nothing about commands or datagram fields. The codecs

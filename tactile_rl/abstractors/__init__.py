@@ -1,4 +1,4 @@
-"""Abstractors: group sensory inputs into abstractor states y_j (DESIGN 2.5)."""
+"""Abstractors: group sensory inputs into abstractor states y_j (docs/design.md#abstractors)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The neural abstractor: a small MLP autoencoder with k-means in its latent space (DESIGN 2.5).
+"""The neural abstractor: a small MLP autoencoder with k-means in its latent space
+(docs/design.md#abstractors).
 
 At every update the autoencoder trains a few epochs on the same buffer of the last
 observations that :class:`~tactile_rl.abstractors.kmeans.KMeansAbstractor` uses; the clusters

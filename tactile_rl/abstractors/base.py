@@ -1,4 +1,4 @@
-"""The common abstractor interface (paper section 2.1.1, DESIGN 2.5).
+"""The common abstractor interface (paper section 2.1.1, docs/design.md#abstractors).
 
 An abstractor groups sensory inputs into ``num_clusters`` abstractor states y_j, one per
 inSkill. It is an ``nn.Module`` whose learned state lives in buffers, so ``state_dict`` saves

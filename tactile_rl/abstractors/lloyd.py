@@ -1,4 +1,5 @@
-"""k-means: Lloyd's algorithm with k-means++ seeding and farthest-point reseeding (DESIGN 2.5).
+"""k-means: Lloyd's algorithm with k-means++ seeding and farthest-point reseeding
+(docs/design.md#abstractors).
 
 Plain functions on tensors, shared by :class:`~tactile_rl.abstractors.kmeans.KMeansAbstractor`
 (on the observations) and
@@ -113,7 +114,7 @@ def lloyd(x: Tensor, init_means: Tensor, max_iter: int = 100) -> KMeansResult:
 
     Alternates assignment to the nearest mean and recomputing the means until the assignment
     stops changing. A cluster left empty by an assignment is reseeded with the point farthest
-    from its mean (DESIGN 2.5), which then belongs to it.
+    from its mean (docs/design.md#abstractors), which then belongs to it.
 
     Args:
         x: ``[N, D]`` points (N >= k).

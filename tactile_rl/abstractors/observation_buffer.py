@@ -1,4 +1,5 @@
-"""The abstractor's buffer of the last observations: a TorchRL ``ReplayBuffer`` (DESIGN 2.10).
+"""The abstractor's buffer of the last observations: a TorchRL ``ReplayBuffer``
+(docs/design.md#torchrl).
 
 The paper retrains its k-means "every reinforcement learning episode on a buffer of the last
 500 observations" (section 3.2.1). The buffer is a ``ReplayBuffer`` over a

@@ -1,4 +1,5 @@
-"""Per-feature standardisation of an abstractor's inputs, from its buffer (DESIGN 2.5).
+"""Per-feature standardisation of an abstractor's inputs, from its buffer
+(docs/design.md#abstractors).
 
 k-means measures Euclidean distance, so a feature with a wide spread (a loud low-frequency
 bin of a dB spectrum, say) outweighs the others. Standardising each feature to zero mean and

@@ -53,7 +53,8 @@ class EpisodeResult:
     """One episode of every agent and the updates that followed it."""
 
     record: EpisodeRecord
-    progress: Tensor  # [B, k] each inSkill's intrinsic reward (its progress, DESIGN 2.3)
+    # [B, k] each inSkill's intrinsic reward (its progress, docs/design.md#progress)
+    progress: Tensor
     lspi: LspiResult
 
 

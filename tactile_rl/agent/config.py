@@ -1,7 +1,7 @@
 """The agent's configuration: Table 1's learning parameters and the execution choices.
 
-The defaults pin down what the paper leaves open as DESIGN 2.0-2.4 describes; each choice has
-its literal reading as an alternative (``literal()``), so the comparison can be rerun.
+The defaults pin down what the paper leaves open as docs/design.md#algorithm describes; each choice
+has its literal reading as an alternative (``literal()``), so the comparison can be rerun.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ EPSILON_ACTIONS: tuple[str, ...] = ("all", "primitives")
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Parameters of the curious agent (paper section 2.1, Table 1; DESIGN 2.1-2.4)."""
+    """Parameters of the curious agent (paper section 2.1, Table 1; docs/design.md#parameters)."""
 
     k: int = 4
     """Number of inSkills (= abstractor clusters); 0 for an agent without inSkills (the
@@ -40,13 +40,14 @@ class AgentConfig:
     """The Markov model's update weights."""
     caller_cuts_callee: bool = False
     """Literal reading: a caller whose condition occurs during a call cuts the callee at once.
-    Default (DESIGN 2.1): calls are atomic and the caller checks its condition on return."""
+    Default (docs/design.md#call-stack): calls are atomic and the caller checks its condition on
+    return."""
     progressor_reward_per_step: bool = True
-    """The progressor's reward is a rate paid on every primitive step of the call (DESIGN 2.4).
-    False: paid once per call (literal reading)."""
+    """The progressor's reward is a rate paid on every primitive step of the call
+    (docs/design.md#reward-scale). False: paid once per call (literal reading)."""
     explorer_optimism: bool = True
     """An untried primitive counts as a step to an unvisited state for the explorer (reward
-    1, termination 1; DESIGN 2.4). False: no optimism (literal reading)."""
+    1, termination 1; docs/design.md#explorer-optimism). False: no optimism (literal reading)."""
     ex_skill_actions: ExSkillActions = "primitives"
     """The exSkill's static action set (task mode)."""
     ex_skill_epsilon: float = 0.1
@@ -89,8 +90,8 @@ class AgentConfig:
         return cls(**values)  # type: ignore[arg-type]
 
     def literal(self) -> AgentConfig:
-        """The literal reading of the paper that DESIGN 2.0 compares against: callers cut
-        callees, Eq. 10 as a plain sum, rewards paid once per call, no explorer optimism."""
+        """The literal reading of the paper that docs/design.md#validation compares against: callers
+        cut callees, Eq. 10 as a plain sum, rewards paid once per call, no explorer optimism."""
         return dataclasses.replace(
             self, caller_cuts_callee=True, progressor_reward_per_step=False,
             explorer_optimism=False, model=dataclasses.replace(self.model, progress="sum"))

@@ -1,6 +1,7 @@
 """The execution engine: B agents' modules calling modules through call stacks, in lockstep.
 
-The rules (DESIGN 2.1-2.2) are written once, compiled, in :mod:`tactile_rl.kernels.call_stack`:
+The rules (docs/design.md#call-stack) are written once, compiled, in
+:mod:`tactile_rl.kernels.call_stack`:
 
 * A module on the call stack is never available (no direct or indirect recursion).
 * Calls are atomic: after each primitive step only the module on top checks its own

@@ -1,4 +1,5 @@
-"""Where each module and action sits, and each module's static action set (DESIGN 2.1).
+"""Where each module and action sits, and each module's static action set
+(docs/design.md#module-problems).
 
 Actions: ``[0, P)`` primitives, then one column per inSkill, then the explorer (a call is an
 action). Modules, in the order the solver batches them: the k inSkills, the explorer, the
@@ -75,8 +76,9 @@ class ModuleLayout:
         return action < self.n_primitives
 
     def static_actions(self, primitives_only: bool = False) -> Tensor:
-        """Bool ``[modules, actions]``: each module's static action set (DESIGN 2.1), as a
-        new tensor (:func:`allowed_actions` gives a shared read-only array)."""
+        """Bool ``[modules, actions]``: each module's static action set
+        (docs/design.md#module-problems), as a new tensor (:func:`allowed_actions` gives a
+        shared read-only array)."""
         return torch.from_numpy(allowed_actions(self, primitives_only).copy())
 
     def _static_actions(self, primitives_only: bool) -> Tensor:

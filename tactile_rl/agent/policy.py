@@ -1,4 +1,4 @@
-"""The agent's acting policy as a TorchRL module for B agents (DESIGN 2.10).
+"""The agent's acting policy as a TorchRL module for B agents (docs/design.md#torchrl).
 
 ``env.rollout(tau_e, policy=agent_policy(agent), break_when_any_done=False)`` runs one
 curious episode of every agent through a TorchRL env with ``batch_size=[B]`` (or ``[]`` for

@@ -1,4 +1,4 @@
-"""Every module's problem, defined once (paper section 2.1, DESIGN 2.1 and 2.4).
+"""Every module's problem, defined once (paper section 2.1, docs/design.md#module-problems).
 
 A module's problem on the model is: its reward per transition, its termination, whether its
 reward is a rate paid on every primitive step of a call, and whether an untried primitive is
@@ -98,7 +98,7 @@ def inskill_call_gains(model: AugmentedMarkovModel, progress: Tensor | np.ndarra
 
     Under the ``per-state`` progress form it is r_j(s) (``model.state_progress()``, whose max
     over s is the inSkill's intrinsic reward); under the other forms it is the inSkill's one
-    intrinsic reward ``progress`` ``[*B, k]`` in every state (DESIGN 2.3).
+    intrinsic reward ``progress`` ``[*B, k]`` in every state (docs/design.md#progress).
     """
     n, S = model.batch_shape.numel(), model.n_states
     if model.config.progress == "per-state":

@@ -1,7 +1,7 @@
 """LSPI's fast path for every module of an agent (or a batch of agents) on its model.
 
-Each module's problem (DESIGN 2.1, 2.4) is defined once, in :mod:`tactile_rl.agent.problems`;
-the solver takes it as arrays.
+Each module's problem (docs/design.md#module-problems) is defined once, in
+:mod:`tactile_rl.agent.problems`; the solver takes it as arrays.
 
 All modules share the model's supported transitions, so the terms of Eqs. 8-9 are kept per
 supported entry and module (``R_sa = sum_s' p scale(d) r``, ``T = p gamma^d (1 - z)``), and

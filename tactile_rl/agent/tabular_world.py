@@ -1,4 +1,4 @@
-"""Finite worlds given by tables, which the engine runs compiled (DESIGN 2.10).
+"""Finite worlds given by tables, which the engine runs compiled (docs/design.md#one-engine).
 
 A :class:`WorldTables` holds a finite world's dynamics: for each state and primitive a short
 list of outcomes (next states) with their cumulative probabilities, the external reward for

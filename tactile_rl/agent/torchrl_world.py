@@ -1,4 +1,4 @@
-"""Any discrete-action TorchRL environment as the engine's world (DESIGN 2.10).
+"""Any discrete-action TorchRL environment as the engine's world (docs/design.md#torchrl).
 
 :class:`TorchRLWorld` wraps an ``EnvBase`` with ``batch_size=[B]`` (or ``[]`` for one member)
 whose action spec is discrete (``Categorical`` or ``OneHot``) and which has a discrete state

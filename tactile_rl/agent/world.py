@@ -6,8 +6,9 @@ call returns a :class:`WorldStep`: the RL states, the observations (tensors with
 the external rewards and, where a sensor can lose a window, which observations are usable.
 
 The project's own worlds write their dynamics once as such functions and their TorchRL
-``EnvBase`` calls the same functions (DESIGN 2.10); :class:`tactile_rl.agent.torchrl_world.
-TorchRLWorld` makes any discrete-action TorchRL env a world.
+``EnvBase`` calls the same functions (docs/design.md#torchrl);
+:class:`tactile_rl.agent.torchrl_world.TorchRLWorld` makes any discrete-action TorchRL env a
+world.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The call-stack rules of DESIGN 2.1-2.2, compiled, for B agents in lockstep.
+"""The call-stack rules (docs/design.md#call-stack), compiled, for B agents in lockstep.
 
 Every rule of the modules' execution is written here once; :mod:`tactile_rl.agent.engine`
 owns the arrays and the loop over time steps and calls these kernels, one agent at a time
@@ -74,7 +74,7 @@ def push_top(rows, top_module, module, calling, start, steps, last, goal, extern
 def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, calling, start,
            steps, last, goal, external, clusters, random_call, depth, blocked, state,
            primitive_out):  # pragma: no cover - compiled
-    """Every agent decides until it has a primitive (section 2.1.3, DESIGN 2.1).
+    """Every agent decides until it has a primitive (section 2.1.3, docs/design.md#epsilon-greedy).
 
     With probability epsilon an action untried in s (no recorded transition from (s, a)) among
     the available ones, or uniformly among the available ones when none is untried; with
@@ -156,7 +156,7 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
 @njit(cache=True)
 def _add_sample(b, s, a, s2, duration, hit, external_reward, reached, maker, rules, sample_s,
                 sample_a, sample_s2, sample_d, sample_r, sample_z, count):  # pragma: no cover
-    """Append one sample (DESIGN 2.2) that module ``maker`` chose; returns its index.
+    """Append one sample (docs/design.md#samples) that module ``maker`` chose; returns its index.
 
     Tracked columns: the k inSkills (reward and termination 1 if the transition produced
     their cluster), then the exSkills (the external reward collected; termination 1 if the
@@ -281,8 +281,8 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried
 def _unwind(b, rules, tracked, tried, module, calling, start, steps, last, goal, external,
             clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d, sample_r,
             sample_z, sample_fail, count, calls, n_calls):  # pragma: no cover - compiled
-    """End frames from the top down while their condition holds (DESIGN 2.1). In the literal
-    reading (``caller_cuts_callee``) the lowest frame whose condition holds ends first,
+    """End frames from the top down while their condition holds (docs/design.md#call-stack). In the
+    literal reading (``caller_cuts_callee``) the lowest frame whose condition holds ends first,
     cutting every frame above it."""
     if rules[R_CUTS] != 0:
         for f in range(depth[b]):

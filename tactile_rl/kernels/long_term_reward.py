@@ -1,5 +1,5 @@
 """The model's long-term reward update and the modules' progress, one agent at a time
-(DESIGN 2.3; paper Eq. 10, the ``max``/``mean`` forms and the ``per-state`` form).
+(docs/design.md#progress; paper Eq. 10, the ``max``/``mean`` forms and the ``per-state`` form).
 
 Arrays are flattened over (s, a, s'): ``p`` ``[n, F]``, ``r``/``q``/``dq`` ``[n, F, M]`` with
 ``F = S * A * S`` (the model's transition-major layout); an entry (s, a, s') is supported

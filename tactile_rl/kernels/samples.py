@@ -1,5 +1,5 @@
-"""The model's per-sample updates (paper Eq. 1; DESIGN 2.3), in time order, one agent at a
-time. The arrays are the model's buffers as ``[n, S, A, S]`` (counts, p, d) and
+"""The model's per-sample updates (paper Eq. 1; docs/design.md#model-updates), in time order, one
+agent at a time. The arrays are the model's buffers as ``[n, S, A, S]`` (counts, p, d) and
 ``[n, S, A, S, M]`` (r, z, dq: transition-major); the samples are ``[n, N]`` (``[n, N, M]``
 per module)."""
 

@@ -1,4 +1,4 @@
-"""Least-squares policy iteration on the augmented Markov model (Eqs. 4-9, DESIGN 2.4).
+"""Least-squares policy iteration on the augmented Markov model (Eqs. 4-9, docs/design.md#lspi).
 
 Two solvers give one answer:
 

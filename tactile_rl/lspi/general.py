@@ -91,7 +91,7 @@ def samples_from_model(
 
     Every supported (s, a, s') gives a sample of weight p(s'|s,a) with reward r, duration d
     and termination z; with ``optimistic``, every untried primitive (s, a) gives one of weight
-    1, reward 1 and termination 1 (DESIGN 2.4).
+    1, reward 1 and termination 1 (docs/design.md#explorer-optimism).
 
     Args:
         p, d, reward, termination: ``[S, A, S]``.

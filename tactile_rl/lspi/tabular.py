@@ -1,4 +1,4 @@
-"""The exact tabular fast path of LSPI (DESIGN 2.4).
+"""The exact tabular fast path of LSPI (docs/design.md#lspi-solvers).
 
 With indicator features, LSPI's fixed point is policy evaluation on the model, which is
 solved in state space: ``(I - M_pi) V = R_pi`` with ``M_pi(s, s') = T(s, pi(s), s')``, then
@@ -203,7 +203,7 @@ def model_terms(
     primitive: Tensor | None = None,
     dense: bool = False,
 ) -> TabularTerms:
-    """The fast path's terms for M modules solved on one model (DESIGN 2.4).
+    """The fast path's terms for M modules solved on one model (docs/design.md#lspi-solvers).
 
     Args:
         p, d: ``[*B, S, A, S]`` the model's probabilities and durations.

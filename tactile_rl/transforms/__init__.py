@@ -1,4 +1,5 @@
-"""TorchRL transforms of the tactile signal path (paper section 3.2.1, DESIGN 2.6)."""
+"""TorchRL transforms of the tactile signal path (paper section 3.2.1,
+docs/design.md#signal-pipeline)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 The paper (section 3.2.1) high-passes the MEMS signals at 0.5 Hz and notches the 50 Hz mains.
 A 0.5 Hz high-pass cannot act inside one 0.33 s window alone, so the filter runs as a stream:
-its state carries from one window to the next (DESIGN 2.6).
+its state carries from one window to the next (docs/design.md#signal-pipeline).
 
 :func:`design_filter_sos` designs the cascade with ``scipy.signal`` (Butterworth high-pass,
 ``iirnotch``) as second-order sections (SOS). :class:`BlockSosFilter` applies it in torch

@@ -1,4 +1,5 @@
-"""SpectrumTransform: MEMS windows to filtered magnitude spectra (paper section 3.2.1, DESIGN 2.6).
+"""SpectrumTransform: MEMS windows to filtered magnitude spectra (paper section 3.2.1,
+docs/design.md#signal-pipeline).
 
 Per window ``[*batch, C, T]`` read from ``mems``:
 

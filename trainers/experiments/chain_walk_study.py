@@ -1,4 +1,4 @@
-"""The chain-walk study (DESIGN 2.0): many seeds, both readings.
+"""The chain-walk study (docs/design.md#validation): many seeds, both readings.
 
 For every run (k inSkills, 200 episodes, one seed) it measures:
 
@@ -153,7 +153,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--extra-seeds", type=int, default=5, help="seeds for k = 7 and 10")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
-                        help="the pinned reading's progress form (DESIGN 2.3; default max); "
+                        help="the pinned reading's progress form (docs/design.md#progress; "
+                             "default max); "
                              "with another form the literal reading is not run")
     add_executor_arguments(parser)
     parser.add_argument("--resume", action="store_true",

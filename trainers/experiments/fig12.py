@@ -284,7 +284,8 @@ def unit_key(job: Job) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
+    # small solves and windows: threads only contend (docs/design.md#threads)
+    torch.set_num_threads(1)
     repeats, episodes = (1, 3) if args.quick else (args.repeats, args.episodes)
     workers = 1 if args.quick else args.workers
     executor = executor_from_args(args) if args.ray else LocalExecutor(workers)

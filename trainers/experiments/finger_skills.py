@@ -110,7 +110,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--surfaces", nargs="+", default=list(SURFACES))
     parser.add_argument("--calibration-repetitions", type=int, default=20)
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
-                        help="the inSkills' progress form (DESIGN 2.3); default: the finger's")
+                        help="the inSkills' progress form (docs/design.md#progress); "
+                             "default: the finger's")
     parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"),
                         help="the abstractor clustering the spectra (default: k-means)")
     parser.add_argument("--root", type=Path, default=RUNS_ROOT)

@@ -170,7 +170,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    torch.set_num_threads(1)  # small solves: threads only contend (DESIGN 4)
+    torch.set_num_threads(1)  # small solves: threads only contend (docs/design.md#threads)
     if args.check and args.resume:
         raise ValueError("--resume is for making the files; --check regenerates them all")
     executor = executor_from_args(args)
