@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# The CPU wheel first: an unpinned torch would pull a CUDA build of several GB.
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,dev,gym,ray]'
+	$(BIN)/python -m pip install --quiet -e '.[test,dev,gym,ray,docs]'
 	# Cache the command line's option tables, so every --help answers at once.
 	$(BIN)/python -m tactile_rl.trainers.cli_cache
 	touch $(STAMP)
@@ -29,6 +29,12 @@ lint: install
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
+# The docs site with its API reference, into site/; --strict fails on a broken link or anchor,
+# a page missing from the nav, or an API object the docstrings' loader cannot find.
+.PHONY: docs
+docs: install
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
 bench: install
 	$(BIN)/python benchmarks/lspi.py
 	$(BIN)/python benchmarks/agent.py
@@ -42,4 +48,4 @@ bench: install
 	$(BIN)/python benchmarks/sweep.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info site
