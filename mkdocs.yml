@@ -51,6 +51,7 @@ plugins:
             show_source: false
             show_submodules: true
             members_order: source
+            summary: true
             heading_level: 2
             show_signature_annotations: true
             separate_signature: true
