@@ -30,19 +30,22 @@ from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.kernels import module_solver
 from tactile_rl.markov_model import AugmentedMarkovModel
 
-NOVELTY = -1
-"""Reward source: exp(-c(s')) over the primitives' arrivals (the explorer's)."""
-PER_CALL = -2
-"""Reward source: a value per action (the progressor's: progress per inSkill call, r_x)."""
-NONE = -1
-"""Termination source: the module never terminates by an event."""
+REWARD_FROM_NOVELTY = -1
+"""A ``reward_source``: exp(-c(s')) over the primitives' arrivals (the explorer's)."""
+REWARD_PER_CALL = -2
+"""A ``reward_source``: a value per action (the progressor's: progress per inSkill call,
+r_x)."""
+NEVER_TERMINATES = -1
+"""A ``termination_source``: no event ends the module (it is indexed by another array than
+the reward sources, so it may share their -1)."""
 
 
 @dataclass(frozen=True)
 class ModuleProblems:
     """Per module (layout order): where its reward and termination come from, and how its
     reward is paid. ``reward_source[m] >= 0`` and ``termination_source[m] >= 0`` are the
-    model's tracked columns."""
+    model's tracked columns; below 0 they are :data:`REWARD_FROM_NOVELTY`,
+    :data:`REWARD_PER_CALL` and :data:`NEVER_TERMINATES`."""
 
     reward_source: np.ndarray  # [M] int64
     termination_source: np.ndarray  # [M] int64
@@ -58,13 +61,13 @@ class ModuleProblems:
     @classmethod
     def _build(cls, layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
         M = layout.n_modules
-        reward = np.full(M, NOVELTY, dtype=np.int64)
-        termination = np.full(M, NONE, dtype=np.int64)
+        reward = np.full(M, REWARD_FROM_NOVELTY, dtype=np.int64)
+        termination = np.full(M, NEVER_TERMINATES, dtype=np.int64)
         for m in range(M):
             column = layout.tracked_column(m)
             if column is not None:  # inSkills and exSkills: the model's r and z
                 reward[m] = termination[m] = column
-        reward[layout.progressor] = PER_CALL
+        reward[layout.progressor] = REWARD_PER_CALL
         rate = np.zeros(M, dtype=np.bool_)
         rate[layout.progressor] = config.progressor_reward_per_step
         optimistic = np.zeros(M, dtype=np.bool_)

@@ -107,10 +107,10 @@ def solve_agents(
     d: np.ndarray,  # [n, S, A, S]
     r: np.ndarray,  # [n, S, A, S, T] tracked rewards
     z: np.ndarray,  # [n, S, A, S, T] tracked terminations
-    novelty: np.ndarray,  # [n, S] reward for arriving in s' (reward source NOVELTY)
-    per_call: np.ndarray,  # [n, S, A] reward per state and action (reward source PER_CALL)
+    novelty: np.ndarray,  # [n, S] reward for arriving in s' (REWARD_FROM_NOVELTY)
+    per_call: np.ndarray,  # [n, S, A] reward per state and action (REWARD_PER_CALL)
     reward_source: np.ndarray,  # [M] tracked column, or -1 novelty, -2 per call
-    termination_source: np.ndarray,  # [M] tracked column, or -1 none
+    termination_source: np.ndarray,  # [M] tracked column, or -1 (NEVER_TERMINATES)
     rate: np.ndarray,  # [M] bool, reward paid per primitive step
     optimistic: np.ndarray,  # [M] bool, an untried primitive is worth 1 and terminates
     allowed: np.ndarray,  # [M, A] bool, each module's action set
@@ -173,15 +173,15 @@ def solve_agents(
                         source = reward_source[m]
                         if source >= 0:
                             reward = r_sa[s2, source]
-                        elif source == -1:
+                        elif source == -1:  # REWARD_FROM_NOVELTY
                             reward = arrival
-                        else:
+                        else:  # REWARD_PER_CALL
                             reward = call
                         scale = rate_scale if rate[m] else delayed
                         R[sa, m] += pv * scale * reward
                         ending = termination_source[m]
                         continuation[m, E] = step * (1.0 - z_sa[s2, ending]) \
-                            if ending >= 0 else step
+                            if ending >= 0 else step  # NEVER_TERMINATES
                     entry_next[E] = s2
                     E += 1
                 if a < P and row_start[sa] == E:
