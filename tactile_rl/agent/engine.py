@@ -39,8 +39,13 @@ from tactile_rl.kernels import call_stack as kernel
 from tactile_rl.kernels import tabular_episode
 from tactile_rl.kernels.tabular_episode import DRAWS_PER_STEP
 
-TIE = 1e-12
-"""Q-values this close to the best count as equal (ties broken by a uniform draw)."""
+ACTING_TIE_TOLERANCE = 1e-12
+"""Acting's tie: the greedy choice draws uniformly (from the agent's seeded stream) among the
+available actions whose Q-value is within this of the best. It is not policy improvement's
+:data:`tactile_rl.lspi.common.IMPROVEMENT_TIE_TOLERANCE`: improvement keeps an incumbent
+and must absorb the linear solve's rounding to end, while here every value within the
+tolerance takes part in a draw, so a wider one would draw among actions the solve does rank
+(and would change which draws every seeded run consumes)."""
 
 SAMPLE_ORDER = ("state", "action", "next_state", "duration", "reward", "termination",
                 "failure", "valid")
@@ -250,7 +255,7 @@ class EpisodeRunner:
         world.streams.reserve(tau_e * DRAWS_PER_STEP)
         readings = np.zeros((B, tau_e), dtype=np.int64)
         tabular_episode.run_episode(
-            self.rules, self.tracked, tau_e, top_module, float(epsilon), TIE,
+            self.rules, self.tracked, tau_e, top_module, float(epsilon), ACTING_TIE_TOLERANCE,
             np.ascontiguousarray(q), tried, self.allowed, streams.buffer, streams.position,
             *self._frames(), self.state, self.primitive, tables.next_state, tables.cumulative,
             tables.reward, float(tables.noise), int(tables.start_state), world.streams.buffer,
@@ -318,9 +323,9 @@ class EpisodeRunner:
         if self.done:
             raise RuntimeError("the episode has had its tau_e steps")
         self.streams.reserve(self.draws_per_decision)
-        kernel.decide(self.rules, self.epsilon, TIE, self.q, self.tried, self.allowed,
-                      self.streams.buffer, self.streams.position, *self._frames(), self.state,
-                      self.primitive)
+        kernel.decide(self.rules, self.epsilon, ACTING_TIE_TOLERANCE, self.q, self.tried,
+                      self.allowed, self.streams.buffer, self.streams.position, *self._frames(),
+                      self.state, self.primitive)
         self.pending = True
         return self.primitive.copy()
 

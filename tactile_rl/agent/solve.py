@@ -30,7 +30,7 @@ from tactile_rl.agent.problems import (
 )
 from tactile_rl.kernels.module_solver import solve_agents
 from tactile_rl.lspi import LspiResult
-from tactile_rl.lspi.common import TIE_TOLERANCE
+from tactile_rl.lspi.common import IMPROVEMENT_TIE_TOLERANCE
 from tactile_rl.markov_model import AugmentedMarkovModel
 
 log = logging.getLogger(__name__)
@@ -78,7 +78,7 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
                  problems.reward_source, problems.termination_source, problems.rate,
                  problems.optimistic, allowed_actions(layout, primitives_only), start,
                  use_start, layout.n_primitives, float(config.gamma),
-                 int(config.max_policy_iterations), TIE_TOLERANCE,
+                 int(config.max_policy_iterations), IMPROVEMENT_TIE_TOLERANCE,
                  q, policy, iterations, converged)
     if not converged.all():
         log.info("policy iteration hit its cap of %d steps in %d of %d problems",

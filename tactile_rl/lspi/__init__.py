@@ -17,13 +17,13 @@ activates are dropped and an unsampled successor pair is worth 0.
 
 from __future__ import annotations
 
-from tactile_rl.lspi.common import TIE_TOLERANCE, LspiResult, greedy, reward_scale
+from tactile_rl.lspi.common import IMPROVEMENT_TIE_TOLERANCE, LspiResult, greedy, reward_scale
 from tactile_rl.lspi.general import lspi_general, samples_from_model, tabular_features
 from tactile_rl.lspi.samples import lspi_from_samples
 from tactile_rl.lspi.tabular import TabularTerms, model_terms, policy_iteration, solve_model
 
 __all__ = [
-    "TIE_TOLERANCE",
+    "IMPROVEMENT_TIE_TOLERANCE",
     "LspiResult",
     "TabularTerms",
     "greedy",

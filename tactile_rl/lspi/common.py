@@ -8,8 +8,13 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-TIE_TOLERANCE = 1e-10
-"""Q-values closer than this count as equal; the current policy's action is then kept."""
+IMPROVEMENT_TIE_TOLERANCE = 1e-10
+"""Policy improvement's tie: an action whose Q-value is within this of the best counts as
+best, and the current policy's action is then kept. The Q-values come out of a linear solve,
+so two equally good actions differ by its rounding; without the tolerance they could trade
+places on every step and policy iteration would never become stable. (Acting has its own,
+smaller tie, :data:`tactile_rl.agent.engine.ACTING_TIE_TOLERANCE`: there a tie is broken by a
+seeded draw, not by keeping an incumbent.)"""
 
 
 @dataclass
@@ -44,14 +49,15 @@ def reward_scale(duration: Tensor, gamma: float, rate: bool | Tensor) -> Tensor:
 
 def greedy(q: Tensor, allowed: Tensor, prefer: Tensor | None = None) -> Tensor:
     """argmax of ``q [..., S, A]`` over ``allowed`` (broadcastable bool), keeping ``prefer``
-    ``[..., S]`` where it is within :data:`TIE_TOLERANCE` of the maximum; otherwise the lowest
-    maximising index."""
+    ``[..., S]`` where it is within :data:`IMPROVEMENT_TIE_TOLERANCE` of the maximum;
+    otherwise the lowest maximising index."""
     masked = q.masked_fill(~allowed, float("-inf"))
     best_value, best = masked.max(dim=-1)
     if prefer is None:
         return best
     prefer_value = masked.gather(-1, prefer.unsqueeze(-1)).squeeze(-1)
-    return torch.where(prefer_value >= best_value - TIE_TOLERANCE, prefer, best)
+    keep = prefer_value >= best_value - IMPROVEMENT_TIE_TOLERANCE
+    return torch.where(keep, prefer, best)
 
 
 def solve_linear(lhs: Tensor, rhs: Tensor) -> Tensor:
