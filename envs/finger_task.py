@@ -135,33 +135,33 @@ class SurfaceClassificationWorld:
         if recordings is None:
             recordings = scripted_recordings(config.calibration_repetitions,
                                              config.calibration_seed, cache_dir)
-        self.world = FingerWorld(config, seed=seed, calibration=recordings[config.surface])
-        self.config = self.world.config
-        self.n_states = self.world.n_states
-        self.n_primitives = self.world.n_primitives
-        self.channels = self.world.channels
-        self.num_features = self.world.num_features
+        self.finger_world = FingerWorld(config, seed=seed, calibration=recordings[config.surface])
+        self.config = self.finger_world.config
+        self.n_states = self.finger_world.n_states
+        self.n_primitives = self.finger_world.n_primitives
+        self.channels = self.finger_world.channels
+        self.num_features = self.finger_world.num_features
         if slides is None:
             slides = slide_recordings(config.calibration_repetitions, config.calibration_seed,
                                       cache_dir)
-        self.references = surface_references(recordings, self.world.spectrum_config, slides)
+        self.references = surface_references(recordings, self.finger_world.spectrum_config, slides)
         self.target = slide_class(config.surface)
 
     batch_size = 1  # one finger: the engine's B = 1
 
     def reset(self, rows: np.ndarray) -> WorldStep:
         """Position the finger at random encoders (an episode start, or after a success)."""
-        return self.world.reset(rows)
+        return self.finger_world.reset(rows)
 
     def step(self, action: np.ndarray) -> WorldStep:
         """Run primitive ``action[0]``; reward 1 if its spectrum is nearest the target slide."""
-        step = self.world.step(action)
+        step = self.finger_world.step(action)
         hit = int(nearest_class(step.observation["spectrum"][0], self.references)) == self.target
         step.reward = np.array([1.0 if hit else 0.0])
         return step
 
     def state_dict(self) -> dict[str, Any]:
-        return self.world.state_dict()
+        return self.finger_world.state_dict()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.world.load_state_dict(state)
+        self.finger_world.load_state_dict(state)

@@ -137,7 +137,7 @@ class FingerWorld(TorchRLWorld):
         self.num_features = self.observer.num_features
 
     @property
-    def sim(self) -> FingerSimulation:
+    def simulation(self) -> FingerSimulation:
         """The simulation the env steps."""
         return self.finger_env.simulation
 

@@ -114,9 +114,9 @@ def test_the_task_world_pays_for_the_target_slide_only(cache):
         hit = int(nearest_class(step.observation["spectrum"][0], world.references)) == \
             world.target
         assert step.reward.tolist() == [float(hit)]
-    before = world.world.sim.true_encoders().copy()
+    before = world.finger_world.simulation.true_encoders().copy()
     world.reset(np.array([0]))  # repositions the finger, as at an episode start
-    assert not np.allclose(before, world.world.sim.true_encoders())
+    assert not np.allclose(before, world.finger_world.simulation.true_encoders())
 
 
 def test_a_saved_finger_skill_set_runs_two_classification_episodes(skill_set, cache, tmp_path):

@@ -58,7 +58,7 @@ def action_label(run: FingerRun, action: int) -> str:
 def figure_data(run: FingerRun) -> dict[str, Any]:
     """The numbers Figure 10 plots."""
     agent, world, config = run.agent, run.world, run.config
-    k, n = config.agent.k, world.sim.config.n_bins
+    k, n = config.agent.k, world.simulation.config.n_bins
     names, distances = inskill_names(run)
     assert agent.abstractor is not None, "a finger run always has an abstractor (k >= 1)"
     centres = agent.abstractor.centres().double().reshape(k, len(world.channels), -1)

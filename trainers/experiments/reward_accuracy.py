@@ -55,12 +55,12 @@ def confusion(surface: str, episodes: int, steps: int, seed: int,
     config = FingerWorldConfig(**{**world_config.__dict__, "surface": surface})
     world = SurfaceClassificationWorld(config, seed=seed, recordings=recordings, slides=slides)
     rng = np.random.default_rng([seed, 1])
-    sim = world.world.sim
+    sim = world.finger_world.simulation
     counts = np.zeros((len(LABELS), len(CLASSES)), dtype=np.int64)
     for _ in range(episodes):
         world.reset(np.array([0]))
         for _ in range(steps):
-            step = world.world.step(np.array([int(rng.integers(world.n_primitives))]))
+            step = world.finger_world.step(np.array([int(rng.integers(world.n_primitives))]))
             assert sim.last_trace is not None
             truth = LABELS.index(label_trace(sim.last_trace, sim.physics.dt_s))
             spectrum = step.observation["spectrum"][0]
