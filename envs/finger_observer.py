@@ -1,7 +1,7 @@
 """The finger's MEMS windows as the abstractor sees them, shared by the simulated and the real
 finger (paper section 3.2.1, DESIGN 2.6).
 
-:class:`FingerCalibration` puts a finger env (simulated or real) into a TorchRL
+:class:`FingerObserver` puts a finger env (simulated or real) into a TorchRL
 ``TransformedEnv`` whose :class:`~tactile_rl.transforms.SpectrumTransform` turns each step's
 [16, 125] MEMS window into the flattened spectrum the abstractor clusters, on the selected
 channels. Its 0.5 Hz high-pass and 50 Hz notch run as one stream over the whole session: the
@@ -35,7 +35,7 @@ def _joined(recording: Recording, labels: tuple[int, ...]) -> Tensor:
     return torch.from_numpy(np.concatenate(list(windows), axis=1)).to(torch.float64)
 
 
-def calibrate_channels(recording: Recording, n_channels: int = 3) -> tuple[int, ...]:
+def choose_channels(recording: Recording, n_channels: int = 3) -> tuple[int, ...]:
     """The ``n_channels`` best channels of a scripted recording (contact = tap and slide
     windows, no contact = free windows), in increasing index order."""
     tap, slide, free = (MOVEMENTS.index(m) for m in ("tap", "slide", "free"))
@@ -77,7 +77,7 @@ POSITIONING_KEY = "positioning"
 """The reset's key for the positioning's samples before its window (filtered, not observed)."""
 
 
-class FingerCalibration:
+class FingerObserver:
     """The channels and reference spectra of a finger world, and its spectrum transform.
 
     Args:
@@ -89,7 +89,7 @@ class FingerCalibration:
 
     def __init__(self, recording: Recording, channels: tuple[int, ...] = (), n_channels: int = 3,
                  log_spectrum: bool = True) -> None:
-        self.channels = tuple(channels) or calibrate_channels(recording, n_channels)
+        self.channels = tuple(channels) or choose_channels(recording, n_channels)
         self.spectrum_config = SpectrumConfig(channels=self.channels, log=log_spectrum,
                                               flatten=True, stream_across_resets=True)
         self.references = reference_spectra(recording, self.spectrum_config)  # [3, D]

@@ -135,7 +135,8 @@ class SurfaceClassificationWorld:
         if recordings is None:
             recordings = scripted_recordings(config.calibration_repetitions,
                                              config.calibration_seed, cache_dir)
-        self.finger_world = FingerWorld(config, seed=seed, calibration=recordings[config.surface])
+        self.finger_world = FingerWorld(config, seed=seed,
+                                        calibration_recording=recordings[config.surface])
         self.config = self.finger_world.config
         self.n_states = self.finger_world.n_states
         self.n_primitives = self.finger_world.n_primitives

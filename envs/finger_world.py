@@ -5,7 +5,7 @@
 through TorchRL, and the transform turns its MEMS window into the ``spectrum`` the
 abstractor clusters (paper section 3.2.1, DESIGN 2.6; the real finger's world,
 :mod:`tactile_rl.envs.hardware_world`, is built the same way by
-:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed`). The engine's state is the env's
+:meth:`~tactile_rl.envs.finger_observer.FingerObserver.transformed`). The engine's state is the env's
 ``state`` (the 6 x 6 encoder bins). The stream is never cut: the positioning at every episode
 start runs through the filter too (its first window advances the filter, its last one is the
 reset's observation) and the filter state carries across the resets, as on the platform,
@@ -27,7 +27,7 @@ from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.finger.scripted import Recording, record_scripted
 from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
 from tactile_rl.envs.finger.surfaces import SURFACES
-from tactile_rl.envs.finger_observer import POSITIONING_KEY, FingerCalibration
+from tactile_rl.envs.finger_observer import POSITIONING_KEY, FingerObserver
 from tactile_rl.agent.torchrl_world import TorchRLWorld
 
 SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
@@ -46,7 +46,7 @@ def surface_name(name: str) -> str:
 
 @dataclass(frozen=True)
 class FingerWorldConfig:
-    """The finger exploration's world: surface, primitives, spectrum and calibration."""
+    """The finger exploration's world: surface, primitives, spectrum and calibration recording."""
 
     surface: str = "coarse_textile"
     """Surface on the platform: grating320, grating480, paper, fine-textile, coarse-textile
@@ -95,20 +95,22 @@ class FingerWorldConfig:
                             tension_step_n=self.tension_step_n,
                             anti_windup_rad=self.anti_windup_rad)
 
-    def record_calibration(self) -> Recording:
-        """The scripted calibration recording on this surface."""
+    def calibration_recording(self) -> Recording:
+        """The scripted calibration recording on this surface, recorded now (the recording
+        that chooses the channels and gives the reference spectra)."""
         return record_scripted(self.surface, self.calibration_repetitions,
                                seed=self.calibration_seed)
 
-    def observer(self, calibration: Recording | None = None) -> FingerCalibration:
-        """The channels, references and spectrum transform of a world on this surface,
-        calibrated from ``calibration`` (default: recorded now with
-        :meth:`record_calibration`)."""
-        recording = calibration if calibration is not None else self.record_calibration()
+    def observer(self, calibration_recording: Recording | None = None) -> FingerObserver:
+        """The channels, references and spectrum transform of a world on this surface, from
+        ``calibration_recording`` (default: recorded now with
+        :meth:`calibration_recording`)."""
+        recording = (calibration_recording if calibration_recording is not None
+                     else self.calibration_recording())
         if recording.surface != self.surface:
             raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
                              f"of {self.surface!r}")
-        return FingerCalibration(recording, self.channels, self.n_channels, self.log_spectrum)
+        return FingerObserver(recording, self.channels, self.n_channels, self.log_spectrum)
 
 
 class FingerWorld(TorchRLWorld):
@@ -119,14 +121,14 @@ class FingerWorld(TorchRLWorld):
     Args:
         config: the world's configuration.
         seed: seed of the simulation (start positions, faults, sensor noise).
-        calibration: the scripted recording to calibrate from (default: recorded now from
-            ``config``).
+        calibration_recording: the scripted recording that chooses the channels and gives
+            the reference spectra (default: recorded now from ``config``).
     """
 
     def __init__(self, config: FingerWorldConfig | None = None, seed: int = 0,
-                 calibration: Recording | None = None) -> None:
+                 calibration_recording: Recording | None = None) -> None:
         self.config = config if config is not None else FingerWorldConfig()
-        self.observer = self.config.observer(calibration)
+        self.observer = self.config.observer(calibration_recording)
         self.finger_env = SimulatedFingerEnv(self.config.finger_config(), seed=seed,
                                              positioning_key=POSITIONING_KEY)
         super().__init__(self.observer.transformed(self.finger_env), state_key="state",

@@ -2,7 +2,7 @@
 
 :class:`HardwareFingerWorld` is ``TorchRLWorld(TransformedEnv(FingerHardwareEnv,
 SpectrumTransform))``, built by the same
-:meth:`~tactile_rl.envs.finger_observer.FingerCalibration.transformed` as the simulated finger's world
+:meth:`~tactile_rl.envs.finger_observer.FingerObserver.transformed` as the simulated finger's world
 (:class:`~tactile_rl.envs.finger_world.FingerWorld`): the same channel choice, streaming filter and
 spectrum. The positioning at every episode start runs through the filter too (all but its
 last window advance the filter, the last one is the reset's observation).
@@ -108,15 +108,15 @@ class HardwareFingerWorld(TorchRLWorld):
             ``positioning_key=POSITIONING_KEY``.
         config: the observation side of the world (surface, channels, spectrum); its
             simulation-only fields are not used.
-        calibration: the scripted recording that chooses the channels (default: recorded
+        calibration_recording: the scripted recording that chooses the channels (default: recorded
             now on the simulated ``config.surface``; see :meth:`FingerWorldConfig.observer`).
     """
 
     def __init__(self, env: FingerHardwareEnv, config: FingerWorldConfig | None = None,
-                 calibration: Recording | None = None) -> None:
+                 calibration_recording: Recording | None = None) -> None:
         self.finger_env = env
         self.config = config if config is not None else FingerWorldConfig()
-        self.observer = self.config.observer(calibration)
+        self.observer = self.config.observer(calibration_recording)
         super().__init__(self.observer.transformed(env, valid_key=VALID_KEY),
                          state_key="state", valid_key=VALID_KEY,
                          observation_keys=("spectrum",), step_keys=())
