@@ -68,8 +68,8 @@ class HardwareLink:
     udp: str = f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}"
     """HOST:PORT the MEMS datagrams arrive at (the env binds it)."""
     calibration: str = ""
-    """Encoder calibration file from `tactile-rl calibrate`; empty: the run folder's
-    calibration.json, measured at the start of the run if it is not there."""
+    """Path of the encoder calibration file from `tactile-rl calibrate`; empty: the run
+    folder's calibration.json, measured at the start of the run if it is not there."""
     baudrate: int = DEFAULT_BAUDRATE
     """Serial line speed (8N1)."""
     reply_timeout_s: float = RetryPolicy().timeout_s
@@ -126,12 +126,12 @@ class HardwareFingerWorld(TorchRLWorld):
         """Steps and resets whose MEMS window was invalid (module doc)."""
 
     @classmethod
-    def connect(cls, link: HardwareLink, calibration: EncoderCalibration,
+    def connect(cls, link: HardwareLink, encoder_calibration: EncoderCalibration,
                 config: FingerWorldConfig | None = None, *, seed: int = 0) -> HardwareFingerWorld:
         """Open the serial port and bind the UDP socket of ``link``, then build the world."""
         host, port = parse_host_port(link.udp)
-        env = FingerHardwareEnv.connect(link.serial, calibration, udp_host=host, udp_port=port,
-                                        config=link.hardware_config(), seed=seed,
+        env = FingerHardwareEnv.connect(link.serial, encoder_calibration, udp_host=host,
+                                        udp_port=port, config=link.hardware_config(), seed=seed,
                                         baudrate=link.baudrate,
                                         positioning_key=POSITIONING_KEY)
         try:
@@ -173,7 +173,7 @@ class HardwareFingerWorld(TorchRLWorld):
         """The learner's side of the world (module doc); not the filter state."""
         env = self.finger_env
         return {"generator": env.generator.get_state(), "channels": list(self.channels),
-                "calibration": dataclasses.asdict(env.calibration)}
+                "calibration": dataclasses.asdict(env.encoder_calibration)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore the start-position generator (the finger itself is repositioned at the next
@@ -183,10 +183,10 @@ class HardwareFingerWorld(TorchRLWorld):
         env.generator.set_state(state["generator"])
         self._root = None  # the next call is a reset
         saved = EncoderCalibration(**state["calibration"])
-        if saved != env.calibration:
+        if saved != env.encoder_calibration:
             LOG.warning("the checkpoint was made with encoder calibration %s, this run uses %s:"
                         " the same RL state now means a slightly different posture", saved,
-                        env.calibration)
+                        env.encoder_calibration)
 
     def close(self) -> None:
         """Disable both motors, release the port and the socket."""

@@ -14,7 +14,11 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
-from tactile_rl.envs.hardware.calibration import CalibrationSettings, EncoderCalibration, calibrate
+from tactile_rl.envs.hardware.calibration import (
+    CalibrationSettings,
+    EncoderCalibration,
+    calibrate_encoders,
+)
 from tactile_rl.envs.hardware.emulator import EmulatorConfig, FingerEmulator
 from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig, LinksDownError
 from tactile_rl.envs.hardware.faults import FaultSpec
@@ -240,7 +244,7 @@ def test_calibrate_against_the_emulator():
     udp = UdpTransport("127.0.0.1", 0)
     with FingerEmulator(EmulatorConfig(speed=SPEED, udp_target=udp.address)) as emu:
         controller = SerialMotionController(SerialTransport(emu.serial_path, timeout_s=0.2))
-        calibration = calibrate(controller, CalibrationSettings(settle_s=0.1, poll_s=0.02))
+        calibration = calibrate_encoders(controller, CalibrationSettings(settle_s=0.1, poll_s=0.02))
         controller.close()
         assert not emu.enabled(1) and not emu.enabled(2)
     udp.close()

@@ -13,7 +13,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from tactile_rl.envs.hardware.calibration import CalibrationError, CalibrationSettings, calibrate
+from tactile_rl.envs.hardware.calibration import (
+    CalibrationError,
+    CalibrationSettings,
+    calibrate_encoders,
+)
 from tactile_rl.envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError, parse_chid_map
 from tactile_rl.envs.hardware.motion import RetryPolicy, SerialMotionController
 from tactile_rl.envs.hardware.transport import (
@@ -67,16 +71,16 @@ def run(args: argparse.Namespace) -> int:
         return 1
     controller = SerialMotionController(port, retry=RetryPolicy())
     try:
-        calibration = calibrate(controller, CalibrationSettings(settle_s=args.settle_s,
-                                                                timeout_s=args.timeout_s))
+        encoder_calibration = calibrate_encoders(
+            controller, CalibrationSettings(settle_s=args.settle_s, timeout_s=args.timeout_s))
     except CalibrationError as error:
         print(f"tactile-rl calibrate: {error} Fix the cause and run the command again.",
               file=sys.stderr)
         return 1
     finally:
         controller.close()
-    calibration.save(output)
-    print(f"calibration written to {output}: {calibration}")
+    encoder_calibration.save(output)
+    print(f"calibration written to {output}: {encoder_calibration}")
     if args.mems_check_s == 0:
         return 0
     try:

@@ -46,7 +46,7 @@ from tactile_rl.trainers.hardware_run import (
     SETUP_FAULTS,
     HardwareMonitor,
     HardwareStopError,
-    calibration_for,
+    encoder_calibration_for,
     counter_columns,
     run_log,
     setup_fault_message,
@@ -183,10 +183,11 @@ def gym_world(env_id: str, seed: int) -> World:
 def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent, World]:
     """The agent and its world for a run (seeded from ``config.seed``).
 
-    On the finger the world records its calibration (channel selection, reference spectra)
-    first; the abstractor clusters the world's flattened spectra. On the real finger the world
-    connects to it (its encoder calibration: :func:`tactile_rl.trainers.hardware_run.calibration_for`,
-    which may keep it in ``run_dir``); close it with ``world.close()``.
+    On the finger the world records its calibration recording (channel selection, reference
+    spectra) first; the abstractor clusters the world's flattened spectra. On the real finger
+    the world connects to it (its encoder calibration:
+    :func:`tactile_rl.trainers.hardware_run.encoder_calibration_for`, which may keep it in
+    ``run_dir``); close it with ``world.close()``.
     """
     world: World
     abstractor: Abstractor
@@ -200,7 +201,7 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
         sensor_key, learn_key = "sensor", "state"  # it learns the true states' range
     else:
         if config.env == "finger-hw":
-            encoders = calibration_for(config.hardware, run_dir)
+            encoders = encoder_calibration_for(config.hardware, run_dir)
             world = HardwareFingerWorld.connect(config.hardware, encoders, config.finger,
                                                 seed=config.seed)
         else:

@@ -31,7 +31,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from tactile_rl.envs.hardware.calibration import CalibrationError, EncoderCalibration, calibrate
+from tactile_rl.envs.hardware.calibration import (
+    CalibrationError,
+    EncoderCalibration,
+    calibrate_encoders,
+)
 from tactile_rl.envs.hardware.env import FingerHardwareEnv
 from tactile_rl.envs.hardware.mems_udp import MemsWindowError
 from tactile_rl.envs.hardware.motion import MotionError, RetryPolicy, SerialMotionController
@@ -47,7 +51,7 @@ STOPS: tuple[type[BaseException], ...] = (*HARDWARE_FAULTS, KeyboardInterrupt)
 """What stops a finger-hw run cleanly (:meth:`HardwareMonitor.episode`)."""
 SETUP_FAULTS: tuple[type[BaseException], ...] = (*HARDWARE_FAULTS, CalibrationError)
 """What can fail before the first episode: connecting, and measuring the calibration."""
-CALIBRATION_FILE = "calibration.json"
+ENCODER_CALIBRATION_FILE = "calibration.json"
 LOG_FILE = "hardware.log"
 FAULTS_FILE = "hardware-faults.csv"
 EXIT_FAULT = 1
@@ -124,14 +128,15 @@ class HardwareStopError(RuntimeError):
         return "\n".join(lines)
 
 
-def calibration_for(link: HardwareLink, run_dir: Path | None) -> EncoderCalibration:
-    """The run's encoder calibration (the module doc's rule)."""
+def encoder_calibration_for(link: HardwareLink, run_dir: Path | None) -> EncoderCalibration:
+    """The run's encoder calibration (the module doc's rule; ``link.calibration`` is the
+    ``--calibration`` file's path)."""
     if link.calibration:
         return EncoderCalibration.load(link.calibration)
     if run_dir is None:
         raise ValueError("--env finger-hw needs --calibration FILE (from `tactile-rl "
                          "calibrate`) when no run folder can hold a measured one")
-    path = run_dir / CALIBRATION_FILE
+    path = run_dir / ENCODER_CALIBRATION_FILE
     if path.exists():
         return EncoderCalibration.load(path)
     LOG.info("no --calibration: measuring it (both motors to their limits), saved to %s", path)
@@ -139,12 +144,12 @@ def calibration_for(link: HardwareLink, run_dir: Path | None) -> EncoderCalibrat
         SerialTransport(link.serial, baudrate=link.baudrate, timeout_s=link.reply_timeout_s),
         retry=RetryPolicy(link.reply_timeout_s, link.max_attempts))
     try:
-        calibration = calibrate(controller)
+        encoder_calibration = calibrate_encoders(controller)
     finally:
         controller.close()
     run_dir.mkdir(parents=True, exist_ok=True)
-    calibration.save(path)
-    return calibration
+    encoder_calibration.save(path)
+    return encoder_calibration
 
 
 @contextmanager
@@ -185,7 +190,7 @@ class HardwareMonitor:
         self.checkpoint_episode = checkpoint_episode
         self.columns = counter_columns()
         self.last_counters: dict[str, int] = {}
-        LOG.info("run %s, %s", run_dir, world.finger_env.calibration)
+        LOG.info("run %s, %s", run_dir, world.finger_env.encoder_calibration)
 
     def close(self) -> None:
         """Close the world: DI, the port and the socket released."""

@@ -11,10 +11,10 @@
 
 from __future__ import annotations
 
-from tactile_rl.envs.hardware.calibration import EncoderCalibration, calibrate
+from tactile_rl.envs.hardware.calibration import EncoderCalibration, calibrate_encoders
 from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig
 from tactile_rl.envs.hardware.mems_udp import MemsUdpReceiver, WindowPolicy
 from tactile_rl.envs.hardware.motion import RetryPolicy, SerialMotionController
 
 __all__ = ["EncoderCalibration", "FingerHardwareEnv", "HardwareConfig", "MemsUdpReceiver",
-           "RetryPolicy", "SerialMotionController", "WindowPolicy", "calibrate"]
+           "RetryPolicy", "SerialMotionController", "WindowPolicy", "calibrate_encoders"]

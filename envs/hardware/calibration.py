@@ -137,8 +137,8 @@ def _settle(controller: SerialMotionController, settings: CalibrationSettings) -
                                f"(last POS {now}); check for a jammed tendon")
 
 
-def calibrate(controller: SerialMotionController,
-              settings: CalibrationSettings | None = None) -> EncoderCalibration:
+def calibrate_encoders(controller: SerialMotionController,
+                       settings: CalibrationSettings | None = None) -> EncoderCalibration:
     """Drive both motors to their extended/released limits, then flexed/pulled, and return
     the counts found. The motors are disabled at the end and on any error.
 

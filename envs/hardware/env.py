@@ -140,7 +140,7 @@ class FingerHardwareEnv(EnvBase):
     Args:
         controller: the motion codec (it owns its serial transport).
         receiver: the MEMS codec (it owns its UDP transport).
-        calibration: the encoders' counts at normalised 0 and 1.
+        encoder_calibration: the encoders' counts at normalised 0 and 1.
         config: how primitives and resets are driven.
         seed: seed of the reset positions.
         positioning_key: where a reset writes the positioning's samples before its window
@@ -151,7 +151,7 @@ class FingerHardwareEnv(EnvBase):
     batch_locked = True
 
     def __init__(self, controller: SerialMotionController, receiver: MemsUdpReceiver,
-                 calibration: EncoderCalibration, config: HardwareConfig | None = None, *,
+                 encoder_calibration: EncoderCalibration, config: HardwareConfig | None = None, *,
                  seed: int | None = None, positioning_key: str | None = None,
                  device: str | torch.device = "cpu") -> None:
         super().__init__(device=device, batch_size=torch.Size([]))
@@ -159,7 +159,7 @@ class FingerHardwareEnv(EnvBase):
         self.positioning_key = positioning_key
         self.controller = controller
         self.receiver = receiver
-        self.calibration = calibration
+        self.encoder_calibration = encoder_calibration
         self.generator = torch.Generator()
         self.generator.manual_seed(0 if seed is None else int(seed))
         self._session_open = False
@@ -181,15 +181,16 @@ class FingerHardwareEnv(EnvBase):
         self._make_spec()
 
     @classmethod
-    def connect(cls, serial_url: str, calibration: EncoderCalibration | str, *,
+    def connect(cls, serial_url: str, encoder_calibration: EncoderCalibration | str, *,
                 udp_host: str = DEFAULT_UDP_HOST, udp_port: int = DEFAULT_UDP_PORT,
                 config: HardwareConfig | None = None, seed: int | None = None,
                 baudrate: int = 9600, positioning_key: str | None = None
                 ) -> FingerHardwareEnv:
-        """Open the serial port and bind the UDP socket, then build the env."""
+        """Open the serial port and bind the UDP socket, then build the env
+        (``encoder_calibration``: the calibration, or the path of its file)."""
         config = config if config is not None else HardwareConfig()
-        if not isinstance(calibration, EncoderCalibration):
-            calibration = EncoderCalibration.load(calibration)
+        if not isinstance(encoder_calibration, EncoderCalibration):
+            encoder_calibration = EncoderCalibration.load(encoder_calibration)
         serial_port = SerialTransport(serial_url, baudrate=baudrate,
                                       timeout_s=config.retry.timeout_s)
         try:
@@ -199,7 +200,7 @@ class FingerHardwareEnv(EnvBase):
             raise
         controller = SerialMotionController(serial_port, retry=config.retry)
         receiver = MemsUdpReceiver(udp, policy=config.window_policy, chids=config.chids)
-        return cls(controller, receiver, calibration, config, seed=seed,
+        return cls(controller, receiver, encoder_calibration, config, seed=seed,
                    positioning_key=positioning_key)
 
     def _make_spec(self) -> None:
@@ -276,7 +277,7 @@ class FingerHardwareEnv(EnvBase):
         for node in NODES:
             goal = goals[node]
             goal_counts = (self._last_counts[node] if goal is None
-                           else self.calibration.counts(node, goal))
+                           else self.encoder_calibration.counts(node, goal))
             self.controller.move_absolute(node, goal_counts)
         nominal_s = samples / self.receiver.sample_rate_hz
         waited_s = nominal_s + c.window_timeout_s
@@ -331,7 +332,7 @@ class FingerHardwareEnv(EnvBase):
 
     def _observation(self, counts: list[int], mems: Any,
                      valid: bool) -> dict[str, torch.Tensor]:
-        encoders = [self.calibration.normalise(node, value)
+        encoders = [self.encoder_calibration.normalise(node, value)
                     for node, value in zip(NODES, counts, strict=True)]
         n = self.config.n_bins
         bins = [min(int(e * n), n - 1) for e in encoders]
