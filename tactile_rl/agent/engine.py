@@ -51,7 +51,7 @@ SAMPLE_ORDER = ("state", "action", "next_state", "duration", "reward", "terminat
                 "failure", "valid")
 """The keys of :meth:`EpisodeRecord.samples`, in the order of ``sample_arrays``."""
 
-HOW = {kernel.OWN: "own", kernel.TAU_Z: "tau_z", kernel.CUT: "cut"}
+CALL_ENDING_NAMES = {kernel.OWN: "own", kernel.TAU_Z: "tau_z", kernel.CUT: "cut"}
 """Names of the ways a call ends, as the call log records them."""
 
 
@@ -115,7 +115,7 @@ class EpisodeRecord:
 
     def agent(self, b: int) -> AgentEpisode:
         """Agent ``b``'s episode as plain values."""
-        calls = [(int(c[0]), int(c[1]), int(c[2]), HOW[int(c[3])])
+        calls = [(int(c[0]), int(c[1]), int(c[2]), CALL_ENDING_NAMES[int(c[3])])
                  for c in self.calls[b, : self.n_calls[b]]]
         return AgentEpisode(
             start_state=int(self.start_state[b]), visited=self.visited[b].tolist(),
