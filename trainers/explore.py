@@ -201,8 +201,8 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
         sensor_key, learn_key = "sensor", "state"  # it learns the true states' range
     else:
         if config.env == "finger-hw":
-            encoders = encoder_calibration_for(config.hardware, run_dir)
-            world = HardwareFingerWorld.connect(config.hardware, encoders, config.finger,
+            encoder_calibration = encoder_calibration_for(config.hardware, run_dir)
+            world = HardwareFingerWorld.connect(config.hardware, encoder_calibration, config.finger,
                                                 seed=config.seed)
         else:
             world = FingerWorld(config.finger, seed=config.seed)
