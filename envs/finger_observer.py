@@ -92,7 +92,7 @@ class FingerObserver:
         self.channels = tuple(channels) or choose_channels(recording, n_channels)
         self.spectrum_config = SpectrumConfig(channels=self.channels, log=log_spectrum,
                                               flatten=True, stream_across_resets=True)
-        self.references = reference_spectra(recording, self.spectrum_config)  # [3, D]
+        self.movement_references = reference_spectra(recording, self.spectrum_config)  # [3, D]
         self.num_features = SpectrumTransform(self.spectrum_config).num_features
 
     def transformed(self, env: EnvBase, valid_key: str | None = None) -> TransformedEnv:

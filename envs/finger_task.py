@@ -145,7 +145,8 @@ class SurfaceClassificationWorld:
         if slides is None:
             slides = slide_recordings(config.calibration_repetitions, config.calibration_seed,
                                       cache_dir)
-        self.references = surface_references(recordings, self.finger_world.spectrum_config, slides)
+        self.class_references = surface_references(  # [7, D], CLASSES order
+            recordings, self.finger_world.spectrum_config, slides)
         self.target = slide_class(config.surface)
 
     batch_size = 1  # one finger: the engine's B = 1
@@ -157,7 +158,8 @@ class SurfaceClassificationWorld:
     def step(self, action: np.ndarray) -> WorldStep:
         """Run primitive ``action[0]``; reward 1 if its spectrum is nearest the target slide."""
         step = self.finger_world.step(action)
-        hit = int(nearest_class(step.observation["spectrum"][0], self.references)) == self.target
+        hit = int(nearest_class(step.observation["spectrum"][0], self.class_references)) \
+            == self.target
         step.reward = np.array([1.0 if hit else 0.0])
         return step
 

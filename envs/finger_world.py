@@ -135,7 +135,7 @@ class FingerWorld(TorchRLWorld):
                          observation_keys=("spectrum",), step_keys=())
         self.channels = self.observer.channels
         self.spectrum_config = self.observer.spectrum_config
-        self.references = self.observer.references  # [movements, D]
+        self.movement_references = self.observer.movement_references  # [movements, D]
         self.num_features = self.observer.num_features
 
     @property

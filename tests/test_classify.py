@@ -111,7 +111,7 @@ def test_the_task_world_pays_for_the_target_slide_only(cache):
     world.reset(np.array([0]))
     for action in range(8):
         step = world.step(np.array([action]))
-        hit = int(nearest_class(step.observation["spectrum"][0], world.references)) == \
+        hit = int(nearest_class(step.observation["spectrum"][0], world.class_references)) == \
             world.target
         assert step.reward.tolist() == [float(hit)]
     before = world.finger_world.simulation.true_encoders().copy()

@@ -65,8 +65,8 @@ def test_surface_names_accept_hyphens_and_reject_unknown_ones():
 def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_path):
     world = FingerWorld(QUICK_WORLD, seed=5)
     assert len(world.channels) == 3 and world.num_features == 3 * 63
-    assert world.references.shape == (3, world.num_features)
-    names, _ = nearest_movements(world.references, world.references)
+    assert world.movement_references.shape == (3, world.num_features)
+    names, _ = nearest_movements(world.movement_references, world.movement_references)
     assert names == ["free", "tap", "slide"]
     one = np.array([0])
     first = world.reset(one)

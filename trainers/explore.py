@@ -284,7 +284,7 @@ def inskill_classes(agent: CuriousAgent, world: World) -> list[str] | None:
     observer = getattr(world, "observer", None)
     if observer is None or agent.abstractor is None:
         return None
-    return nearest_movements(agent.abstractor.centres(), observer.references)[0]
+    return nearest_movements(agent.abstractor.centres(), observer.movement_references)[0]
 
 
 def _setup_line(config: RunConfig) -> str | None:

@@ -62,7 +62,7 @@ def figure_data(run: FingerRun) -> dict[str, Any]:
     names, distances = inskill_names(run)
     assert agent.abstractor is not None, "a finger run always has an abstractor (k >= 1)"
     centres = agent.abstractor.centres().double().reshape(k, len(world.channels), -1)
-    references = world.references.reshape(len(MOVEMENTS), len(world.channels), -1)
+    references = world.movement_references.reshape(len(MOVEMENTS), len(world.channels), -1)
     allowed = agent.layout.static_actions()
     q = agent.q[0].clone()  # the run's one agent
     inskills = []

@@ -145,7 +145,7 @@ def one_run(job: Job) -> dict[str, Any]:
                            epsilon_actions=job.epsilon_actions)
     agent, world = task_agent(config, checkpoint if inskills == "saved" else None,
                               None if job.cache is None else Path(job.cache))
-    references = world.references  # type: ignore[attr-defined]
+    references = world.class_references  # type: ignore[attr-defined]
 
     def centre_classes() -> list[str]:
         if agent.abstractor is None:

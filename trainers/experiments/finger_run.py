@@ -111,7 +111,7 @@ def inskill_names(run: FingerRun) -> tuple[list[str], Tensor]:
     abstractor = run.agent.abstractor
     assert abstractor is not None, "a finger run always has an abstractor (k >= 1)"
     centres = abstractor.centres().to(torch.float64)
-    return nearest_movements(centres, run.world.references)
+    return nearest_movements(centres, run.world.movement_references)
 
 
 def coverage(names: list[str]) -> dict[str, list[int]]:

@@ -64,7 +64,7 @@ def confusion(surface: str, episodes: int, steps: int, seed: int,
             assert sim.last_trace is not None
             truth = LABELS.index(label_trace(sim.last_trace, sim.physics.dt_s))
             spectrum = step.observation["spectrum"][0]
-            counts[truth, int(nearest_class(spectrum, world.references))] += 1
+            counts[truth, int(nearest_class(spectrum, world.class_references))] += 1
     return counts
 
 
