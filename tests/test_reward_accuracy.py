@@ -20,14 +20,15 @@ def test_scripted_movements_get_their_own_labels(slide):
     for _ in range(3):
         for kind in MOVEMENTS:
             recorder.perform(kind)
-            assert recorder.sim.last_trace is not None
-            assert label_trace(recorder.sim.last_trace, recorder.sim.physics.dt_s) == \
+            assert recorder.simulation.last_trace is not None
+            assert label_trace(recorder.simulation.last_trace,
+                               recorder.simulation.physics.dt_s) == \
                 expected[kind], (slide, kind)
 
 
 def test_a_press_without_moving_is_a_press():
     recorder = ScriptedRecorder(FingerConfig(surface="paper"), seed=2)
-    sim = recorder.sim
+    sim = recorder.simulation
     sim.position(0.72, 0.2)  # the slide's start: the pad on the surface
     sim.step(PRIMITIVE_NAMES.index("pull"))  # pull the tendon, MCP held
     sim.step(PRIMITIVE_NAMES.index("pull"))

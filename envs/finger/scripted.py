@@ -156,18 +156,18 @@ class ScriptedRecorder:
             raise ValueError(f"slide must be 'ramp' or 'primitive', got {slide!r}")
         self.slide: SlideKind = slide
         self.config = config if config is not None else FingerConfig()
-        self.sim = FingerSimulation(self.config, seed=seed)
+        self.simulation = FingerSimulation(self.config, seed=seed)
         self.rng = np.random.default_rng([seed, 7])
         lo, hi = self.config.geometry.mcp_range_rad
         self._rad_per_enc = hi - lo
 
     def _hold(self, steps: int) -> tuple[float, float, int]:
-        return (self.sim.physics.mcp_target_rad, self.sim.physics.tension_n, steps)
+        return (self.simulation.physics.mcp_target_rad, self.simulation.physics.tension_n, steps)
 
     def perform(self, kind: str) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
         """Run one repetition of ``kind``; returns the unlabelled windows and the movement
-        window (its physics trace is then ``self.sim.last_trace``)."""
-        sim, rng = self.sim, self.rng
+        window (its physics trace is then ``self.simulation.last_trace``)."""
+        sim, rng = self.simulation, self.rng
         lead: list[NDArray[np.float64]] = []
         home = sim.position(0.2, 0.1)
         lead += [home[:, :WINDOW_SAMPLES], home[:, WINDOW_SAMPLES:]]
@@ -221,8 +221,9 @@ class ScriptedRecorder:
         for r in range(repetitions):
             for kind in movements:
                 lead, movement = self.perform(kind)
-                assert self.sim.last_trace is not None
-                summary = summarise_contact(self.sim.last_trace, self.sim.physics.dt_s)
+                simulation = self.simulation
+                assert simulation.last_trace is not None
+                summary = summarise_contact(simulation.last_trace, simulation.physics.dt_s)
                 for name in fields:
                     fields[name].append(float(getattr(summary, name)))
                 windows += [*lead, movement]

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     drawn: dict[str, list[list[float]]] = {}
     for ax, kind in zip(axes, MOVEMENTS, strict=True):
         recorder.perform(kind)
-        trace = recorder.sim.last_trace
+        trace = recorder.simulation.last_trace
         assert trace is not None
         instants = np.linspace(0, len(trace.tendon_m) - 1, 5).astype(int)
         if kind == "tap":  # the impact comes early: show it
