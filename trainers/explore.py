@@ -43,8 +43,8 @@ from tactile_rl.trainers.hardware_run import (
     SETUP_FAULTS,
     HardwareMonitor,
     HardwareStopError,
-    calibration_for,
     counter_columns,
+    encoder_calibration_for,
     run_log,
     setup_fault_message,
 )
@@ -185,11 +185,11 @@ def gym_world(env_id: str, seed: int) -> World:
 def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent, World]:
     """The agent and its world for a run (seeded from ``config.seed``).
 
-    On the finger the world records its calibration (channel selection, reference spectra)
-    first; the abstractor clusters the world's flattened spectra. On the real finger the world
-    connects to it (its encoder calibration:
-    :func:`tactile_rl.trainers.hardware_run.calibration_for`,
-    which may keep it in ``run_dir``); close it with ``world.close()``.
+    On the finger the world records its calibration recording (channel selection, reference
+    spectra) first; the abstractor clusters the world's flattened spectra. On the real finger
+    the world connects to it (its encoder calibration:
+    :func:`tactile_rl.trainers.hardware_run.encoder_calibration_for`, which may keep it in
+    ``run_dir``); close it with ``world.close()``.
     """
     world: World
     abstractor: Abstractor
@@ -203,8 +203,8 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
         sensor_key, learn_key = "sensor", "state"  # it learns the true states' range
     else:
         if config.env == "finger-hw":
-            encoders = calibration_for(config.hardware, run_dir)
-            world = HardwareFingerWorld.connect(config.hardware, encoders, config.finger,
+            encoder_calibration = encoder_calibration_for(config.hardware, run_dir)
+            world = HardwareFingerWorld.connect(config.hardware, encoder_calibration, config.finger,
                                                 seed=config.seed)
         else:
             world = FingerWorld(config.finger, seed=config.seed)
@@ -286,7 +286,7 @@ def inskill_classes(agent: CuriousAgent, world: World) -> list[str] | None:
     observer = getattr(world, "observer", None)
     if observer is None or agent.abstractor is None:
         return None
-    return nearest_movements(agent.abstractor.centres(), observer.references)[0]
+    return nearest_movements(agent.abstractor.centres(), observer.movement_references)[0]
 
 
 def _setup_line(config: RunConfig) -> str | None:
