@@ -14,7 +14,8 @@ is given by the wall clock and by the process's CPU time (which a loaded machine
 less). The first block starts at torch's default thread count; the agent sets torch to one
 thread at its first episode (``tactile_rl.threads``: measured 1.6x faster at B = 1).
 
-Run: ``python benchmarks/agent.py [--baseline-rev REV] [--no-baseline]``.
+Run: ``python benchmarks/agent.py [--baseline-rev REV] [--no-baseline] [--json PATH | --no-json]``
+(the figures also go to ``benchmarks/results/agent.json``).
 """
 
 from __future__ import annotations
@@ -31,8 +32,9 @@ import time
 from pathlib import Path
 
 import torch
-
+from record import BenchmarkRecord, add_json_options
 from tactile_rl.envs.chain_walk import ChainWalk
+
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 
@@ -106,14 +108,16 @@ def main() -> None:
                         help="the commit whose single-agent engine is the baseline")
     parser.add_argument("--no-baseline", action="store_true", help="time the current engine only")
     parser.add_argument("--runs", type=int, default=5)
+    add_json_options(parser)
     args = parser.parse_args()
+    record = BenchmarkRecord("agent", args)
     tree = None
     if not args.no_baseline:
         tree = baseline_tree(args.baseline_rev)
         print(f"baseline: the single-agent engine of {args.baseline_rev} ({tree}); the first "
               f"run compiles its kernels", flush=True)
         baseline_rates(tree, 0, 3, torch.get_num_threads())  # compile once, untimed
-    for threads in (torch.get_num_threads(), 1):
+    for threads in dict.fromkeys((torch.get_num_threads(), 1)):  # in order, once each
         torch.set_num_threads(threads)
         ours, old = [], []
         for seed in range(args.runs):  # alternate, so that both see the same machine
@@ -125,6 +129,9 @@ def main() -> None:
                 f"{median_of(ours, 'cpu'):.0f} by CPU time (medians of {args.runs} runs of "
                 f"300 episodes; target >= 1000)")
         print(line, flush=True)
+        name = f"{label(threads)}: single agent, k = 4"
+        record.add(f"{name}, wall clock", median_of(ours, "wall"), "episodes/s", (">=", 1000))
+        record.add(f"{name}, CPU time", median_of(ours, "cpu"), "episodes/s", (">=", 1000))
         if old:
             print(f"{label(threads)}: the engine of {args.baseline_rev}, alternating: "
                   f"{median_of(old, 'wall'):.0f} episodes/s by the wall clock, "
@@ -132,10 +139,22 @@ def main() -> None:
                   f"{median_of(ours, 'wall') / median_of(old, 'wall'):.2f}x (wall), "
                   f"{median_of(ours, 'cpu') / median_of(old, 'cpu'):.2f}x (CPU); target >= 2x",
                   flush=True)
+            name = f"{label(threads)}: the engine of {args.baseline_rev}"
+            record.add(f"{name}, wall clock", median_of(old, "wall"), "episodes/s")
+            record.add(f"{name}, CPU time", median_of(old, "cpu"), "episodes/s")
+            record.add(f"{label(threads)}: ratio to the engine of {args.baseline_rev}, wall "
+                       f"clock", median_of(ours, "wall") / median_of(old, "wall"), "x",
+                       (">=", 2))
+            record.add(f"{label(threads)}: ratio to the engine of {args.baseline_rev}, CPU "
+                       f"time", median_of(ours, "cpu") / median_of(old, "cpu"), "x", (">=", 2))
         batch = [current_rates(seed, size=100, episodes=40) for seed in range(3)]
         print(f"{label(threads)}: 100 agents, k = 4: {median_of(batch, 'wall'):.0f} "
               f"agent-episodes/s by the wall clock, {median_of(batch, 'cpu'):.0f} by CPU time "
               f"(medians of 3 runs of 40 episodes)", flush=True)
+        name = f"{label(threads)}: 100 agents, k = 4"
+        record.add(f"{name}, wall clock", median_of(batch, "wall"), "agent-episodes/s")
+        record.add(f"{name}, CPU time", median_of(batch, "cpu"), "agent-episodes/s")
+    record.write()
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ first ``--help`` of each subcommand, or ``make install``), then every form is ti
 ``--repeats`` times and its median reported, beside ``python -c pass`` (the interpreter's own
 start-up) and one cold ``explore --help`` (before the cache: what it cost before the cache).
 
-Run: ``python benchmarks/cli.py [--repeats 3]``; it exits 1 if any median is 1 s or more.
+Run: ``python benchmarks/cli.py [--repeats 3] [--json PATH | --no-json]``; it exits 1 if any
+median is 1 s or more. The figures also go to ``benchmarks/results/cli.json``.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from record import BenchmarkRecord, add_json_options
 
 TACTILE_RL = Path(sys.executable).with_name("tactile-rl")
 FORMS = [["--help"], ["explore", "--help"], ["exploit", "--help"], ["demo", "--help"],
@@ -38,7 +41,9 @@ def timed(argv: list[str], env: dict[str, str], cwd: str) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    add_json_options(parser)
     args = parser.parse_args()
+    record = BenchmarkRecord("cli", args)
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "XDG_CACHE_HOME": str(Path(tmp) / "cache")}
         env.pop("TACTILE_RL_CACHE", None)
@@ -49,13 +54,17 @@ def main() -> int:
                                      for _ in range(args.repeats))
         print(f"python -c pass: {baseline:.2f} s; explore --help before the cache: "
               f"{cold:.2f} s")
+        record.add("python -c pass", baseline, "s")
+        record.add("tactile-rl explore --help, before the cache", cold, "s")
         slow = 0
         for form in FORMS:
             median = statistics.median(timed([str(TACTILE_RL), *form], env, tmp)
                                        for _ in range(args.repeats))
             slow += median >= LIMIT_S
             print(f"tactile-rl {' '.join(form):<32} {median:.2f} s")
+            record.add(f"tactile-rl {' '.join(form)}", median, "s", ("<", LIMIT_S))
     print(f"{len(FORMS) - slow} of {len(FORMS)} forms under {LIMIT_S:.0f} s")
+    record.write()
     return 1 if slow else 0
 
 

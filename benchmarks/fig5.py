@@ -8,7 +8,8 @@ agent's own seconds (its units' added up). A second line times the single-agent 
 few repeats of the costliest agent (k = 10), so the batched path's gain is measured in the
 same run.
 
-Run: ``python benchmarks/fig5.py [--repeats 500] [--workers 2] [--task-epsilon 0.1]``.
+Run: ``python benchmarks/fig5.py [--repeats 500] [--workers 2] [--task-epsilon 0.1]
+[--json PATH | --no-json]`` (the figures also go to ``benchmarks/results/fig5.json``).
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ import resource
 import time
 
 import torch
-
-from tactile_rl.agent import TASK, AgentConfig
+from record import BenchmarkRecord, add_json_options
 from tactile_rl.trainers.experiments.fig5 import experiment
 from tactile_rl.trainers.exploit import ExploitConfig, task_agent
 from tactile_rl.trainers.explore import RunConfig, build
+
+from tactile_rl.agent import TASK, AgentConfig
 
 
 def single_agent_seconds(repeats: int, epsilon: float) -> float:
@@ -58,7 +60,9 @@ def main() -> None:
     parser.add_argument("--task-epsilon", type=float, default=0.1)
     parser.add_argument("--single-repeats", type=int, default=3,
                         help="repeats of the single-agent comparison (0: skip it)")
+    add_json_options(parser)
     args = parser.parse_args()
+    record = BenchmarkRecord("fig5", args)
     torch.set_num_threads(1)
     start, cpu = time.perf_counter(), cpu_seconds()
     _, _, steps, per_agent, _ = experiment(args.repeats, 200, 40, args.task_epsilon,
@@ -67,12 +71,20 @@ def main() -> None:
     print(f"fig5, {args.repeats} repeats, {args.workers} worker(s): {seconds:.1f} s wall "
           f"(target 30 s), {steps / seconds:,.0f} agent-steps/s; {cpu:.1f} CPU s in all "
           f"processes, so at least {cpu / args.workers:.1f} s on {args.workers} idle cores")
+    record.add("wall time", seconds, "s", ("<=", 30))
+    record.add("agent-steps per second", steps / seconds, "agent-steps/s")
+    record.add("CPU time in all processes", cpu, "s")
+    for name, agent_seconds in per_agent.items():
+        record.add(f"agent {name}, its units' seconds added up", agent_seconds, "s")
     print("  per agent (s): " + ", ".join(f"{name} {s:.1f}" for name, s in per_agent.items()))
     if args.single_repeats:
         single = single_agent_seconds(args.single_repeats, args.task_epsilon)
         batched = per_agent["k=10"] / args.repeats
         print(f"  k=10 per repeat: single-agent loop {single:.2f} s, batched {batched:.3f} s "
               f"({single / batched:.1f}x)")
+        record.add("k=10 per repeat, single-agent loop", single, "s")
+        record.add("k=10 per repeat, batched", batched, "s")
+    record.write()
 
 
 if __name__ == "__main__":

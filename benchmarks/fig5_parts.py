@@ -16,7 +16,8 @@ torch thread as the workers run, and times each part where the agent calls it:
 A row with 2 agents (whose models stay in the cache) beside the 125 shows how much of a
 batched agent-episode is spent waiting for memory.
 
-Run: ``python benchmarks/fig5_parts.py [--episodes 200] [--agents 125]``.
+Run: ``python benchmarks/fig5_parts.py [--episodes 200] [--agents 125] [--json PATH |
+--no-json]`` (the figures also go to ``benchmarks/results/fig5_parts.json``).
 """
 
 from __future__ import annotations
@@ -30,12 +31,13 @@ from typing import Any
 
 import numpy as np
 import torch
+from record import BenchmarkRecord, add_json_options
+from tactile_rl.trainers.experiments import fig5
 
 import tactile_rl.agent.agent as agent_module
 import tactile_rl.agent.engine as engine_module
 import tactile_rl.agent.solve as solve_module
 import tactile_rl.markov_model as model_module
-from tactile_rl.trainers.experiments import fig5
 
 
 @contextmanager
@@ -83,7 +85,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--agents", type=int, default=fig5.UNIT_REPEATS)
+    add_json_options(parser)
     args = parser.parse_args()
+    record = BenchmarkRecord("fig5_parts", args)
     torch.set_num_threads(1)
     rows = [(4, args.agents), (7, args.agents), (10, args.agents), (10, 2)]
     names = ("total", "module solver", "model update", "long-term reward", "episode")
@@ -96,6 +100,12 @@ def main() -> None:
         print(f"{k:>3} {agents:>6} "
               + " ".join(f"{seconds[name] * scale:16.1f}" for name in names)
               + f" {steps:16.2f}")
+        for name in names:
+            record.add(f"k = {k}, {agents} agents: {name}", seconds[name] * scale,
+                       "us/agent-episode")
+        record.add(f"k = {k}, {agents} agents: policy-iteration steps per module", steps,
+                   "steps")
+    record.write()
 
 
 if __name__ == "__main__":

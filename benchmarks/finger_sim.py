@@ -3,8 +3,8 @@
 Times one primitive (one MEMS window) on four paths, interleaved in rounds within one run
 (medians of the per-round means, so the ratios compare like with like on a shared machine):
 
-- ``physics``: the plain :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` step (MuJoCo at
-  1140 Hz and the 16-channel MEMS synthesis at 4560 Hz, decimated to 380 Hz);
+- ``physics``: the plain :class:`~tactile_rl.envs.finger.simulation.FingerSimulation` step
+  (MuJoCo at 1140 Hz and the 16-channel MEMS synthesis at 4560 Hz, decimated to 380 Hz);
 - ``env``: the same through the TorchRL ``SimulatedFingerEnv`` (``env.step``);
 - ``physics + spectrum``: the plain step, then the streaming spectrum of its window by hand
   (``SpectrumTransform.spectrum``): the computation the agent needs, with no TorchRL at all;
@@ -22,6 +22,8 @@ library's switch to one thread for small work, :mod:`tactile_rl.threads`, held o
 1 thread:
 
     python benchmarks/finger_sim.py [--steps 40] [--rounds 7] [--surface grating320]
+
+The figures also go to ``benchmarks/results/finger_sim.json`` (``--json PATH``, ``--no-json``).
 """
 
 from __future__ import annotations
@@ -33,10 +35,11 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-
+from record import BenchmarkRecord, add_json_options
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
+
 from tactile_rl import threads as threads_module
 from tactile_rl.transforms.spectrum import SpectrumTransform
 
@@ -91,7 +94,7 @@ def measure(steps: int, rounds: int, surface: str) -> dict[str, dict[str, float]
             for clock, by_path in times.items()}
 
 
-def report(result: dict[str, dict[str, float]], threads: int) -> None:
+def report(result: dict[str, dict[str, float]], threads: int, record: BenchmarkRecord) -> None:
     primitive_s = WINDOW_SAMPLES * STEPS_PER_SAMPLE * FingerWorldConfig().finger_config(
         ).geometry.timestep_s
     wall, cpu = result["wall"], result["cpu"]
@@ -99,12 +102,20 @@ def report(result: dict[str, dict[str, float]], threads: int) -> None:
     for name in PATHS:
         print(f"  {name:<19} {wall[name]:6.2f} ms wall ({primitive_s / wall[name] * 1e3:5.1f}x "
               f"real time), {cpu[name]:6.2f} ms CPU a primitive")
+        record.add(f"threads {threads}: {name}, wall time a primitive", wall[name], "ms")
+        record.add(f"threads {threads}: {name}, CPU time a primitive", cpu[name], "ms")
+        record.add(f"threads {threads}: {name}, real-time factor", primitive_s / wall[name] * 1e3,
+                   "x")
     for clock, ms in (("CPU", cpu), ("wall", wall)):
         overhead = ms["world"] - ms["physics + spectrum"]
         print(f"  {clock}: env overhead (world - physics - spectrum) {overhead:.2f} ms = "
               f"{100 * overhead / ms['physics']:.1f}% of the physics step (target <= 10%); "
               f"the spectrum {ms['physics + spectrum'] - ms['physics']:.2f} ms; the bare "
               f"SimulatedFingerEnv over the physics {ms['env'] - ms['physics']:.2f} ms")
+        # The overhead is quoted by CPU time (the steadier measure on a shared machine); the
+        # wall clock's is recorded beside it, held to the same bound.
+        record.add(f"threads {threads}: env overhead by {clock} time, share of the physics step",
+                   100 * overhead / ms["physics"], "%", ("<=", 10))
 
 
 def main() -> None:
@@ -112,15 +123,19 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=40, help="primitives per path and round")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--surface", default="grating320")
+    add_json_options(parser)
     args = parser.parse_args()
     if args.steps < 1 or args.rounds < 1:
         raise SystemExit("--steps and --rounds must be >= 1")
+    record = BenchmarkRecord("finger_sim", args)
     default_threads = torch.get_num_threads()
-    threads_module.AUTO_ONE_THREAD = False  # measure at torch's default first
-    report(measure(args.steps, args.rounds, args.surface), default_threads)
+    if default_threads > 1:
+        threads_module.AUTO_ONE_THREAD = False  # measure at torch's default first
+        report(measure(args.steps, args.rounds, args.surface), default_threads, record)
     threads_module.AUTO_ONE_THREAD = True
     torch.set_num_threads(1)  # never back to more: see tactile_rl.threads
-    report(measure(args.steps, args.rounds, args.surface), 1)
+    report(measure(args.steps, args.rounds, args.surface), 1, record)
+    record.write()
 
 
 if __name__ == "__main__":

@@ -6,8 +6,9 @@ its nominal wall time is 125 / 380 Hz = 0.329 s minus the time since that sample
 overhead quoted is the mean step time minus 0.329 s (the serial commands, the POS reads, the
 hold commands and the window assembly), and the time spent outside waiting for samples.
 
-``--world`` times the exploration's path instead: :class:`~tactile_rl.envs.hardware_world.HardwareFingerWorld`
-steps (the env's step plus the spectrum of the window), as ``explore --env finger-hw`` runs them.
+``--world`` times the exploration's path instead:
+:class:`~tactile_rl.envs.hardware_world.HardwareFingerWorld` steps (the env's step plus the
+spectrum of the window), as ``explore --env finger-hw`` runs them.
 
 By default the emulator is its own ``tactile-rl emulate`` process, as a user runs it;
 ``--in-process`` makes it a thread of the benchmark's process (then it competes with the env
@@ -16,7 +17,8 @@ for the GIL, which this measures too).
 ``--faults SPEC`` gives the emulator a fault spec (e.g. ``drop=0.05,duplicate=0.01,reorder=0.01``,
 the lossy link of issue 15); the benchmark then also reports the lost windows.
 
-Run: ``python benchmarks/hardware.py [steps] [--world] [--in-process] [--faults SPEC]``.
+Run: ``python benchmarks/hardware.py [steps] [--world] [--in-process] [--faults SPEC]
+[--json PATH | --no-json]`` (the figures also go to ``benchmarks/results/hardware.json``).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
+from record import BenchmarkRecord, add_json_options
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.envs.finger_observer import POSITIONING_KEY
 from tactile_rl.envs.finger_world import FingerWorldConfig
@@ -87,16 +89,17 @@ def emulator_link(udp_address: tuple[str, int], in_process: bool,
             process.wait(timeout=30)
 
 
-def main(steps: int = 30, world: bool = False, in_process: bool = False,
+def main(record: BenchmarkRecord, steps: int = 30, world: bool = False, in_process: bool = False,
          faults: str = "") -> None:
     torch.set_num_threads(1)  # as explore runs the finger (DESIGN 4): threads only contend
     udp = UdpTransport("127.0.0.1", 0)
     with emulator_link(udp.address, in_process, faults) as serial_path:
-        measure(udp, serial_path, steps, world, in_process)
+        measure(udp, serial_path, steps, world, in_process, record)
+    record.write()
 
 
 def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
-            in_process: bool) -> None:
+            in_process: bool, record: BenchmarkRecord) -> None:
     controller = SerialMotionController(SerialTransport(serial_path))
     env = FingerHardwareEnv(controller, MemsUdpReceiver(udp),
                             EncoderCalibration(1000, 13000, -100, 6000), HardwareConfig(), seed=0,
@@ -120,7 +123,7 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
             finally:
                 waits.append(time.perf_counter() - start)
 
-        env.receiver.wait_for_slot = timed_wait  # type: ignore[method-assign]
+        env.receiver.wait_for_slot = timed_wait
         for k in range(steps):
             start = time.perf_counter()
             if adapter is not None:
@@ -139,9 +142,18 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
           f"{1e3 * (statistics.median(times) - nominal_s):+.1f} ms median; "
           f"time not waiting for samples: median {statistics.median(busy_ms):.1f} ms, "
           f"max {max(busy_ms):.1f} ms (target: overhead <= 5 ms)")
+    record.add("mean step", 1e3 * mean_s, "ms")
+    record.add("overhead over the nominal step, mean", 1e3 * (mean_s - nominal_s), "ms",
+               ("<=", 5))
+    record.add("overhead over the nominal step, median",
+               1e3 * (statistics.median(times) - nominal_s), "ms")
+    record.add("time not waiting for samples, median", statistics.median(busy_ms), "ms")
+    record.add("time not waiting for samples, max", max(busy_ms), "ms")
     metrics = env.hardware_metrics
     print(f"lost windows: {metrics['mems_windows_invalid']} of {metrics['mems_windows']}; "
           f"metrics:", {k: v for k, v in metrics.items() if v})
+    record.add("lost windows", int(metrics["mems_windows_invalid"]), "windows",
+               note=f"of {metrics['mems_windows']}")
 
 
 if __name__ == "__main__":
@@ -154,5 +166,7 @@ if __name__ == "__main__":
                              "with the env for the GIL)")
     parser.add_argument("--faults", default="", metavar="SPEC",
                         help="the emulator's fault spec, e.g. drop=0.05,duplicate=0.01")
+    add_json_options(parser)
     options = parser.parse_args()
-    main(options.steps, options.world, options.in_process, options.faults)
+    main(BenchmarkRecord("hardware", options), options.steps, options.world, options.in_process,
+         options.faults)

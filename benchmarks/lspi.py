@@ -12,16 +12,19 @@
     for 500 such agents in one call, per agent. (a)-(c) time the generic torch LSPI of the
     library API; (d) is what the curious agent spends.
 
-Run: ``python benchmarks/lspi.py`` (prints milliseconds).
+Run: ``python benchmarks/lspi.py [--json PATH | --no-json]`` (prints milliseconds; the
+figures also go to ``benchmarks/results/lspi.json``).
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 from collections.abc import Callable
 
 import torch
+from record import BenchmarkRecord, add_json_options
 
 from tactile_rl.agent import AgentConfig, ModuleLayout
 from tactile_rl.agent.solve import solve_modules
@@ -107,24 +110,40 @@ def bench_agent_solver(agents: int, repeats: int) -> tuple[float, float]:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    add_json_options(parser)
+    record = BenchmarkRecord("lspi", parser.parse_args())
     # Do not call torch.set_num_threads(2) here: with torch 2.13.0's CPU wheel, a batched
     # float64 solve of 400 x 400 systems after that call aborts with "Intel oneMKL ERROR:
     # Parameter 6 was incorrect on entry to DLASWP" and hangs (seen on this 2-core machine).
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads (torch's default)")
+    samples = bench_samples(repeats=15)
     print(f"(a) lspi_from_samples, 50,000 transitions, 36 x 15:   "
-          f"{bench_samples(repeats=15):8.2f} ms (target <= 50)")
+          f"{samples:8.2f} ms (target <= 50)")
+    record.add("(a) lspi_from_samples, 50,000 transitions, 36 x 15", samples, "ms", ("<=", 50))
     cold, warm, iters = bench_model(36, repeats=50)
     print(f"(b) model solve, 36 states, 15 actions, 8 modules:     {cold:8.2f} ms cold "
           f"({iters} policy iterations), {warm:.2f} ms warm-started (target <= 2)")
+    record.add("(b) model solve, 36 states, 8 modules, cold", cold, "ms")
+    record.add("(b) policy iterations of the cold solve", iters, "iterations")
+    record.add("(b) model solve, 36 states, 8 modules, warm-started", warm, "ms", ("<=", 2))
     cold, warm, iters = bench_model(400, repeats=7)
     print(f"(c) model solve, 400 states, 15 actions, 8 modules:    {cold:8.2f} ms cold "
           f"({iters} policy iterations), {warm:.2f} ms warm-started (target <= 100)")
+    record.add("(c) model solve, 400 states, 8 modules, cold", cold, "ms", ("<=", 100))
+    record.add("(c) policy iterations of the cold solve", iters, "iterations")
+    record.add("(c) model solve, 400 states, 8 modules, warm-started", warm, "ms")
     cold, warm = bench_agent_solver(1, repeats=50)
     print(f"(d) the agent's module solver, one finger agent (7 modules): {cold:6.3f} ms cold, "
           f"{warm:.3f} ms warm-started")
+    record.add("(d) the agent's module solver, one finger agent, cold", cold, "ms")
+    record.add("(d) the agent's module solver, one finger agent, warm-started", warm, "ms")
     cold, warm = bench_agent_solver(500, repeats=5)
     print(f"    500 finger agents in one call: {cold / 500:.3f} ms cold, {warm / 500:.3f} ms "
           f"warm-started per agent")
+    record.add("(d) 500 finger agents in one call, cold, per agent", cold / 500, "ms")
+    record.add("(d) 500 finger agents in one call, warm-started, per agent", warm / 500, "ms")
+    record.write()
 
 
 if __name__ == "__main__":

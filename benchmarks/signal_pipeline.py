@@ -16,7 +16,8 @@
     (best of 10 greedy k-means++ seedings);
 (c) one autoencoder update (the same data and update).
 
-Run: ``python benchmarks/signal_pipeline.py [--threads N] [--streaming-only]``; without
+Run: ``python benchmarks/signal_pipeline.py [--threads N] [--streaming-only] [--json PATH |
+--no-json]`` (the figures also go to ``benchmarks/results/signal_pipeline.json``); without
 ``--threads`` it measures with torch's default intra-op threads and then with one. On a busy
 machine two threads can be far slower than one (they wait for each other); each block says
 which was used and the load.
@@ -33,12 +34,13 @@ from collections.abc import Callable
 import numpy as np
 import scipy.signal
 import torch
+from record import BenchmarkRecord, add_json_options
+from tactile_rl.trainers.cli import quiet_libraries
 from tensordict import TensorDict
 
 import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
-from tactile_rl.trainers.cli import quiet_libraries
 
 BATCH, CHANNELS, T = 500, 16, 125
 FEATURES, K = 3 * 63, 5
@@ -102,20 +104,25 @@ def bench_first_fit_20_means(repeats: int = 3) -> float:
     return statistics.median(times)
 
 
-def run_streaming(auto: bool) -> None:
+def run_streaming(auto: bool, record: BenchmarkRecord) -> None:
     """Block (s) at the current thread setting, with ``AUTO_ONE_THREAD`` as given."""
     saved = tactile_rl.threads.AUTO_ONE_THREAD
     tactile_rl.threads.AUTO_ONE_THREAD = auto
     try:
         label = ("AUTO_ONE_THREAD on (the library's default)" if auto
                  else "AUTO_ONE_THREAD off (torch's threads)")
+        block = f"(s) threads {torch.get_num_threads()} at the start, {label}"
         print(f"threads {torch.get_num_threads()} at the start, {label}:")
         for batch, calls in ((0, 400), (256, 20)):
             rates = [bench_streaming(batch, td, calls) for td in (False, True)]
             what = "single windows" if batch == 0 else f"batches of {batch}"
             print(f"  streaming {what}: {rates[0]:,.0f} windows/s with .spectrum(tensor), "
                   f"{rates[1]:,.0f} through the TensorDict call")
-        print(f"  first fit of 20-means on 4000 x 164: {bench_first_fit_20_means():,.0f} ms")
+            record.add(f"{block}: streaming {what}, .spectrum(tensor)", rates[0], "windows/s")
+            record.add(f"{block}: streaming {what}, TensorDict call", rates[1], "windows/s")
+        first_fit = bench_first_fit_20_means()
+        print(f"  first fit of 20-means on 4000 x 164: {first_fit:,.0f} ms")
+        record.add(f"{block}: first fit of 20-means on 4000 x 164", first_fit, "ms")
         print(f"  (threads now {torch.get_num_threads()})")
     finally:
         tactile_rl.threads.AUTO_ONE_THREAD = saved
@@ -163,24 +170,36 @@ def bench_abstractor(make: Callable[[], KMeansAbstractor | AutoencoderAbstractor
     return statistics.median(firsts), ms
 
 
-def run(repeats: int) -> None:
+def run(repeats: int, record: BenchmarkRecord) -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"threads {torch.get_num_threads()}  (cpus {os.cpu_count()}, load average {load:.2f})")
+    block = f"threads {torch.get_num_threads()}"
     all_16 = bench_transform(None, repeats)
     paper_3 = bench_transform((0, 5, 10), repeats)
     print(f"  spectrum transform, 500 windows [16, 125], all 16 channels: {all_16:,.0f} windows/s")
     print(f"  spectrum transform, 500 windows [16, 125], 3 channels kept: {paper_3:,.0f} windows/s")
+    record.add(f"(a) {block}: spectrum transform, 500 windows, all 16 channels", all_16,
+               "windows/s")
+    record.add(f"(a) {block}: spectrum transform, 500 windows, 3 channels kept", paper_3,
+               "windows/s")
     torch_rate, scipy_rate = bench_filter_only(repeats)
     print(f"  IIR stage only, 16 channels: torch block {torch_rate:,.0f} windows/s, "
           f"scipy sosfilt {scipy_rate:,.0f} windows/s")
+    record.add(f"(a) {block}: IIR stage only, 16 channels, torch block", torch_rate, "windows/s")
+    record.add(f"(a) {block}: IIR stage only, 16 channels, scipy sosfilt", scipy_rate,
+               "windows/s")
     kmeans_first, kmeans_update = bench_abstractor(
         lambda: KMeansAbstractor(K, FEATURES, seed=0), repeats)
     print(f"  k-means retrain (500 x 189, k=5, episode update): {kmeans_update:.2f} ms "
           f"(first fit, best of 10 seedings: {kmeans_first:.1f} ms)")
+    record.add(f"(b) {block}: k-means retrain, episode update", kmeans_update, "ms")
+    record.add(f"(b) {block}: k-means first fit, best of 10 seedings", kmeans_first, "ms")
     ae_first, ae_update = bench_abstractor(
         lambda: AutoencoderAbstractor(K, FEATURES, seed=0), max(5, repeats // 2))
     print(f"  autoencoder update (500 x 189, k=5, 5 epochs): {ae_update:.1f} ms "
           f"(first update, 20 epochs: {ae_first:.1f} ms)")
+    record.add(f"(c) {block}: autoencoder update, 5 epochs", ae_update, "ms")
+    record.add(f"(c) {block}: autoencoder first update, 20 epochs", ae_first, "ms")
 
 
 def main() -> None:
@@ -190,7 +209,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=21)
     parser.add_argument("--streaming-only", action="store_true",
                         help="only block (s): streaming windows/s and the 20-means first fit")
+    add_json_options(parser)
     args = parser.parse_args()
+    record = BenchmarkRecord("signal_pipeline", args)
     quiet_libraries()  # TorchRL's INFO lines off stdout, as the command line does
     settings = [args.threads] if args.threads is not None else [torch.get_num_threads(), 1]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -202,15 +223,17 @@ def main() -> None:
         if torch.get_num_threads() != threads:
             torch.set_num_threads(threads)
         if threads > 1:
-            run_streaming(auto=False)
-        run_streaming(auto=True)
+            run_streaming(auto=False, record=record)
+        run_streaming(auto=True, record=record)
     if args.streaming_only:
+        record.write()
         return
     for threads in dict.fromkeys(settings):
         if torch.get_num_threads() != threads:
             torch.set_num_threads(threads)
         tactile_rl.threads.AUTO_ONE_THREAD = False
-        run(args.repeats)
+        run(args.repeats, record)
+    record.write()
 
 
 if __name__ == "__main__":

@@ -9,8 +9,9 @@ the Ray workers' imports are in it, and Ray's ``ray.init`` is added (and shown a
 process has imported the command before the first. It prints Ray's overhead over the pool
 and whether the sweeps wrote the same run folders (the locks' PIDs aside).
 
-Run: ``python benchmarks/sweep.py [--episodes 30] [--seeds 0-19]`` (nice it on a shared
-machine; the target is an overhead of at most 15% on 2 cores).
+Run: ``python benchmarks/sweep.py [--episodes 30] [--seeds 0-19] [--json PATH | --no-json]``
+(nice it on a shared machine; the target is an overhead of at most 15% on 2 cores). The
+figures also go to ``benchmarks/results/sweep.json``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from record import BenchmarkRecord, add_json_options
 from tactile_rl.trainers.cli import build_parser, quiet_libraries
 
 
@@ -51,7 +53,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=30, help="episodes per run")
     parser.add_argument("--seeds", default="0-19", help="the sweep's seeds (20 runs)")
+    add_json_options(parser)
     args = parser.parse_args()
+    record = BenchmarkRecord("sweep", args)
     quiet_libraries()
     try:
         import ray
@@ -82,6 +86,15 @@ def main() -> None:
     print(f"{runs} runs of {args.episodes} chain-walk episodes: Ray's overhead "
           f"{overhead:+.1f}% over the pool ({without_init:+.1f}% without ray.init); the run "
           f"folders are {'identical' if same else 'DIFFERENT'}")
+    record.add("local pool (2 processes), first run", first, "s")
+    record.add("local Ray (num_cpus=2), ray.init included", on_ray, "s")
+    record.add("of it ray.init", init, "s")
+    record.add("local pool, second run", second, "s")
+    record.add("Ray's overhead over the pool", overhead, "%", ("<=", 15))
+    record.add("Ray's overhead over the pool without ray.init", without_init, "%")
+    record.add("run folders", runs, "runs",
+               note="identical on the three executors" if same else "DIFFERENT")
+    record.write()
 
 
 if __name__ == "__main__":

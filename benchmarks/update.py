@@ -11,7 +11,8 @@ SpectrumTransform))``; each part is timed by wrapping the agent's own methods. T
 still filling). It runs at torch's default threads (the library's switch to one thread for
 small work, :mod:`tactile_rl.threads`, held off), then at 1 thread.
 
-Run: ``python benchmarks/update.py [--episodes 100] [--abstractor kmeans|autoencoder]``.
+Run: ``python benchmarks/update.py [--episodes 100] [--abstractor kmeans|autoencoder]
+[--json PATH | --no-json]`` (the figures also go to ``benchmarks/results/update.json``).
 """
 
 from __future__ import annotations
@@ -23,12 +24,13 @@ from collections.abc import Callable
 from typing import Any
 
 import torch
-
+from record import BenchmarkRecord, add_json_options
 from tactile_rl.envs.finger_world import FingerWorldConfig
-from tactile_rl import threads as threads_module
-from tactile_rl.agent import AgentConfig
 from tactile_rl.trainers.cli import quiet_libraries
 from tactile_rl.trainers.explore import RunConfig, build
+
+from tactile_rl import threads as threads_module
+from tactile_rl.agent import AgentConfig
 
 
 def _timed(store: list[float], function: Callable[..., Any]) -> Callable[..., Any]:
@@ -76,12 +78,14 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=5)
     parser.add_argument("--surface", default="coarse-textile")
     parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"))
+    add_json_options(parser)
     args = parser.parse_args()
     quiet_libraries()  # TorchRL's INFO lines off stdout, as the command line does
     if not 0 <= args.warmup < args.episodes:
         raise SystemExit(f"--warmup must be in [0, --episodes), got {args.warmup}")
+    record = BenchmarkRecord("update", args)
     default_threads = torch.get_num_threads()
-    for threads in (default_threads, 1):
+    for threads in dict.fromkeys((default_threads, 1)):  # in order, once each
         threads_module.AUTO_ONE_THREAD = threads == 1
         if threads == 1:  # never set more than one: see tactile_rl.threads
             torch.set_num_threads(1)
@@ -91,6 +95,13 @@ def main() -> None:
               f"{args.warmup + 1}-{args.episodes} (model {r['model']:.2f} ms, abstractor "
               f"{r['abstractor']:.2f} ms, LSPI for all modules {r['lspi']:.2f} ms; max "
               f"{r['update_max']:.2f} ms; target <= 10 ms)", flush=True)
+        name = f"threads {threads}"
+        record.add(f"{name}: between-episode update, median", r["update"], "ms", ("<=", 10))
+        record.add(f"{name}: of it the model update", r["model"], "ms")
+        record.add(f"{name}: of it the abstractor ({args.abstractor})", r["abstractor"], "ms")
+        record.add(f"{name}: of it LSPI for all modules", r["lspi"], "ms")
+        record.add(f"{name}: between-episode update, max", r["update_max"], "ms")
+    record.write()
 
 
 if __name__ == "__main__":
