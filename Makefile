@@ -29,6 +29,9 @@ lint: install
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
+# Each benchmark writes its figures to benchmarks/results/<script>.json; the report then
+# regenerates docs/benchmarks.md from them. cli.py exits 1 when a form misses its 1 s (its
+# record says which); the `-` lets the rest run all the same.
 bench: install
 	$(BIN)/python benchmarks/lspi.py
 	$(BIN)/python benchmarks/agent.py
@@ -38,8 +41,9 @@ bench: install
 	$(BIN)/python benchmarks/hardware.py 60
 	$(BIN)/python benchmarks/fig5.py
 	$(BIN)/python benchmarks/fig5_parts.py
-	$(BIN)/python benchmarks/cli.py
+	-$(BIN)/python benchmarks/cli.py
 	$(BIN)/python benchmarks/sweep.py
+	$(BIN)/python benchmarks/report.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info
