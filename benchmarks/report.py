@@ -228,13 +228,13 @@ def conditions_line(record: dict) -> str:
              + (" with uncommitted changes" if c.get("uncommitted_changes") else ""),
              "load average before the run " + (", ".join(f"{x:.2f}" for x in load)
                                                + " (1, 5, 15 min)" if load else "unknown"),
-             f"{c.get('cpus', '?')} x {c.get('cpu_model', '?')}",
+             f"{c.get('cpus', '?')} CPUs ({c.get('cpu_model', '?')})",
              f"torch {c.get('torch', '?')} at {c.get('torch_threads', '?')} thread(s) by default",
              f"Python {c.get('python', '?')}"]
     arguments = c.get("arguments") or []
     parts.append(f"arguments `{' '.join(arguments)}`" if arguments else "default arguments")
     if "duration_s" in record:
-        parts.append(f"the run took {number(record['duration_s'])} s")
+        parts.append(f"the measurements took {number(record['duration_s'])} s")
     return "; ".join(parts) + "."
 
 
