@@ -83,11 +83,11 @@ def test_a_broken_link_is_found(tmp_path: Path) -> None:
     page.write_text(
         "[fine](here.md#a-section) ![fine](figures/plot.png) [web](https://example.org)\n"
         "[missing](gone.md) ![missing](figures/gone.png) [up](../setup.py)\n"
-        "[away](../../elsewhere/DESIGN.md)\n"
+        "[away](../../elsewhere/notes.md)\n"
         "`[in code](nowhere.md)`\n\n```\n[in a block](nowhere.md)\n```\n")
     assert broken_links(page, root=tmp_path, docs=docs) == [
         "gone.md: no such file",
         "figures/gone.png: no such file",
         "../setup.py: outside docs/, which the site cannot link to",
-        "../../elsewhere/DESIGN.md: outside the repository",
+        "../../elsewhere/notes.md: outside the repository",
     ]
