@@ -14,9 +14,12 @@ what only a resumed exploration needs: the world's state (physics, sensor stream
 The records are deflated (``save_checkpoint(compress=True)``); ``load_checkpoint`` reads a
 skill set like any checkpoint, and ``tactile-rl exploit --skills FILE`` loads it.
 
-Every file regenerates bit-exactly. ``--check`` regenerates into a temporary folder and
-compares ``torch.save``'s bytes (the uncompressed records) with the tracked files; it exits 1
-on a mismatch. ``--only NAME`` makes one file.
+On the machine that made them every file regenerates bit-exactly; on another CPU a finger
+set may differ in float rounding (docs/pretrained.md#across-machines). ``--check``
+regenerates into a temporary folder and judges each file against the tracked one
+(:mod:`tactile_rl.trainers.experiments.skill_set_levels`): bit-exact (``torch.save``'s bytes,
+the uncompressed records, match), behaviourally equal (the same skills, with the figures that
+show it) or different; it exits 1 if any is different. ``--only NAME`` makes one file.
 
 The releases are made by ``--workers`` local processes (default 2) or, with ``--ray
 [ADDRESS]``, on Ray (:mod:`tactile_rl.trainers.executors`). ``--resume`` skips the files this
@@ -36,9 +39,10 @@ from typing import Any
 
 import torch
 from tactile_rl.envs.finger.surfaces import SURFACES
-from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint, records, save_checkpoint
+from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint, save_checkpoint
 from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.skill_set_levels import BIT_EXACT, DIFFERENT, EQUAL, judge
 from tactile_rl.trainers.explore import RunConfig, config_from_args, explore, read_metrics
 from tactile_rl.trainers.explore import add_arguments as add_explore_arguments
 from tactile_rl.trainers.locations import RELEASED_SKILLS
@@ -125,11 +129,6 @@ def made(job: tuple[str, str]) -> dict[str, Any]:
     return {"path": str(path), "sha256": file_sha256(path), "seconds": time.perf_counter() - start}
 
 
-def same_content(made: Path, tracked: Path) -> bool:
-    """Whether two skill set files hold the same ``torch.save`` bytes."""
-    return tracked.is_file() and records(made) == records(tracked)
-
-
 def differences(made: Path, tracked: Path) -> list[str]:
     """The entries in which two checkpoints differ (for a mismatch message)."""
     if not tracked.is_file():
@@ -162,7 +161,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where to write the files (default: the tracked folder)")
     parser.add_argument("--check", action="store_true",
                         help="regenerate into a temporary folder and compare with the files "
-                             "in --out; exit 1 on a mismatch")
+                             "in --out: bit-exact, behaviourally equal or different; exit 1 "
+                             "if any is different")
     parser.add_argument("--resume", action="store_true",
                         help="skip the files an earlier run of this command wrote into --out "
                              "that are unchanged (not with --check)")
@@ -184,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
                                          and file_sha256(Path(kept["path"])) == kept["sha256"]):
                 store.path(release.name).unlink()
         mismatches = 0
+        levels = dict.fromkeys((BIT_EXACT, EQUAL, DIFFERENT), 0)
 
         def report(name: str, result: dict[str, Any], kept: bool = False) -> None:
             nonlocal mismatches
@@ -193,13 +194,16 @@ def run(args: argparse.Namespace) -> int:
                     f"sha256 {digest[:12]}, {result['seconds']:.1f} s")
             if args.check:
                 tracked = args.out / path.name
-                if same_content(path, tracked):
+                verdict = judge(path, tracked)
+                levels[verdict.level] += 1
+                line += f": {verdict.line()}"
+                if verdict.level == BIT_EXACT:
                     exact = digest == file_sha256(tracked)
-                    line += ": matches " + str(tracked) + (
+                    line += ", matches " + str(tracked) + (
                         "" if exact else " (same records, compressed differently)")
-                else:
+                elif verdict.level == DIFFERENT:
                     mismatches += 1
-                    line += f": DIFFERS from {tracked}: " + "; ".join(
+                    line += f"; DIFFERS from {tracked}: " + "; ".join(
                         differences(path, tracked)[:5])
             else:
                 line += f": {'kept (made by an earlier run)' if kept else 'wrote'} {path}"
@@ -212,7 +216,8 @@ def run(args: argparse.Namespace) -> int:
         for name in sorted(kept, key=[r.name for r in chosen].index):
             report(name, results[name], kept=True)
     if args.check:
-        print(f"{len(chosen) - mismatches} of {len(chosen)} skill sets regenerate bit-exactly")
+        print(f"{len(chosen)} skill sets: {levels[BIT_EXACT]} bit-exact, {levels[EQUAL]} "
+              f"behaviourally equal, {levels[DIFFERENT]} different")
     return 1 if mismatches else 0
 
 
