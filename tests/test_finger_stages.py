@@ -12,7 +12,6 @@ What it promises, at two levels:
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import pytest
 from tactile_rl.trainers.experiments import finger_stages
@@ -20,9 +19,10 @@ from tactile_rl.trainers.experiments.finger_stages import (
     CROSS_MACHINE_RTOL,
     RECORD,
     STAGES,
+    entry_of_this_platform,
     first_difference,
     make_record,
-    platform_fingerprint,
+    read_record,
 )
 
 from tactile_rl.transforms.spectrum import SpectrumConfig
@@ -33,25 +33,27 @@ def here() -> dict:
     return make_record()
 
 
-def test_the_record_is_tracked_and_describes_the_episode(here):
-    record = json.loads(RECORD.read_text())
-    assert record["episode"] == here["episode"]
-    assert list(record["stages"]) == list(STAGES)
+def test_the_record_is_tracked_and_describes_the_episode():
+    entries = read_record(RECORD)
+    assert entries
     windows = 1 + len(finger_stages.SCRIPT)  # the reset's positioning, then one per primitive
-    for name in ("physics", "mechanics", "decimated", "mems"):
-        assert len(record["stages"][name]["windows"]) == windows
-    assert len(record["stages"]["spectrum"]["windows"]) == windows + 1  # positioning: 2
+    for entry in entries:
+        assert list(entry["stages"]) == list(STAGES)
+        for name in ("physics", "mechanics", "decimated", "mems"):
+            assert len(entry["stages"][name]["windows"]) == windows
+        assert len(entry["stages"]["spectrum"]["windows"]) == windows + 1  # positioning: 2
 
 
 def test_every_stage_matches_the_record(here):
-    record = json.loads(RECORD.read_text())
-    if record["platform"] == platform_fingerprint():
-        assert first_difference(record, here) is None  # bits, on the record's platform
-    else:
+    entries = read_record(RECORD)
+    own = entry_of_this_platform(entries)
+    if own is not None:
+        assert first_difference(own, here) is None  # bits, on a platform of the record
+    else:  # another CPU or other library versions: a tolerance
         for name in STAGES:
             for key in ("sum", "abs_sum"):
                 assert here["stages"][name][key] == pytest.approx(
-                    record["stages"][name][key], rel=CROSS_MACHINE_RTOL), (name, key)
+                    entries[0]["stages"][name][key], rel=CROSS_MACHINE_RTOL), (name, key)
 
 
 def test_a_changed_stage_is_named_first_and_earlier_stages_still_match(here, monkeypatch):

@@ -37,6 +37,9 @@ FIGURES: dict[str, tuple[str, str]] = {
               "Fig. 11: 10-means accuracy over 7 classes, with the confusion matrix"),
     "pretrained": ("tactile_rl.trainers.experiments.pretrained",
                    "the released skill sets in checkpoints/pretrained (--check compares)"),
+    "finger-stages": ("tactile_rl.trainers.experiments.finger_stages",
+                      "a scripted finger episode hashed stage by stage (--compare names the "
+                      "first stage another machine differs in)"),
     "fig12": ("tactile_rl.trainers.experiments.fig12",
               "Fig. 12: surface classification with and without saved skills (finger)"),
     "finger": ("tactile_rl.trainers.experiments.finger_picture",

@@ -19,16 +19,16 @@ The finger's observations pass through a chain of stages, each computed by diffe
 :func:`record_stages` runs the episode (seed 0 on paper, the fixed primitives ``SCRIPT``)
 and returns every stage's arrays window by window; :func:`stage_hashes` turns them into a
 SHA-256 per stage and window, plus a few sums per stage (to size a difference across
-machines, where the hashes alone say only *that* something differs). The record of this
-machine is ``checkpoints/pretrained/finger-stages.json`` (:data:`RECORD`), with the machine
-it was made on.
+machines, where the hashes alone say only *that* something differs). The tracked record is
+``checkpoints/pretrained/finger-stages.json`` (:data:`RECORD`): one entry per platform it was
+made on (CPU model and flags, library versions); ``--out`` adds this machine's.
 
-Two levels, as ``tests/test_finger_stages.py`` checks them: on a machine with the record's
-platform (CPU model and library versions) every hash must match (bits: a code change that
-alters a stage is caught at the stage it alters); on another platform the sums must agree to
-``CROSS_MACHINE_RTOL`` (a tolerance: float rounding may differ, the signal may not).
-``--compare FILE`` names the first stage and window in which this machine differs from a
-record made elsewhere.
+Two levels, as ``tests/test_finger_stages.py`` checks them: on a machine whose platform has
+an entry every hash must match it (bits: a code change that alters a stage is caught at the
+stage it alters); on another platform the sums must agree to ``CROSS_MACHINE_RTOL`` (a
+tolerance: float rounding may differ, the signal may not). Without ``--out`` the command
+names, for every entry of the record, the first stage and window in which this machine
+differs from it.
 """
 
 from __future__ import annotations
@@ -39,7 +39,6 @@ import importlib.metadata
 import json
 import os
 import platform
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +51,7 @@ from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.locations import RELEASED_SKILLS
 
 from tactile_rl.abstractors.lloyd import fit_from_scratch
+from tactile_rl.threads import one_thread_for_small_work
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
 STAGES = ("physics", "mechanics", "decimated", "mems", "filtered", "spectrum", "cluster")
@@ -119,6 +119,9 @@ def record_stages(surface: str = SURFACE, seed: int = SEED,
     for action in script:
         window_done(simulation.step(action)[2])
     transform = SpectrumTransform(SpectrumConfig(channels=CHANNELS, flatten=True))
+    # As the spectrum transform itself does: at 2 intra-op threads torch splits the filter's
+    # matrix products otherwise, and the filtered signal's last bits change (measured).
+    one_thread_for_small_work(stages["mems"][0].size)
     spectra = []
     for mems in stages["mems"]:
         for start in range(0, mems.shape[1], 125):  # the positioning is two windows
@@ -170,16 +173,40 @@ def platform_fingerprint() -> dict[str, Any]:
             **{name: importlib.metadata.version(name) for name in PACKAGES}}
 
 
+EPISODE = {"surface": SURFACE, "seed": SEED, "script": list(SCRIPT), "channels": list(CHANNELS),
+           "clusters": CLUSTERS}
+"""What the record's episode is (a record of another episode is refused)."""
+
+
 def make_record(stages: Stages | None = None) -> dict[str, Any]:
-    """The stage record of this machine (of ``stages``, default: recorded now)."""
+    """This machine's entry of the record: its platform and the hashes of ``stages``
+    (default: recorded now)."""
     stages = stages if stages is not None else record_stages()
-    return {"episode": {"surface": SURFACE, "seed": SEED, "script": list(SCRIPT),
-                        "channels": list(CHANNELS), "clusters": CLUSTERS},
-            "platform": platform_fingerprint(), "stages": stage_hashes(stages)}
+    return {"platform": platform_fingerprint(), "stages": stage_hashes(stages)}
+
+
+def read_record(path: Path) -> list[dict[str, Any]]:
+    """The entries (one per platform) of a record file."""
+    record = json.loads(path.read_text())
+    if record.get("episode") != EPISODE:
+        raise ValueError(f"{path} records another episode than this version's ({EPISODE})")
+    return list(record["platforms"])
+
+
+def entry_of_this_platform(entries: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The entry made on a platform like this one, if any."""
+    here = platform_fingerprint()
+    return next((entry for entry in entries if entry["platform"] == here), None)
+
+
+def with_entry(entries: list[dict[str, Any]], entry: dict[str, Any]) -> dict[str, Any]:
+    """The record with ``entry`` replacing the one of its platform (or added)."""
+    kept = [e for e in entries if e["platform"] != entry["platform"]]
+    return {"episode": EPISODE, "platforms": [*kept, entry]}
 
 
 def first_difference(record: dict[str, Any], other: dict[str, Any]) -> str | None:
-    """The first stage (in signal order) and window where two records' hashes differ, with
+    """The first stage (in signal order) and window where two entries' hashes differ, with
     the relative difference of that stage's sums; None when every hash matches."""
     for name in STAGES:
         a, b = record["stages"][name], other["stages"][name]
@@ -191,40 +218,48 @@ def first_difference(record: dict[str, Any], other: dict[str, Any]) -> str | Non
     return None
 
 
+def describe(platform_entry: dict[str, Any]) -> str:
+    p = platform_entry
+    return (f"{p['cpu']} (avx512f {p['avx512f']}), numpy {p['numpy']}, scipy {p['scipy']}, "
+            f"torch {p['torch']}, mujoco {p['mujoco']}")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
-                        help=f"write this machine's record there (default: print it; the "
-                             f"tracked record is {RECORD.name} beside the skill sets)")
+                        help=f"add this machine's entry to that record file, replacing an "
+                             f"entry of the same platform (the tracked record is "
+                             f"{RECORD.name} beside the skill sets)")
     parser.add_argument("--arrays", type=Path, default=None, metavar="FILE.npz",
                         help="also save every stage's arrays (about 6 MB), to measure how "
                              "large a difference between two machines is")
     parser.add_argument("--compare", type=Path, default=None, metavar="FILE",
-                        help="name the first stage where this machine differs from FILE "
-                             "(a record made elsewhere); exit 1 if one does")
+                        help=f"name, for every platform in that record file (default: "
+                             f"{RECORD.name}), the first stage where this machine differs")
 
 
 def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
-    if args.compare is not None and not args.compare.is_file():
-        raise ValueError(f"--compare: no record at {args.compare}")
+    compare = args.compare if args.compare is not None else (RECORD if args.out is None
+                                                             else None)
+    if compare is not None and not compare.is_file():
+        raise ValueError(f"--compare: no record at {compare}")
+    old = read_record(args.out) if args.out is not None and args.out.is_file() else []
+    entries = read_record(compare) if compare is not None else []
     stages = record_stages()
-    record = make_record(stages)
+    entry = make_record(stages)
     if args.arrays is not None:
         np.savez_compressed(args.arrays, **{f"{name}_{i}": array for name in STAGES
                                             for i, array in enumerate(stages[name])})
-    text = json.dumps(record, indent=1) + "\n"
     if args.out is not None:
         tmp = args.out.with_name(args.out.name + f".tmp{os.getpid()}")
-        tmp.write_text(text)
+        tmp.write_text(json.dumps(with_entry(old, entry), indent=1) + "\n")
         tmp.replace(args.out)
-    elif args.compare is None:
-        sys.stdout.write(text)
-    if args.compare is not None:
-        other = json.loads(args.compare.read_text())
-        where = first_difference(other, record)
-        print("every stage matches bit for bit" if where is None
-              else f"first difference: {where}")
-        return 0 if where is None else 1
+        print(f"wrote this machine's entry ({describe(entry['platform'])}) to {args.out}")
+    for other in entries:
+        where = first_difference(other, entry)
+        print(f"{describe(other['platform'])}: "
+              + ("every stage matches bit for bit" if where is None
+                 else f"first difference: {where}"))
     return 0
 
 
