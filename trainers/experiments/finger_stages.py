@@ -86,8 +86,8 @@ def record_stages(surface: str = SURFACE, seed: int = SEED,
     ramp, mechanics, decimate = (simulation.physics.ramp, simulation.sensor.mechanics,
                                  simulation.sensor._decimate)
 
-    def ramp_tap(*args: Any) -> PhysicsTrace:
-        trace = ramp(*args)
+    def ramp_tap(mcp_target_rad: float, tension_n: float, n_steps: int) -> PhysicsTrace:
+        trace = ramp(mcp_target_rad, tension_n, n_steps)
         seen["physics"].append(_trace_array(trace))
         return trace
 
@@ -248,8 +248,9 @@ def run(args: argparse.Namespace) -> int:
     stages = record_stages()
     entry = make_record(stages)
     if args.arrays is not None:
-        np.savez_compressed(args.arrays, **{f"{name}_{i}": array for name in STAGES
-                                            for i, array in enumerate(stages[name])})
+        arrays: dict[str, Any] = {f"{name}_{i}": array for name in STAGES
+                                  for i, array in enumerate(stages[name])}
+        np.savez_compressed(args.arrays, **arrays)
     if args.out is not None:
         tmp = args.out.with_name(args.out.name + f".tmp{os.getpid()}")
         tmp.write_text(json.dumps(with_entry(old, entry), indent=1) + "\n")
