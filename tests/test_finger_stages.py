@@ -16,9 +16,9 @@ import dataclasses
 import pytest
 from tactile_rl.trainers.experiments import finger_stages
 from tactile_rl.trainers.experiments.finger_stages import (
-    CROSS_MACHINE_RTOL,
     RECORD,
     STAGES,
+    beyond_tolerance,
     entry_of_this_platform,
     first_difference,
     make_record,
@@ -50,10 +50,7 @@ def test_every_stage_matches_the_record(here):
     if own is not None:
         assert first_difference(own, here) is None  # bits, on a platform of the record
     else:  # another CPU or other library versions: a tolerance
-        for name in STAGES:
-            for key in ("sum", "abs_sum"):
-                assert here["stages"][name][key] == pytest.approx(
-                    entries[0]["stages"][name][key], rel=CROSS_MACHINE_RTOL), (name, key)
+        assert beyond_tolerance(entries[0], here) is None
 
 
 def test_a_changed_stage_is_named_first_and_earlier_stages_still_match(here, monkeypatch):
@@ -68,6 +65,9 @@ def test_a_changed_stage_is_named_first_and_earlier_stages_still_match(here, mon
     for name in ("physics", "mechanics", "decimated", "mems"):
         assert changed["stages"][name] == here["stages"][name]
     assert changed["stages"]["spectrum"]["windows"] != here["stages"]["spectrum"]["windows"]
+    # The cross-machine level sees it too: the change is far beyond rounding.
+    assert beyond_tolerance(here, changed).startswith("filtered")
+    assert beyond_tolerance(here, here) is None
 
 
 def test_the_hash_sees_one_ulp_and_the_dtype():

@@ -224,6 +224,19 @@ def describe(platform_entry: dict[str, Any]) -> str:
             f"torch {p['torch']}, mujoco {p['mujoco']}")
 
 
+def beyond_tolerance(record: dict[str, Any], other: dict[str, Any],
+                     rtol: float = CROSS_MACHINE_RTOL) -> str | None:
+    """The first stage whose sums differ between two entries by more than ``rtol`` of the
+    sum of magnitudes (the cross-machine level); None when every stage is within it."""
+    for name in STAGES:
+        a, b = record["stages"][name], other["stages"][name]
+        scale = max(abs(a["abs_sum"]), 1e-300)
+        for key in ("sum", "abs_sum"):
+            if abs(a[key] - b[key]) > rtol * scale:
+                return f"{name}: {key} differs by {abs(a[key] - b[key]) / scale:.3g}"
+    return None
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help=f"add this machine's entry to that record file, replacing an "
@@ -257,10 +270,13 @@ def run(args: argparse.Namespace) -> int:
         tmp.replace(args.out)
         print(f"wrote this machine's entry ({describe(entry['platform'])}) to {args.out}")
     for other in entries:
-        where = first_difference(other, entry)
+        where, beyond = first_difference(other, entry), beyond_tolerance(other, entry)
         print(f"{describe(other['platform'])}: "
               + ("every stage matches bit for bit" if where is None
-                 else f"first difference: {where}"))
+                 else f"first difference: {where}; "
+                 + (f"beyond the cross-machine tolerance: {beyond}" if beyond
+                    else f"every stage within the cross-machine tolerance "
+                         f"({CROSS_MACHINE_RTOL:g})")))
     return 0
 
 
