@@ -44,9 +44,9 @@ BIT_EXACT, EQUAL, DIFFERENT = "bit-exact", "behaviourally equal", "different"
 TAKEOVER_TOLERANCE = 10
 """Episodes the explorer's takeover may move: about one standard deviation of the takeover
 across seeds (9.2 episodes over 15 finger runs, 3 seeds x 5 surfaces:
-docs/finger-curiosity.md#when-the-inskills-stabilise). A rounding difference that changes
-the trajectory acts like a small change of seed late in the run; a move beyond what a whole
-change of seed typically gives is not rounding."""
+docs/finger-curiosity.md#when-the-inskills-stabilise). A run that rounding forked is taken to
+differ at most as a run of another seed does; a move beyond what a change of seed typically
+gives is not rounding."""
 VALUE_TOLERANCE = 0.2
 """Relative difference allowed between two matched inSkills' greedy values. Measured on this
 machine's forked regenerations (docs/pretrained.md#across-machines): at most 8.7% (grating480)
