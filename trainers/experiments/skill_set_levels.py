@@ -88,7 +88,7 @@ def skills_of_means(config: dict[str, Any], means_by_file: list[torch.Tensor]) -
     finger = RunConfig.from_dict(config).finger
     recording = record_scripted(finger.surface, finger.calibration_repetitions,
                                 seed=finger.calibration_seed, cache_dir=recordings_cache())
-    references = finger.observer(recording).references
+    references = finger.observer(recording).movement_references
     return [nearest_movements(means, references)[0] for means in means_by_file]
 
 
