@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from tactile_rl.atomic import atomic_path
+
 SUFFIXES = (".csv", ".npz")
 """The recording formats read."""
 
@@ -172,16 +174,14 @@ def write_recording(path: Path, signal: NDArray[np.floating], names: list[str] |
         raise ValueError(f"a recording must be [samples, channels], got {list(signal.shape)}")
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix.lower()
-    tmp = path.with_name(path.name + ".tmp")
-    if suffix == ".npz":
-        with tmp.open("wb") as handle:
-            np.savez(handle, signal=signal)
-    elif suffix == ".csv":
-        header = "" if names is None else ",".join(names)
-        np.savetxt(tmp, signal, fmt="%.9g", delimiter=",", header=header, comments="")
-    else:
+    if suffix not in (".npz", ".csv"):
         raise ValueError(f"{path}: a recording is .csv or .npz, not {path.suffix!r}")
-    tmp.replace(path)
+    with atomic_path(path) as tmp, tmp.open("wb") as handle:
+        if suffix == ".npz":
+            np.savez(handle, signal=signal)
+        else:
+            header = "" if names is None else ",".join(names)
+            np.savetxt(handle, signal, fmt="%.9g", delimiter=",", header=header, comments="")
 
 
 def window_samples(window_s: float, sample_rate_hz: float) -> int:

@@ -1,9 +1,8 @@
 """Checkpoints: one dict of tensors and plain values, written atomically, loaded safely.
 
-A checkpoint is written to a temporary file in the same folder, flushed to disk and moved into
-place with ``os.replace``, so a killed run never leaves a half-written file under the real
-name. It is loaded with ``torch.load(weights_only=True)``: a file holding a pickled object
-that would run code is refused before anything runs.
+A checkpoint is written atomically (:mod:`tactile_rl.atomic`), so a killed run never leaves a
+half-written file under the real name. It is loaded with ``torch.load(weights_only=True)``: a
+file holding a pickled object that would run code is refused before anything runs.
 
 ``torch.save`` output is byte-deterministic (same payload, same bytes). ``compress=True``
 (the released skill sets) rewrites its zip records deflated, with fixed metadata: the model's
@@ -23,7 +22,7 @@ from typing import Any
 
 import torch
 
-from tactile_rl.trainers.atomic import write_bytes_atomically
+from tactile_rl.atomic import write_bytes_atomically
 
 FORMAT_VERSION = 3
 """3: one batch-first agent (every agent tensor has a leading agent dimension, the decision

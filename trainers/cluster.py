@@ -20,6 +20,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from tactile_rl.atomic import atomic_path
+
 DEFAULT_OUT = Path("cluster-out")
 MAINS_HZ = 50.0
 
@@ -204,6 +206,6 @@ def plot_cluster_spectra(path: Path, x: Any, clusters: Any, transform: Any, titl
     more = "" if len(channels) == len(shown) else f" (first {len(shown)} of {len(channels)})"
     fig.suptitle(title + more)
     fig.tight_layout()
-    fig.savefig(path.with_name(path.name + ".tmp.png"), dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    path.with_name(path.name + ".tmp.png").replace(path)

@@ -10,10 +10,10 @@ A run folder holds::
 
 The rules, written once here:
 
-- **One writer.** :func:`open_run` takes an OS file lock (``flock``) on ``.lock`` for as long
-  as the run lasts; the kernel releases it when the process ends, however it ends, so a
-  stale lock of a killed run never blocks a resume. A second writer fails at once with the
-  holder's PID.
+- **One writer.** :func:`open_run` takes an OS file lock (``filelock``'s, an ``flock``) on
+  ``.lock`` for as long as the run lasts; the kernel releases it when the process ends,
+  however it ends, so a stale lock of a killed run never blocks a resume. A second writer
+  fails at once with the holder's PID.
 - **Nothing is overwritten.** A folder that already holds a run is refused unless
   ``--resume``; a path that is a file is refused by name.
 - **Resume checks before it changes anything.** The checkpoint must be of the command's own
@@ -21,8 +21,8 @@ The rules, written once here:
   is named field by field), its episode not past ``--episodes``, and ``metrics.csv`` must
   hold every episode up to it (a missing or malformed row is named). Then the rows after the
   checkpoint are dropped by writing the kept rows aside and moving them into place.
-- **Checkpoints** are atomic (:func:`tactile_rl.trainers.checkpoint.save_checkpoint`); only the newest
-  ``keep`` periodic ones stay, with ``last.pt``.
+- **Checkpoints** are atomic (:func:`tactile_rl.trainers.checkpoint.save_checkpoint`); only
+  the newest ``keep`` periodic ones stay, with ``last.pt``.
 - **Ctrl-C** ends the run with :class:`RunInterrupted`, whose message says where the run is
   checkpointed and gives the exact command that resumes it (:func:`resume_command`).
 """
@@ -32,8 +32,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
-import errno
-import fcntl
 import io
 import json
 import os
@@ -43,9 +41,11 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from tactile_rl.trainers.atomic import write_bytes_atomically
+from filelock import FileLock, Timeout
+
+from tactile_rl.atomic import write_text_atomically
 from tactile_rl.trainers.locations import RUNS_ROOT
 
 DEFAULT_KEEP = 3
@@ -151,41 +151,35 @@ class RunFolder:
         return any((self.path / name).exists() for name in RUN_FILES) or bool(self.periodic())
 
 
-def _holder(handle: IO[str]) -> str:
+def _write_pid(fd: int) -> None:
+    """Write this process's PID into the lock file just locked (``fd``, borrowed)."""
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+
+
+def _holder(lock_file: Path) -> str:
     """The PID the lock's holder wrote (it writes it just after locking)."""
     for _ in range(20):
-        handle.seek(0)
-        text = handle.read().strip()
+        try:
+            text = lock_file.read_text().strip()
+        except OSError:
+            text = ""
         if text:
             return text
         time.sleep(0.01)
     return "unknown"
 
 
-_HELD_LOCKS: set[io.TextIOWrapper] = set()
-"""The lock files this process holds open (:func:`run_lock`)."""
-
-
-def _drop_inherited_locks() -> None:
-    """In a forked child: close the lock files inherited from the parent. An flock belongs to
-    the open file, which the child's copy of the descriptor keeps open, so a worker forked
-    while its parent held a run's lock would hold that lock until the worker ends; closed
-    here, the lock stays the parent's alone."""
-    for handle in _HELD_LOCKS:
-        with contextlib.suppress(OSError, ValueError):
-            handle.close()  # flushed when the PID was written: closing writes nothing
-    _HELD_LOCKS.clear()
-
-
-os.register_at_fork(after_in_child=_drop_inherited_locks)
-
-
 @contextlib.contextmanager
 def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
     """Hold the run folder's lock for the ``with`` block (the folder is made if absent).
 
-    A folder this call made is removed again if the block fails before writing anything
-    into it (a refused or failed command leaves no empty run folder behind).
+    The lock is ``filelock``'s OS file lock on ``.lock``, taken without waiting; its holder
+    writes its PID there. A worker process forked while the lock is held does not hold it
+    (``filelock`` closes the inherited descriptor in the child), so the lock ends with the
+    ``with`` block, not with the workers. A folder this call made is removed again if the block
+    fails before writing anything into it (a refused or failed command leaves no empty run
+    folder behind).
 
     Raises:
         RunLockedError: another process holds it (its PID is named).
@@ -199,30 +193,22 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
     except OSError as error:
         raise RunFolderError(f"{option} {path}: cannot make the folder: "
                              f"{error.strerror or error}") from None
-    handle = (path / LOCK_FILE).open("a+")
-    _HELD_LOCKS.add(handle)
+    lock = FileLock(path / LOCK_FILE, timeout=0, thread_local=False, preserve_lock_file=True,
+                    on_acquired=_write_pid)
     try:
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as error:
-            if error.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                raise
-            raise RunLockedError(f"{option} {path} is in use by another run (PID "
-                                 f"{_holder(handle)}): wait for it to end, or choose another "
-                                 f"{option}") from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        try:
-            yield
-        except BaseException:
-            if made:
-                _remove_if_only_lock(path)
-            raise
+        lock.acquire()
+    except Timeout:
+        raise RunLockedError(f"{option} {path} is in use by another run (PID "
+                             f"{_holder(path / LOCK_FILE)}): wait for it to end, or choose "
+                             f"another {option}") from None
+    try:
+        yield
+    except BaseException:
+        if made:
+            _remove_if_only_lock(path)
+        raise
     finally:
-        _HELD_LOCKS.discard(handle)
-        handle.close()  # closing the file releases the lock
+        lock.release()
 
 
 def _remove_if_only_lock(path: Path) -> None:
@@ -253,14 +239,8 @@ def open_run(path: Path, *, resume: bool, option: str = "--run-dir") -> Iterator
 
 
 # ---- config ----------------------------------------------------------------------------------
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` (UTF-8) beside ``path`` and move it into place (never a half-written
-    file; :mod:`tactile_rl.trainers.atomic`)."""
-    write_bytes_atomically(path, text.encode("utf-8"))
-
-
 def write_config(folder: RunFolder, values: dict[str, Any]) -> None:
-    write_atomically(folder.config, json.dumps(values, indent=2) + "\n")
+    write_text_atomically(folder.config, json.dumps(values, indent=2) + "\n")
 
 
 def _flat(values: Any, prefix: str = "") -> dict[str, Any]:
@@ -375,7 +355,7 @@ class MetricsLog:
         writer = csv.DictWriter(text, fieldnames=self.fields)
         writer.writeheader()
         writer.writerows(rows)
-        write_atomically(folder.metrics, text.getvalue())
+        write_text_atomically(folder.metrics, text.getvalue())
         self._handle = folder.metrics.open("a", newline="")
         self._writer = csv.DictWriter(self._handle, fieldnames=self.fields)
 

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tactile_rl.trainers.atomic import write_bytes_atomically
+from tactile_rl.atomic import write_text_atomically
 from tactile_rl.trainers.executors import (
     LOCAL_RAY,
     Executor,
@@ -62,7 +62,7 @@ from tactile_rl.trainers.executors import (
     executor_from_args,
 )
 from tactile_rl.trainers.locations import RUNS_ROOT
-from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder, write_atomically
+from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder
 from tactile_rl.trainers.run_summary import FIGURES, summary_figures
 
 COMMANDS = {"explore": "tactile_rl.trainers.explore", "exploit": "tactile_rl.trainers.exploit"}
@@ -235,7 +235,7 @@ def write_status(cell: Cell, state: str, error: str | None, seconds: float) -> d
               "wall_time_s": float(previous.get("wall_time_s", 0.0)) + seconds,
               "attempts": int(previous.get("attempts", 0)) + 1}
     cell.status_path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomically(cell.status_path, json.dumps(status, indent=1) + "\n")
+    write_text_atomically(cell.status_path, json.dumps(status, indent=1) + "\n")
     return status
 
 
@@ -290,7 +290,7 @@ def check_sweep_file(sweep_dir: Path, command: str, grid: list[tuple[str, list[s
         raise GridError(f"--sweep-dir {sweep_dir} holds another sweep (tactile-rl "
                         f"{saved.get('command')} over {over}): choose another --sweep-dir")
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    write_atomically(path, json.dumps(wanted, indent=1) + "\n")
+    write_text_atomically(path, json.dumps(wanted, indent=1) + "\n")
 
 
 def sees(path: str) -> bool:
@@ -330,12 +330,12 @@ def write_table(sweep_dir: Path, rows: list[dict[str, Any]], keys: list[str]) ->
     writer = csv.DictWriter(text, fieldnames=fields)
     writer.writeheader()
     writer.writerows({k: "" if v is None else v for k, v in row.items()} for row in rows)
-    write_bytes_atomically(sweep_dir / f"{SUMMARY}.csv", text.getvalue().encode())
+    write_text_atomically(sweep_dir / f"{SUMMARY}.csv", text.getvalue())
     data = {"keys": keys, "figures": list(FIGURES),
             "done": sum(r["state"] == DONE for r in rows),
             "failed": [r["cell"] for r in rows if r["state"] == FAILED],
             "pending": [r["cell"] for r in rows if r["state"] == PENDING], "runs": rows}
-    write_atomically(sweep_dir / f"{SUMMARY}.json", json.dumps(data, indent=1) + "\n")
+    write_text_atomically(sweep_dir / f"{SUMMARY}.json", json.dumps(data, indent=1) + "\n")
 
 
 def mean_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:

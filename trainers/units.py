@@ -17,8 +17,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+from tactile_rl.atomic import write_text_atomically
 from tactile_rl.trainers.executors import Executor, LocalExecutor
-from tactile_rl.trainers.run import write_atomically
 
 Job = TypeVar("Job")
 
@@ -50,7 +50,7 @@ class UnitStore:
         if not resume:
             for path in folder.glob("*.json"):
                 path.unlink()
-        write_atomically(saved_path, json.dumps(settings, indent=1) + "\n")
+        write_text_atomically(saved_path, json.dumps(settings, indent=1) + "\n")
 
     def path(self, key: str) -> Path:
         if not re.fullmatch(r"[\w.,=+-]+", key):
@@ -67,7 +67,7 @@ class UnitStore:
         return json.loads(path.read_text())["result"] if path.is_file() else None
 
     def save(self, key: str, result: Any) -> None:
-        write_atomically(self.path(key), json.dumps({"key": key, "result": result}) + "\n")
+        write_text_atomically(self.path(key), json.dumps({"key": key, "result": result}) + "\n")
 
 
 def run_units(function: Callable[[Job], Any], jobs: Sequence[tuple[str, Job]],

@@ -37,6 +37,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from tactile_rl.atomic import atomic_path
 from tactile_rl.envs.finger.physics import PhysicsTrace
 from tactile_rl.envs.finger.simulation import (
     PRIMITIVE_NAMES,
@@ -125,13 +126,12 @@ class Recording:
 
     def save(self, path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
         arrays: dict[str, NDArray[np.generic]] = {
             "surface": np.array(self.surface), "mems": self.mems, "label": self.label,
             "repetition": self.repetition}
         arrays.update({f"summary_{k}": v for k, v in self.summary.items()})
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-        tmp.replace(path)
+        with atomic_path(path) as tmp, tmp.open("wb") as handle:
+            np.savez_compressed(handle, **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: Path) -> Recording:
