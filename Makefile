@@ -15,8 +15,6 @@ $(STAMP): pyproject.toml
 	# The CPU wheel first: an unpinned torch would pull a CUDA build of several GB.
 	$(BIN)/python -m pip install --quiet torch==2.13.0
 	$(BIN)/python -m pip install --quiet -e '.[test,dev,gym,ray]'
-	# Cache the command line's option tables, so every --help answers at once.
-	$(BIN)/python -m tactile_rl.trainers.cli_cache
 	touch $(STAMP)
 
 demo: install

@@ -34,10 +34,10 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+from tactile_rl import threads as threads_module
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.finger.simulation import STEPS_PER_SAMPLE, WINDOW_SAMPLES, FingerSimulation
-from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
-from tactile_rl import threads as threads_module
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, finger_config
 from tactile_rl.transforms.spectrum import SpectrumTransform
 
 PATHS = ("physics", "env", "physics + spectrum", "world")
@@ -48,12 +48,12 @@ def _paths(surface: str) -> dict[str, Callable[[int], object]]:
     config = FingerWorldConfig(surface=surface, calibration_repetitions=2)
     world = FingerWorld(config, seed=0)
     world.reset(np.array([0]))
-    sim = FingerSimulation(config.finger_config(), seed=0)
+    sim = FingerSimulation(finger_config(config), seed=0)
     sim.reset()
-    by_hand = FingerSimulation(config.finger_config(), seed=0)
+    by_hand = FingerSimulation(finger_config(config), seed=0)
     by_hand.reset()
     spectrum = SpectrumTransform(world.spectrum_config)
-    env = SimulatedFingerEnv(config.finger_config(), seed=0)
+    env = SimulatedFingerEnv(finger_config(config), seed=0)
     root = env.reset()
 
     def env_step(action: int) -> object:

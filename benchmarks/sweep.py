@@ -31,7 +31,7 @@ def sweep(folder: Path, episodes: int, seeds: str, executor: list[str]) -> float
 
     argv = ["sweep", "--grid", "inskills=4", "--grid", f"episodes={episodes}",
             "--seeds", seeds, "--sweep-dir", str(folder), *executor]
-    args = build_parser(argv).parse_args(argv)
+    args = build_parser().parse_args(argv)
     start = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
         code = run(args)

@@ -6,19 +6,20 @@ reverse effect with probability ``p_reverse`` and no effect with probability ``p
 the ends reflect. The ``sensor`` reading (the abstractor's input) is the state, replaced
 with probability ``p_sensor_noise`` by a state drawn uniformly from all n.
 
-The dynamics are written once, as tables (:func:`chain_walk_tables`, a
-:class:`tactile_rl.agent.tabular_world.WorldTables`). :class:`ChainWalk` is B walks as the
-engine steps them (a :class:`tactile_rl.agent.tabular_world.TabularWorld`: each walk draws
-from its own stream, so it follows the same trajectory whatever the batch around it, and the
-engine runs its episodes compiled), and :class:`ChainWalkEnv`, the TorchRL ``EnvBase``, steps
-a :class:`ChainWalk`: a TorchRL user sees exactly what the agent trains on.
+Its configuration, :class:`ChainWalkConfig`, is light to import
+(:mod:`tactile_rl.envs.chain_walk_config`). The dynamics are written once, as tables
+(:func:`chain_walk_tables`, a :class:`tactile_rl.agent.tabular_world.WorldTables`).
+:class:`ChainWalk` is B walks as the engine steps them (a
+:class:`tactile_rl.agent.tabular_world.TabularWorld`: each walk draws from its own stream, so
+it follows the same trajectory whatever the batch around it, and the engine runs its episodes
+compiled), and :class:`ChainWalkEnv`, the TorchRL ``EnvBase``, steps a :class:`ChainWalk`: a
+TorchRL user sees exactly what the agent trains on.
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,49 +30,10 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from tactile_rl.agent.tabular_world import TabularWorld, WorldTables
-from tactile_rl.config import check_unit_interval
+from tactile_rl.envs.chain_walk_config import ChainWalkConfig
 
 LEFT, RIGHT = 0, 1
 ACTION_NAMES = ("left", "right")
-
-
-def _paper_goal() -> tuple[int, ...]:
-    return tuple(range(15, 20))
-
-
-@dataclass(frozen=True)
-class ChainWalkConfig:
-    """The chain walk's parameters (section 3.1.1)."""
-
-    n_states: int = 20
-    """Number of states n (the paper: 20)."""
-    p_reverse: float = 0.1
-    """Probability that a primitive has the reverse effect."""
-    p_stay: float = 0.1
-    """Probability that a primitive has no effect."""
-    p_sensor_noise: float = 0.1
-    """Probability that the sensor reads a uniformly drawn state instead of the true one."""
-    start_state: int = 0
-    """State at reset (0-based; the paper's state 1)."""
-    goal_states: tuple[int, ...] = field(default_factory=_paper_goal)
-    """States whose arrival pays the external reward 1 (0-based; the paper's 16..20)."""
-
-    def __post_init__(self) -> None:
-        if int(self.n_states) != self.n_states or self.n_states < 2:
-            raise ValueError(f"n_states must be an integer >= 2, got {self.n_states!r}")
-        check_unit_interval("p_reverse", self.p_reverse)
-        check_unit_interval("p_stay", self.p_stay)
-        check_unit_interval("p_sensor_noise", self.p_sensor_noise)
-        if self.p_reverse + self.p_stay > 1.0:
-            raise ValueError(
-                f"p_reverse + p_stay must be <= 1, got {self.p_reverse} + {self.p_stay}")
-        if not 0 <= self.start_state < self.n_states:
-            raise ValueError(
-                f"start_state must be in [0, {self.n_states}), got {self.start_state!r}")
-        object.__setattr__(self, "goal_states", tuple(int(g) for g in self.goal_states))
-        bad = [g for g in self.goal_states if not 0 <= g < self.n_states]
-        if bad:
-            raise ValueError(f"goal_states must lie in [0, {self.n_states}), got {bad}")
 
 
 def chain_walk_tables(config: ChainWalkConfig) -> WorldTables:

@@ -44,11 +44,12 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from tactile_rl.agent.world import WorldStep
 from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording, SlideKind, record_scripted
+from tactile_rl.envs.finger.surface_names import surface_name
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_observer import reference_spectra, stream_spectra
-from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
-from tactile_rl.agent.world import WorldStep
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
 CLASSES: tuple[str, ...] = ("free", "tap",

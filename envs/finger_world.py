@@ -10,7 +10,7 @@ abstractor clusters (paper section 3.2.1, DESIGN 2.6; the real finger's world,
 start runs through the filter too (its first window advances the filter, its last one is the
 reset's observation) and the filter state carries across the resets, as on the platform,
 where the sensor runs on between episodes. The channels and the reference spectra come from a
-scripted calibration recording on the same surface (:meth:`FingerWorldConfig.observer`).
+scripted calibration recording on the same surface (:func:`observer`).
 
 The world's ``state_dict`` holds everything needed to continue bit-exactly, as tensors and
 plain values only (``torch.load(weights_only=True)`` reads it): the env's ``state_dict`` (the
@@ -20,95 +20,38 @@ filter state as the transform's buffers).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
+from tactile_rl.agent.torchrl_world import TorchRLWorld
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.finger.scripted import Recording, record_scripted
 from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
-from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_observer import POSITIONING_KEY, FingerCalibration
-from tactile_rl.agent.torchrl_world import TorchRLWorld
-
-SURFACE_ALIASES: dict[str, str] = {name.replace("_", "-"): name for name in SURFACES}
-"""The issue's hyphenated surface names (``coarse-textile``) -> the simulation's names."""
+from tactile_rl.envs.finger_world_config import FingerWorldConfig
 
 
-def surface_name(name: str) -> str:
-    """The simulation's name of a surface given either way (``coarse-textile`` or
-    ``coarse_textile``); a clear error lists the known names otherwise."""
-    resolved = SURFACE_ALIASES.get(name, name)
-    if resolved not in SURFACES:
-        raise ValueError(f"surface must be one of {', '.join(SURFACE_ALIASES)} (or with "
-                         f"underscores); got {name!r}")
-    return resolved
+def finger_config(config: FingerWorldConfig) -> FingerConfig:
+    """The simulation's configuration of the world ``config``."""
+    return FingerConfig(surface=config.surface, mcp_step_rad=config.mcp_step_rad,
+                        tension_step_n=config.tension_step_n,
+                        anti_windup_rad=config.anti_windup_rad)
 
 
-@dataclass(frozen=True)
-class FingerWorldConfig:
-    """The finger exploration's world: surface, primitives, spectrum and calibration."""
+def record_calibration(config: FingerWorldConfig) -> Recording:
+    """The scripted calibration recording on the world's surface."""
+    return record_scripted(config.surface, config.calibration_repetitions,
+                           seed=config.calibration_seed)
 
-    surface: str = "coarse_textile"
-    """Surface on the platform: grating320, grating480, paper, fine-textile, coarse-textile
-    (underscores or hyphens)."""
-    mcp_step_rad: float = 0.3
-    """How far a primitive ramps the MCP servo target."""
-    tension_step_n: float = 5.0
-    """How far a primitive ramps the tendon tension."""
-    anti_windup_rad: float = 0.03
-    """Before each primitive the MCP target is clipped to the actual angle +- this."""
-    channels: tuple[int, ...] = ()
-    """MEMS channels kept by hand; empty: the n_channels best from the calibration recording."""
-    n_channels: int = 3
-    """Channels chosen automatically (the paper: its 3 best)."""
-    calibration_repetitions: int = 20
-    """Scripted repetitions of each movement in the calibration recording."""
-    calibration_seed: int = 0
-    """Seed of the calibration recording."""
-    log_spectrum: bool = True
-    """Cluster dB spectra (20 log10 of the amplitude) rather than amplitudes."""
 
-    SIMULATION_FIELDS: ClassVar[tuple[str, ...]] = ("mcp_step_rad", "tension_step_n",
-                                                    "anti_windup_rad")
-    """The fields only the simulated finger uses (the real one's primitives are set by the
-    motors' current limits, :class:`tactile_rl.envs.hardware.env.HardwareConfig`)."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "surface", surface_name(self.surface))
-        object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
-        bad = [c for c in self.channels if not 0 <= c < 16]
-        if bad:
-            raise ValueError(f"channels must be MEMS channels 0..15, got {bad}")
-        if len(set(self.channels)) != len(self.channels):
-            raise ValueError(f"channels must not repeat, got {list(self.channels)}")
-        if int(self.n_channels) != self.n_channels or not 1 <= self.n_channels <= 16:
-            raise ValueError(f"n_channels must be an integer in [1, 16], got {self.n_channels!r}")
-        if int(self.calibration_repetitions) != self.calibration_repetitions or \
-                self.calibration_repetitions < 1:
-            raise ValueError(f"calibration_repetitions must be an integer >= 1, got "
-                             f"{self.calibration_repetitions!r}")
-        self.finger_config()  # the simulation validates its own fields
-
-    def finger_config(self) -> FingerConfig:
-        """The simulation's configuration."""
-        return FingerConfig(surface=self.surface, mcp_step_rad=self.mcp_step_rad,
-                            tension_step_n=self.tension_step_n,
-                            anti_windup_rad=self.anti_windup_rad)
-
-    def record_calibration(self) -> Recording:
-        """The scripted calibration recording on this surface."""
-        return record_scripted(self.surface, self.calibration_repetitions,
-                               seed=self.calibration_seed)
-
-    def observer(self, calibration: Recording | None = None) -> FingerCalibration:
-        """The channels, references and spectrum transform of a world on this surface,
-        calibrated from ``calibration`` (default: recorded now with
-        :meth:`record_calibration`)."""
-        recording = calibration if calibration is not None else self.record_calibration()
-        if recording.surface != self.surface:
-            raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
-                             f"of {self.surface!r}")
-        return FingerCalibration(recording, self.channels, self.n_channels, self.log_spectrum)
+def observer(config: FingerWorldConfig, calibration: Recording | None = None
+             ) -> FingerCalibration:
+    """The channels, references and spectrum transform of a world on ``config``'s surface,
+    calibrated from ``calibration`` (default: recorded now with :func:`record_calibration`)."""
+    recording = calibration if calibration is not None else record_calibration(config)
+    if recording.surface != config.surface:
+        raise ValueError(f"the calibration recording is of {recording.surface!r}, the world "
+                         f"of {config.surface!r}")
+    return FingerCalibration(recording, config.channels, config.n_channels, config.log_spectrum)
 
 
 class FingerWorld(TorchRLWorld):
@@ -126,8 +69,8 @@ class FingerWorld(TorchRLWorld):
     def __init__(self, config: FingerWorldConfig | None = None, seed: int = 0,
                  calibration: Recording | None = None) -> None:
         self.config = config if config is not None else FingerWorldConfig()
-        self.observer = self.config.observer(calibration)
-        self.finger_env = SimulatedFingerEnv(self.config.finger_config(), seed=seed,
+        self.observer = observer(self.config, calibration)
+        self.finger_env = SimulatedFingerEnv(finger_config(self.config), seed=seed,
                                              positioning_key=POSITIONING_KEY)
         super().__init__(self.observer.transformed(self.finger_env), state_key="state",
                          observation_keys=("spectrum",), step_keys=())

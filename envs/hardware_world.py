@@ -28,26 +28,19 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from tactile_rl.envs.finger.scripted import Recording
-from tactile_rl.envs.finger_observer import POSITIONING_KEY
-from tactile_rl.envs.finger_world import FingerWorldConfig
-from tactile_rl.envs.hardware.calibration import EncoderCalibration
-from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig
-from tactile_rl.envs.hardware.mems_udp import parse_chid_map
-from tactile_rl.envs.hardware.motion import RetryPolicy
-from tactile_rl.envs.hardware.transport import (
-    DEFAULT_BAUDRATE,
-    DEFAULT_UDP_HOST,
-    DEFAULT_UDP_PORT,
-    parse_host_port,
-)
 from tactile_rl.agent.torchrl_world import TorchRLWorld
 from tactile_rl.agent.world import WorldStep, check_one_member
+from tactile_rl.envs.finger.scripted import Recording
+from tactile_rl.envs.finger_observer import POSITIONING_KEY
+from tactile_rl.envs.finger_world import observer
+from tactile_rl.envs.finger_world_config import FingerWorldConfig
+from tactile_rl.envs.hardware.calibration import EncoderCalibration
+from tactile_rl.envs.hardware.env import FingerHardwareEnv, HardwareConfig
+from tactile_rl.envs.hardware.link import HardwareLink, RetryPolicy, parse_chid_map, parse_host_port
 
 VALID_KEY = "window_valid"
 """The hardware env's window validity (False: a lost window)."""
@@ -55,47 +48,11 @@ VALID_KEY = "window_valid"
 LOG = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class HardwareLink:
-    """Where the finger is and how patient to be with it (``--env finger-hw``).
-
-    None of it is part of what the learner is: a resumed run may use another port.
-    """
-
-    serial: str = ""
-    """The controllers' serial port: a device (/dev/ttyUSB0), a pty (the emulator's
-    --serial-link) or a pyserial URL."""
-    udp: str = f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}"
-    """HOST:PORT the MEMS datagrams arrive at (the env binds it)."""
-    calibration: str = ""
-    """Encoder calibration file from `tactile-rl calibrate`; empty: the run folder's
-    calibration.json, measured at the start of the run if it is not there."""
-    baudrate: int = DEFAULT_BAUDRATE
-    """Serial line speed (8N1)."""
-    reply_timeout_s: float = RetryPolicy().timeout_s
-    """Time allowed for one controller reply before the command is sent again."""
-    max_attempts: int = RetryPolicy().max_attempts
-    """Sends of one command before its timeouts (or garbage replies) stop the run."""
-    window_timeout_s: float = HardwareConfig().window_timeout_s
-    """Wall time allowed beyond a MEMS window's span before it is assembled as is (no datagram
-    at all in that time stops the run)."""
-    chid_map: str = "single-ended"
-    """The ADS1258 channel ID (CHID) of each MEMS channel: single-ended (AIN0..AIN15 =
-    0x08..0x17, the finger's wiring), differential (0x00..0x07), FIRST..LAST or a comma
-    list."""
-
-    def __post_init__(self) -> None:
-        parse_host_port(self.udp)
-        parse_chid_map(self.chid_map)
-        RetryPolicy(self.reply_timeout_s, self.max_attempts)  # validates both
-        if not self.window_timeout_s > 0:
-            raise ValueError(f"window_timeout_s must be > 0, got {self.window_timeout_s}")
-
-    def hardware_config(self) -> HardwareConfig:
-        """The env's configuration: its defaults with this link's timeouts and retries."""
-        return HardwareConfig(retry=RetryPolicy(self.reply_timeout_s, self.max_attempts),
-                              window_timeout_s=self.window_timeout_s,
-                              chids=parse_chid_map(self.chid_map))
+def hardware_config(link: HardwareLink) -> HardwareConfig:
+    """The env's configuration: its defaults with ``link``'s timeouts and retries."""
+    return HardwareConfig(retry=RetryPolicy(link.reply_timeout_s, link.max_attempts),
+                          window_timeout_s=link.window_timeout_s,
+                          chids=parse_chid_map(link.chid_map))
 
 
 class HardwareFingerWorld(TorchRLWorld):
@@ -109,14 +66,14 @@ class HardwareFingerWorld(TorchRLWorld):
         config: the observation side of the world (surface, channels, spectrum); its
             simulation-only fields are not used.
         calibration: the scripted recording that chooses the channels (default: recorded
-            now on the simulated ``config.surface``; see :meth:`FingerWorldConfig.observer`).
+            now on the simulated ``config.surface``; see :func:`tactile_rl.envs.finger_world.observer`).
     """
 
     def __init__(self, env: FingerHardwareEnv, config: FingerWorldConfig | None = None,
                  calibration: Recording | None = None) -> None:
         self.finger_env = env
         self.config = config if config is not None else FingerWorldConfig()
-        self.observer = self.config.observer(calibration)
+        self.observer = observer(self.config, calibration)
         super().__init__(self.observer.transformed(env, valid_key=VALID_KEY),
                          state_key="state", valid_key=VALID_KEY,
                          observation_keys=("spectrum",), step_keys=())
@@ -131,7 +88,7 @@ class HardwareFingerWorld(TorchRLWorld):
         """Open the serial port and bind the UDP socket of ``link``, then build the world."""
         host, port = parse_host_port(link.udp)
         env = FingerHardwareEnv.connect(link.serial, calibration, udp_host=host, udp_port=port,
-                                        config=link.hardware_config(), seed=seed,
+                                        config=hardware_config(link), seed=seed,
                                         baudrate=link.baudrate,
                                         positioning_key=POSITIONING_KEY)
         try:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -27,7 +26,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
     reader that lists the folder's ``*.json`` or ``*.pt`` never sees a file being written; a
     writer that chooses its format by the name's suffix must be told the format.
     """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{os.urandom(4).hex()}.tmp")
     try:
         yield tmp
         with tmp.open("rb") as handle:  # the bytes reach the disk before the name does

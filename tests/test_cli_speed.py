@@ -1,9 +1,9 @@
-"""The command line answers at once: only the named subcommand is imported, its option table
-comes from the cache, and the cached table parses and helps exactly as the real one."""
+"""The command line answers at once: its parser is built from light modules only, so no
+``--help`` and no argument error imports torch (nor TorchRL, MuJoCo, numba or NumPy), with no
+cache of any kind; and the configs import without torch."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import subprocess
@@ -12,18 +12,20 @@ from pathlib import Path
 
 import pytest
 
-from tactile_rl.trainers import cli, cli_cache
+from tactile_rl.trainers import cli
 from tactile_rl.trainers.locations import RELEASED_SKILLS, cache_dir, resolve_skills
 from tactile_rl.trainers.reproduce import FIGURES
 
 ROOT = Path(__file__).parents[1]
-CHECK = """
+HEAVY = ("torch", "torchrl", "tensordict", "mujoco", "numba", "numpy", "scipy", "serial",
+         "matplotlib")
+CHECK = f"""
 import sys
 from tactile_rl.trainers.cli import main
 try:
     main(sys.argv[1:])
 except SystemExit as done:
-    heavy = sorted(m for m in ("torch", "torchrl", "mujoco", "numba") if m in sys.modules)
+    heavy = sorted(m for m in {HEAVY!r} if m in sys.modules)
     print("HEAVY", heavy, "EXIT", done.code, file=sys.stderr)
 """
 
@@ -40,56 +42,50 @@ def python(code: str, *args: str, cache: Path, cwd: Path) -> subprocess.Complete
                           capture_output=True, text=True, timeout=300)
 
 
-def test_help_and_argument_errors_import_nothing_heavy_once_cached(tmp_path):
-    cache = tmp_path / "cache"
-    first = python(CHECK, "explore", "--help", cache=cache, cwd=tmp_path)
-    assert "'torch'" in first.stderr and "EXIT 0" in first.stderr  # the first builds it
-    again = python(CHECK, "explore", "--help", cache=cache, cwd=tmp_path)
-    assert "HEAVY [] EXIT 0" in again.stderr and again.stdout == first.stdout
-    assert "--keep-checkpoints N" in again.stdout and "--w-p W_P" in again.stdout
-    wrong = python(CHECK, "explore", "--inskills", "x", cache=cache, cwd=tmp_path)
-    assert "HEAVY [] EXIT 2" in wrong.stderr
-    assert "argument --inskills: invalid int value: 'x'" in wrong.stderr
-    python(CHECK, "demo", "--help", cache=cache, cwd=tmp_path)  # builds demo's table
-    both = python(CHECK, "demo", "--chain-walk", "--random-walk", cache=cache, cwd=tmp_path)
-    assert "HEAVY [] EXIT 2" in both.stderr  # the cached table keeps the exclusive group
-    assert "argument --random-walk: not allowed with argument --chain-walk" in both.stderr
-    top = python(CHECK, "--help", cache=tmp_path / "empty", cwd=tmp_path)  # nothing cached
-    assert "HEAVY [] EXIT 0" in top.stderr and "exploit" in top.stdout
-
-
-def every_parser() -> list[list[str]]:
-    return [[name] for name in cli.SUBCOMMANDS if name != "reproduce"] + [
+def every_command() -> list[list[str]]:
+    return [[]] + [[name] for name in cli.SUBCOMMANDS] + [
         ["reproduce", figure] for figure in FIGURES]
 
 
-@pytest.mark.parametrize("argv", every_parser(), ids="-".join)
-def test_the_cached_table_is_the_real_parser(argv):
-    real = cli.build_parser(argv)
-    rebuilt = cli_cache.rebuild(cli_cache.describe(real))
-    assert cli_cache.describe(rebuilt) == cli_cache.describe(real)
-
-    def command_help(parser: argparse.ArgumentParser) -> str:
-        node = parser
-        for word in argv:
-            node = next(a for a in node._actions
-                        if isinstance(a, argparse._SubParsersAction)).choices[word]
-        return node.format_help()
-
-    assert command_help(rebuilt) == command_help(real)
+@pytest.mark.parametrize("argv", every_command(), ids=lambda argv: "-".join(argv) or "top")
+def test_help_imports_nothing_heavy(argv, tmp_path):
+    done = python(CHECK, *argv, "--help", cache=tmp_path / "cache", cwd=tmp_path)
+    assert "HEAVY [] EXIT 0" in done.stderr, done.stderr
+    assert done.stdout.startswith(f"usage: {' '.join(['tactile-rl', *argv])} ")
+    assert not (tmp_path / "cache").exists()  # nothing cached
 
 
-def test_a_changed_source_file_makes_the_cache_stale(tmp_path, monkeypatch):
-    monkeypatch.setenv("TACTILE_RL_CACHE", str(tmp_path))
-    source = tmp_path / "module.py"
-    source.write_text("x = 1\n")
-    monkeypatch.setattr(cli_cache, "_sources",
-                        lambda: {str(source): [source.stat().st_size,
-                                               source.stat().st_mtime_ns]})
-    cli_cache.save("calibrate", cli.build_parser(["calibrate"]))
-    assert cli_cache.load("calibrate") is not None
-    source.write_text("x = 22\n")
-    assert cli_cache.load("calibrate") is None
+def test_argument_errors_import_nothing_heavy(tmp_path):
+    wrong = python(CHECK, "explore", "--inskills", "x", cache=tmp_path, cwd=tmp_path)
+    assert "HEAVY [] EXIT 2" in wrong.stderr
+    assert "argument --inskills: invalid int value: 'x'" in wrong.stderr
+    both = python(CHECK, "demo", "--chain-walk", "--random-walk", cache=tmp_path, cwd=tmp_path)
+    assert "HEAVY [] EXIT 2" in both.stderr  # the exclusive group is the parser's own
+    assert "argument --random-walk: not allowed with argument --chain-walk" in both.stderr
+    figure = python(CHECK, "reproduce", "fig12", "--agents", "nobody", cache=tmp_path,
+                    cwd=tmp_path)
+    assert "HEAVY [] EXIT 2" in figure.stderr and "invalid choice: 'nobody'" in figure.stderr
+    unknown = python(CHECK, "no-such-command", cache=tmp_path, cwd=tmp_path)
+    assert "HEAVY [] EXIT 2" in unknown.stderr
+
+
+def test_every_parser_and_every_config_builds_without_torch(tmp_path):
+    code = f"""
+import sys
+from tactile_rl.trainers import cli
+cli.build_parser()  # every subcommand, every figure
+from tactile_rl.agent.config import AgentConfig
+from tactile_rl.config import ModelConfig
+from tactile_rl.envs.chain_walk_config import ChainWalkConfig
+from tactile_rl.envs.finger_world_config import FingerWorldConfig
+from tactile_rl.envs.hardware.link import HardwareLink
+for config in (AgentConfig, ModelConfig, ChainWalkConfig, FingerWorldConfig, HardwareLink):
+    config()
+print(sorted(m for m in {HEAVY!r} if m in sys.modules))
+"""
+    done = python(code, cache=tmp_path, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "[]\n"
 
 
 def test_torchrl_info_stays_off_stdout(tmp_path):

@@ -13,12 +13,19 @@ import numpy as np
 import pytest
 import torch
 
-from tactile_rl.envs.finger.scripted import MOVEMENTS
-from tactile_rl.envs.finger_observer import nearest_movements
-from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
 from tactile_rl.agent import AgentConfig
+from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger.surface_names import surface_name
+from tactile_rl.envs.finger_observer import nearest_movements
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from tactile_rl.trainers.explore import RunConfig, add_arguments, config_from_args, explore, read_metrics
+from tactile_rl.trainers.explore import (
+    RunConfig,
+    add_arguments,
+    config_from_args,
+    explore,
+    read_metrics,
+)
 from tactile_rl.trainers.stabilisation import (
     explorer_greedy_from,
     explorer_takeover_from,

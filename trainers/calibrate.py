@@ -14,39 +14,11 @@ import sys
 from pathlib import Path
 
 from tactile_rl.envs.hardware.calibration import CalibrationError, CalibrationSettings, calibrate
-from tactile_rl.envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError, parse_chid_map
-from tactile_rl.envs.hardware.motion import RetryPolicy, SerialMotionController
-from tactile_rl.envs.hardware.transport import (
-    DEFAULT_BAUDRATE,
-    DEFAULT_UDP_HOST,
-    DEFAULT_UDP_PORT,
-    SerialTransport,
-    TransportError,
-    UdpTransport,
-    parse_host_port,
-)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--serial", required=True, metavar="PATH",
-                        help="the controllers' serial port (a device, a pty, a pyserial URL)")
-    parser.add_argument("--output", required=True, metavar="FILE",
-                        help="where to write the calibration (JSON)")
-    parser.add_argument("--baudrate", type=int, default=DEFAULT_BAUDRATE, help="line speed")
-    parser.add_argument("--settle-s", type=float, default=0.5,
-                        help="a limit is reached when the encoders stay still this long")
-    parser.add_argument("--timeout-s", type=float, default=60.0,
-                        help="give up when a limit is not reached within this long")
-    parser.add_argument("--force", action="store_true", help="overwrite --output")
-    parser.add_argument("--udp", default=f"{DEFAULT_UDP_HOST}:{DEFAULT_UDP_PORT}",
-                        metavar="HOST:PORT", help="where the MEMS datagrams arrive (checked "
-                                                  "after the calibration)")
-    parser.add_argument("--chid-map", default="single-ended", metavar="MAP",
-                        help="the ADS1258 CHID of each MEMS channel: single-ended (AIN0..AIN15 "
-                             "= 0x08..0x17, the finger's wiring), differential, FIRST..LAST or "
-                             "a comma list")
-    parser.add_argument("--mems-check-s", type=float, default=1.0,
-                        help="listen to the MEMS stream this long after calibrating (0: skip)")
+from tactile_rl.envs.hardware.link import RetryPolicy, parse_chid_map, parse_host_port
+from tactile_rl.envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError
+from tactile_rl.envs.hardware.motion import SerialMotionController
+from tactile_rl.envs.hardware.transport import SerialTransport, TransportError, UdpTransport
+from tactile_rl.trainers.options.calibrate import add_arguments
 
 
 def run(args: argparse.Namespace) -> int:

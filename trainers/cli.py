@@ -1,10 +1,12 @@
 """The ``tactile-rl`` command line.
 
-Each subcommand lives in its own module and registers an ``add_arguments(parser)`` and a
-``run(args) -> int``; this file only lists them, so ``tactile-rl --help`` shows exactly the
-subcommands that exist. Only the subcommand named on the command line is imported (its
-modules pull in torch, TorchRL and the finger's physics), and its option table is cached
-(:mod:`tactile_rl.trainers.cli_cache`), so ``--help`` and argument errors answer at once.
+Each subcommand has an options module with its ``add_arguments(parser)`` and a command module
+with its ``run(args) -> int``; this file only lists them, so ``tactile-rl --help`` shows exactly
+the subcommands that exist. The options modules import light modules only (the frozen config
+dataclasses and the standard library: :mod:`tactile_rl.trainers.options`), so the parser is
+built without torch, and ``--help`` and argument errors answer at once (:func:`main` builds
+the options of the subcommand named only). The command module of that subcommand (with torch,
+TorchRL, the finger's physics) is imported only once the command line has parsed.
 """
 
 from __future__ import annotations
@@ -14,67 +16,74 @@ import importlib
 import logging
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
 
-from tactile_rl.trainers import cli_cache
 from tactile_rl.trainers.cli_parser import CommandParser
 
-SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("tactile_rl.trainers.demo", "the main job: curious exploration of the simulated finger, "
-             "Figs. 9-10 and the surface-classification task (--chain-walk: Figs. 3-4)"),
-    "explore": ("tactile_rl.trainers.explore",
-                "curious exploration of the chain walk or the simulated finger (--resume)"),
-    "exploit": ("tactile_rl.trainers.exploit", "learn an external task with saved skills, or from scratch "
-                "(--resume)"),
-    "sweep": ("tactile_rl.trainers.sweep", "a grid of explore or exploit options times seeds, one run "
-              "folder each, with a summary table and plot (resumes; --ray)"),
-    "emulate": ("tactile_rl.trainers.emulate", "serve the simulated finger over the real finger's serial "
-                "and UDP protocols, with fault injection"),
-    "calibrate": ("tactile_rl.trainers.calibrate", "measure the finger's encoder calibration by driving "
-                  "both motors to their limits"),
-    "reproduce": ("tactile_rl.trainers.reproduce", "regenerate one of the paper's figures (PNG + JSON)"),
-    "cluster": ("tactile_rl.trainers.cluster", "cluster a folder of recordings offline with the agent's "
-                "spectrum and abstractor (purity, ARI, confusion, mean spectra)"),
+
+@dataclass(frozen=True)
+class Subcommand:
+    """Where a subcommand's options and its run are, and its one-line help."""
+
+    options: str
+    """The module with ``add_arguments(parser)`` (light: no torch)."""
+    command: str
+    """The module with ``run(args) -> int``."""
+    help: str
+
+
+SUBCOMMANDS: dict[str, Subcommand] = {
+    "demo": Subcommand(
+        "tactile_rl.trainers.options.demo", "tactile_rl.trainers.demo",
+        "the main job: curious exploration of the simulated finger, Figs. 9-10 and the "
+        "surface-classification task (--chain-walk: Figs. 3-4)"),
+    "explore": Subcommand(
+        "tactile_rl.trainers.options.explore", "tactile_rl.trainers.explore",
+        "curious exploration of the chain walk or the simulated finger (--resume)"),
+    "exploit": Subcommand(
+        "tactile_rl.trainers.options.exploit", "tactile_rl.trainers.exploit",
+        "learn an external task with saved skills, or from scratch (--resume)"),
+    "sweep": Subcommand(
+        "tactile_rl.trainers.options.sweep", "tactile_rl.trainers.sweep",
+        "a grid of explore or exploit options times seeds, one run folder each, with a "
+        "summary table and plot (resumes; --ray)"),
+    "emulate": Subcommand(
+        "tactile_rl.trainers.options.emulate", "tactile_rl.trainers.emulate",
+        "serve the simulated finger over the real finger's serial and UDP protocols, with "
+        "fault injection"),
+    "calibrate": Subcommand(
+        "tactile_rl.trainers.options.calibrate", "tactile_rl.trainers.calibrate",
+        "measure the finger's encoder calibration by driving both motors to their limits"),
+    "reproduce": Subcommand(
+        "tactile_rl.trainers.reproduce", "tactile_rl.trainers.reproduce",
+        "regenerate one of the paper's figures (PNG + JSON)"),
+    "cluster": Subcommand(
+        "tactile_rl.trainers.cluster", "tactile_rl.trainers.cluster",
+        "cluster a folder of recordings offline with the agent's spectrum and abstractor "
+        "(purity, ARI, confusion, mean spectra)"),
 }
-"""name -> (module with add_arguments/run, one-line help)."""
-NESTED = ("reproduce",)
-"""Subcommands with subcommands of their own: their ``add_arguments(parser, argv)`` imports
-only the one ``argv`` names."""
+"""name -> its options, its command and its one-line help."""
 
 
-def _words(argv: Sequence[str]) -> list[str]:
-    return [word for word in argv if not word.startswith("-")]
-
-
-def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
-    """The parser, with the options of the subcommand ``argv`` names (the others listed)."""
+def build_parser(commands: Collection[str] | None = None) -> CommandParser:
+    """The parser, with the options of every subcommand, or only of those in ``commands``
+    (the others are listed without their options). Only light options modules are
+    imported either way."""
     parser = CommandParser(
         prog="tactile-rl",
         description="Curiosity-driven learning of tactile skills (Pape et al., 2012).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    words = _words(argv)
-    chosen = words[0] if words else None
-    for name, (module_name, help_text) in SUBCOMMANDS.items():
-        command = sub.add_parser(name, help=help_text, description=help_text)
-        if name != chosen:
-            continue
-        module = importlib.import_module(module_name)
-        if name in NESTED:
-            module.add_arguments(command, words[1:])
-        else:
-            module.add_arguments(command)
-        command.set_defaults(run=module.run)
+    for name, subcommand in SUBCOMMANDS.items():
+        command = sub.add_parser(name, help=subcommand.help, description=subcommand.help)
+        if commands is None or name in commands:
+            importlib.import_module(subcommand.options).add_arguments(command)
     return parser
 
 
-def cache_key(argv: Sequence[str]) -> str | None:
-    """The option table's cache key for ``argv`` (None: nothing heavy to build)."""
-    words = _words(argv)
-    if not words or words[0] not in SUBCOMMANDS:
-        return None
-    if words[0] in NESTED:
-        return "-".join(words[:2]) if len(words) > 1 else None
-    return words[0]
+def run(args: argparse.Namespace) -> int:
+    """Run the parsed command line: the subcommand's ``run(args)``."""
+    return int(importlib.import_module(SUBCOMMANDS[args.command].command).run(args))
 
 
 def quiet_libraries() -> None:
@@ -90,16 +99,10 @@ def quiet_libraries() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     quiet_libraries()
-    key = cache_key(argv)
-    spec = None if key is None else cli_cache.load(key)
-    if spec is not None:
-        cli_cache.rebuild(spec).parse_args(argv)  # --help and argument errors exit here
-    parser = build_parser(argv)
-    if key is not None and spec is None:
-        cli_cache.save(key, parser)
-    args = parser.parse_args(argv)
+    named = [word for word in argv if not word.startswith("-")][:1]  # the subcommand
+    args = build_parser(named).parse_args(argv)  # --help and argument errors exit here
     try:
-        return int(args.run(args))
+        return run(args)
     except (ValueError, FileNotFoundError, FileExistsError) as error:  # say what was wrong
         print(f"tactile-rl {args.command}: error: {error}", file=sys.stderr)
         return 2

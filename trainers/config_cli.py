@@ -10,21 +10,31 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
-import inspect
+import functools
 import itertools
+import sys
+from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
 
 
+@functools.cache
+def _module_tree(path: str) -> ast.Module:
+    return ast.parse(Path(path).read_text(encoding="utf-8"))
+
+
 def _field_docs(cls: type) -> dict[str, str]:
-    """The string literal under each field in the class body (its docstring)."""
+    """The string literal under each field in the class body (its docstring), read from the
+    source of the class's module (parsed once per module)."""
+    path = getattr(sys.modules.get(cls.__module__), "__file__", None)
     try:
-        tree = ast.parse(inspect.getsource(cls))
-    except (OSError, TypeError):
-        return {}
+        tree = _module_tree(path) if path else None
+    except (OSError, SyntaxError):
+        tree = None
+    body = next((node.body for node in (tree.body if tree else [])
+                 if isinstance(node, ast.ClassDef) and node.name == cls.__name__), [])
     docs: dict[str, str] = {}
-    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
     for node, following in itertools.pairwise(body):
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
                 and isinstance(following, ast.Expr)

@@ -24,23 +24,22 @@ arrival), so those states print ``G``.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from tactile_rl.envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
 from tactile_rl.config import ModelConfig
+from tactile_rl.envs.chain_walk import ACTION_NAMES, ChainWalkConfig, ChainWalkEnv
 from tactile_rl.lspi import solve_model
 from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.trainers import exploit
 from tactile_rl.trainers.experiments import fig3, fig4, fig9, fig10
 from tactile_rl.trainers.experiments.chain_walk_run import trained_run
-from tactile_rl.trainers.experiments.finger_run import add_run_arguments
 from tactile_rl.trainers.explore import read_metrics
 from tactile_rl.trainers.locations import released_skill_set
+from tactile_rl.trainers.options.figures import add_finger_run_arguments
 from tactile_rl.trainers.run_summary import coverage_episode
 
 SURFACE = "coarse-textile"
@@ -88,17 +87,6 @@ def solve_goal_task(steps: int = 2000, seed: int = 0, episode_length: int = 25,
     return result.policy[0], result.q[0], model.arrivals()
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    which = parser.add_mutually_exclusive_group()  # one demo at a time
-    which.add_argument("--chain-walk", action="store_true",
-                       help="curious exploration of the chain walk (Figures 3 and 4) instead")
-    which.add_argument("--random-walk", action="store_true",
-                       help="learn a model from a random walk and solve the goal task instead")
-    parser.add_argument("--steps", type=int, default=2000, help="random-walk length")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("figures"))
-
-
 def run(args: argparse.Namespace) -> int:
     if args.random_walk:
         return run_random_walk(args)
@@ -110,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
 def run_finger(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # small solves and windows: threads only contend (DESIGN 4)
     parser = argparse.ArgumentParser()
-    add_run_arguments(parser)
+    add_finger_run_arguments(parser)
     figure_args = parser.parse_args(["--surface", SURFACE, "--seed", str(args.seed),
                                      "--out", str(args.out)])
     print(f"1. Curious exploration of the simulated finger on the {SURFACE}: 5 inSkills, the "

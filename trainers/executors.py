@@ -37,11 +37,11 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
+from tactile_rl.trainers.options.executor import LOCAL_RAY
+
 Job = TypeVar("Job")
 Result = TypeVar("Result")
 
-LOCAL_RAY = "local"
-"""``--ray`` without an address: start a local Ray instance."""
 
 
 @dataclass(frozen=True)
@@ -220,17 +220,6 @@ def _one_thread_call(function: Callable[[Job], Result], job: Job) -> Result:
     """``function(job)`` in a Ray worker set to one torch thread."""
     one_thread()
     return function(job)
-
-
-def add_executor_arguments(parser: argparse.ArgumentParser, workers: int = 2) -> None:
-    """``--workers N`` and ``--ray [ADDRESS]``, the options that choose the executor."""
-    parser.add_argument("--workers", type=int, default=workers,
-                        help=f"local processes, one torch thread each (default: {workers}; "
-                             f"1: run in this process)")
-    parser.add_argument("--ray", nargs="?", const=LOCAL_RAY, default=None, metavar="ADDRESS",
-                        help="run the units on Ray (pip install 'tactile-rl[ray]'): a local "
-                             "instance, or the cluster at ADDRESS (e.g. ray://HEAD:10001; the "
-                             "output folder must be on a file system every node shares)")
 
 
 def executor_from_args(args: argparse.Namespace) -> Executor:

@@ -32,15 +32,16 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
+from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
+from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
+from tactile_rl.config import ModelConfig
 from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
-from tactile_rl.abstractors import Abstractor, EqualDivision, make_abstractor
-from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
-from tactile_rl.config import ModelConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint
-from tactile_rl.trainers.config_cli import add_config_arguments, overrides_from_args
+from tactile_rl.trainers.cli_parser import CommandParser
+from tactile_rl.trainers.config_cli import overrides_from_args
 from tactile_rl.trainers.hardware_run import (
     EXIT_FAULT,
     SETUP_FAULTS,
@@ -51,17 +52,25 @@ from tactile_rl.trainers.hardware_run import (
     run_log,
     setup_fault_message,
 )
+from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.options.explore import (
+    ENV_ABSTRACTORS,
+    ENVS,
+    FINGER_ENVS,
+    GYM_PREFIX,
+    QUICK_CALIBRATION_REPETITIONS,
+    QUICK_EPISODES,
+    add_arguments,
+)
+from tactile_rl.trainers.options.run_folder import DEFAULT_KEEP
 from tactile_rl.trainers.run import (
     ABSTRACTOR_SEED_OFFSET,
     AGENT_SEED_OFFSET,
-    DEFAULT_KEEP,
     EXIT_INTERRUPTED,
     EXPLORATION,
-    RUNS_ROOT,
     MetricsLog,
     RunFolder,
     RunInterrupted,
-    add_run_arguments,
     check_budget,
     check_keep,
     check_same_config,
@@ -76,18 +85,6 @@ from tactile_rl.trainers.run import (
 )
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
-
-ENVS = ("chain-walk", "finger-sim", "finger-hw")
-FINGER_ENVS = ("finger-sim", "finger-hw")
-GYM_PREFIX = "gym:"
-"""``--env gym:<ID>``: any gymnasium env with discrete observations and actions, through
-TorchRL's ``GymEnv`` (the optional extra ``pip install tactile-rl[gym]``)."""
-ENV_ABSTRACTORS: dict[str, tuple[str, ...]] = {
-    "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder"),
-    "finger-hw": ("kmeans", "autoencoder"), "gym": ("equal-division",)}
-"""The abstractors each env can use; the first is its default."""
-QUICK_EPISODES = 5
-QUICK_CALIBRATION_REPETITIONS = 4
 
 
 @dataclass(frozen=True)
@@ -392,41 +389,6 @@ def _run_episodes(config: RunConfig, agent: CuriousAgent, world: World, folder: 
         raise RunInterrupted(int(agent.episode) + 1, folder.path, checkpointed) from None
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--env", default="chain-walk", metavar="ENV",
-                        help=f"{', '.join(ENVS)}, or gym:<ID> for a gymnasium env with "
-                             f"discrete observations and actions (pip install "
-                             f"tactile-rl[gym]), e.g. gym:FrozenLake-v1")
-    parser.add_argument("--inskills", type=int, default=None,
-                        help="k, the number of inSkills (default: 4 chain walk, 5 finger)")
-    parser.add_argument("--episodes", type=int, default=None,
-                        help="episodes to run (default: 200 chain walk, 100 finger; "
-                             "with --resume: the run's own)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--checkpoint-every", type=int, default=None,
-                        help="default: 50 chain walk, 25 finger")
-    parser.add_argument("--abstractor", default=None,
-                        choices=sorted({a for kinds in ENV_ABSTRACTORS.values() for a in kinds}),
-                        help="default: equal-division (chain walk), kmeans (finger)")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"a tiny budget for tests: {QUICK_EPISODES} episodes (and a "
-                             f"{QUICK_CALIBRATION_REPETITIONS}-repetition calibration on the "
-                             f"finger) unless given")
-    add_run_arguments(parser, "<env>[-<surface>]-k<k>-seed<seed>")
-    parser.add_argument("--literal", action="store_true",
-                        help="the literal reading of the paper (DESIGN 2.0) instead of the "
-                             "pinned choices")
-    add_config_arguments(parser, AgentConfig, skip=("k",),
-                         title="agent (Table 1; the finger column with --env finger-sim or "
-                               "finger-hw)")
-    add_config_arguments(parser, ModelConfig, title="Markov model (Table 1)")
-    add_config_arguments(parser, ChainWalkConfig, title="chain walk")
-    add_config_arguments(parser, FingerWorldConfig,
-                         title="finger (--env finger-sim; with finger-hw all but "
-                               f"{', '.join(FingerWorldConfig.SIMULATION_FIELDS)})")
-    add_config_arguments(parser, HardwareLink, title="real finger (--env finger-hw)")
-
-
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     finger_env = args.env in FINGER_ENVS
     model_overrides = overrides_from_args(args, ModelConfig)
@@ -486,7 +448,7 @@ def run(args: argparse.Namespace) -> int:
         agent = explore(config, run_dir, resume=args.resume, quiet=args.quiet,
                         keep=args.keep_checkpoints)
     except (HardwareStopError, RunInterrupted) as stop:
-        parser = argparse.ArgumentParser()
+        parser = CommandParser()
         add_arguments(parser)
         print(f"tactile-rl explore: "
               f"{stop.describe(resume_command('explore', parser, args, run_dir))}",

@@ -1,14 +1,16 @@
 """``tactile-rl reproduce FIGURE``: regenerate one of the paper's figures from a real run.
 
 Each figure is a module of ``tactile_rl.trainers.experiments`` with ``add_arguments(parser)`` and
-``run(args) -> int``; it writes a PNG and the JSON of its numbers.
+``run(args) -> int``; it writes a PNG and the JSON of its numbers. Its options are built from
+:mod:`tactile_rl.trainers.options.figures`, and its module is imported only to run it.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-from collections.abc import Sequence
+
+from tactile_rl.trainers.options.figures import FIGURE_ARGUMENTS
 
 FIGURES: dict[str, tuple[str, str]] = {
     "fig3": ("tactile_rl.trainers.experiments.fig3",
@@ -44,20 +46,14 @@ FIGURES: dict[str, tuple[str, str]] = {
 """figure name -> (module, one-line help)."""
 
 
-def add_arguments(parser: argparse.ArgumentParser,
-                  argv: Sequence[str] | None = None) -> None:
-    """The figures, each with its options; with ``argv`` (the words after ``reproduce``)
-    only the figure it names is imported, the others are listed."""
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The figures, each with its options (:mod:`tactile_rl.trainers.options.figures`: light,
+    so that no figure module is imported before the command line has parsed)."""
     figures = parser.add_subparsers(dest="figure", metavar="FIGURE", required=True)
-    chosen = argv[0] if argv else None
-    for name, (module_name, help_text) in FIGURES.items():
-        figure = figures.add_parser(name, help=help_text, description=help_text)
-        if argv is not None and name != chosen:
-            continue
-        module = importlib.import_module(module_name)
-        module.add_arguments(figure)
-        figure.set_defaults(figure_run=module.run)
+    for name, (_, help_text) in FIGURES.items():
+        FIGURE_ARGUMENTS[name](figures.add_parser(name, help=help_text, description=help_text))
 
 
 def run(args: argparse.Namespace) -> int:
-    return int(args.figure_run(args))
+    module = importlib.import_module(FIGURES[args.figure][0])
+    return int(module.run(args))

@@ -43,13 +43,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from filelock import FileLock, Timeout
-
 from tactile_rl.atomic import write_text_atomically
-from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.cli_parser import CommandParser
 
-DEFAULT_KEEP = 3
-"""Periodic checkpoints kept besides ``last.pt`` (``--keep-checkpoints``)."""
 LOCK_FILE = ".lock"
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.csv"
@@ -193,6 +189,8 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
     except OSError as error:
         raise RunFolderError(f"{option} {path}: cannot make the folder: "
                              f"{error.strerror or error}") from None
+    from filelock import FileLock, Timeout  # here: the command line's options need no lock
+
     lock = FileLock(path / LOCK_FILE, timeout=0, thread_local=False, preserve_lock_file=True,
                     on_acquired=_write_pid)
     try:
@@ -427,12 +425,13 @@ class RunInterrupted(KeyboardInterrupt):
                                        resume)])
 
 
-def resume_command(command: str, parser: argparse.ArgumentParser, args: argparse.Namespace,
+def resume_command(command: str, parser: CommandParser, args: argparse.Namespace,
                    run_dir: Path) -> str:
-    """The ``tactile-rl COMMAND`` line that resumes the run ``args`` describe: every option
-    given (not at its default) again, ``--run-dir`` made explicit, and ``--resume``."""
+    """The ``tactile-rl COMMAND`` line that resumes the run ``args`` describe: every option of
+    ``parser`` (the command's) given, not at its default, again, ``--run-dir`` made explicit,
+    and ``--resume``."""
     words = ["tactile-rl", command]
-    for action in parser._actions:  # argparse keeps no public list of its options
+    for action in parser.options:
         if not action.option_strings or action.dest in ("help", "resume", "run_dir"):
             continue
         value = getattr(args, action.dest, None)
@@ -446,23 +445,3 @@ def resume_command(command: str, parser: argparse.ArgumentParser, args: argparse
         else:
             words += [flag, str(value)]
     return shlex.join([*words, "--run-dir", str(run_dir), "--resume"])
-
-
-def add_run_arguments(parser: argparse.ArgumentParser, default_dir: str) -> None:
-    """The options every training command shares: ``--run-dir``, ``--resume``,
-    ``--keep-checkpoints`` and ``--quiet`` (``--checkpoint-every`` is each command's own, for
-    its default).
-
-    Args:
-        parser: the command's parser.
-        default_dir: the default folder's name under ``./runs``, for the help.
-    """
-    parser.add_argument("--run-dir", type=Path, default=None,
-                        help=f"the run folder (default: {RUNS_ROOT}/{default_dir} under the "
-                             f"current folder)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --run-dir from its last.pt")
-    parser.add_argument("--keep-checkpoints", type=int, default=DEFAULT_KEEP, metavar="N",
-                        help=f"periodic checkpoints kept besides last.pt (default: "
-                             f"{DEFAULT_KEEP}; 0: last.pt only)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")

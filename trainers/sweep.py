@@ -53,20 +53,19 @@ from pathlib import Path
 from typing import Any
 
 from tactile_rl.atomic import write_text_atomically
+from tactile_rl.trainers.cli_parser import CommandParser
 from tactile_rl.trainers.executors import (
     LOCAL_RAY,
     Executor,
     Failure,
     RayExecutor,
-    add_executor_arguments,
     executor_from_args,
 )
 from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.options.sweep import COMMANDS
 from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder
 from tactile_rl.trainers.run_summary import FIGURES, summary_figures
 
-COMMANDS = {"explore": "tactile_rl.trainers.explore", "exploit": "tactile_rl.trainers.exploit"}
-"""The commands a sweep runs -> their modules (``add_arguments``, ``run``)."""
 RESERVED = ("seed", "run_dir", "resume", "quiet", "help")
 """Options the sweep sets itself for every cell."""
 SWEEP_FILE, SUMMARY = "sweep.json", "summary"
@@ -99,13 +98,7 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def option_action(parser: argparse.ArgumentParser, key: str) -> argparse.Action | None:
-    """The action of the option ``--key`` (``_`` and ``-`` alike) of ``parser``."""
-    flag = "--" + key.replace("_", "-")
-    return next((a for a in parser._actions if flag in a.option_strings), None)
-
-
-def parse_grid(items: Sequence[str], parser: argparse.ArgumentParser, command: str
+def parse_grid(items: Sequence[str], parser: CommandParser, command: str
                ) -> list[tuple[str, list[str]]]:
     """``--grid KEY=V1,V2,...`` items -> ``[(key, values)]``, each key an option of the
     command (``parser``'s)."""
@@ -119,7 +112,7 @@ def parse_grid(items: Sequence[str], parser: argparse.ArgumentParser, command: s
         if key in RESERVED:
             raise GridError(f"--grid {item}: the sweep sets --{key.replace('_', '-')} itself"
                             + (" (use --seeds)" if key == "seed" else ""))
-        if option_action(parser, key) is None:
+        if parser.option(key) is None:
             raise GridError(f"--grid {item}: tactile-rl {command} has no option "
                             f"--{key.replace('_', '-')}")
         if any(key == k for k, _ in grid):
@@ -130,9 +123,9 @@ def parse_grid(items: Sequence[str], parser: argparse.ArgumentParser, command: s
     return grid
 
 
-def option_words(parser: argparse.ArgumentParser, key: str, value: str) -> list[str]:
+def option_words(parser: CommandParser, key: str, value: str) -> list[str]:
     """The command-line words that set option ``key`` to ``value``."""
-    action = option_action(parser, key)
+    action = parser.option(key)
     assert action is not None
     flag = action.option_strings[-1]
     if action.nargs == 0:  # a flag (store_true)
@@ -180,11 +173,11 @@ def cell_name(values: Sequence[tuple[str, str]], seed: int) -> str:
                     for k, v in [*values, ("seed", str(seed))])
 
 
-def command_parser(command: str) -> argparse.ArgumentParser:
+def command_parser(command: str) -> CommandParser:
     """The command's own parser, raising :class:`GridError` instead of exiting."""
     module = importlib.import_module(COMMANDS[command])
 
-    class Parser(argparse.ArgumentParser):
+    class Parser(CommandParser):
         def error(self, message: str) -> Any:
             raise GridError(message)
 
@@ -194,7 +187,7 @@ def command_parser(command: str) -> argparse.ArgumentParser:
 
 
 def plan(command: str, grid: list[tuple[str, list[str]]], seeds: list[int], sweep_dir: Path,
-         parser: argparse.ArgumentParser) -> list[Cell]:
+         parser: CommandParser) -> list[Cell]:
     """Every cell of the grid times the seeds, each checked as the command would parse it."""
     module = importlib.import_module(COMMANDS[command])
     cells = []
@@ -410,27 +403,6 @@ def plot(path: Path, lines: dict[str, list[dict[str, Any]]], figure: str, agains
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--command", choices=list(COMMANDS), default="explore",
-                        dest="sweep_command",
-                        help="the command each cell runs (default: explore)")
-    parser.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
-                        help="an option of the command and its values (repeatable; one value "
-                             "fixes it), e.g. --grid inskills=4,7,10 --grid w_q=0.1,0.2")
-    parser.add_argument("--seeds", default="0", metavar="SEEDS",
-                        help="the seeds of every grid point: ranges and lists, e.g. 0-19 or "
-                             "0,3,7 (default: 0)")
-    parser.add_argument("--sweep-dir", type=Path, default=None,
-                        help=f"the sweep folder (default: {RUNS_ROOT}/sweep-<command>-<keys>)")
-    parser.add_argument("--plot-figure", default=None, choices=FIGURES, metavar="FIGURE",
-                        help=f"the summary figure to plot: {', '.join(FIGURES)} (default: "
-                             f"coverage_episode for explore, task_success for exploit)")
-    parser.add_argument("--plot-against", default=None, metavar="KEY",
-                        help="the grid key on the plot's x axis (default: the first key with "
-                             "more than one value)")
-    add_executor_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

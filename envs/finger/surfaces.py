@@ -20,6 +20,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from tactile_rl.envs.finger.surface_names import SURFACE_NAMES
+
 FloatArray = NDArray[np.float64]
 ProfileKind = Literal["grating", "random", "weave"]
 
@@ -131,6 +133,8 @@ SURFACES: dict[str, Surface] = {
     )
 }
 """The paper's five surfaces by name."""
+if tuple(SURFACES) != SURFACE_NAMES:
+    raise ImportError(f"SURFACE_NAMES {SURFACE_NAMES} do not name the surfaces {tuple(SURFACES)}")
 
 
 def get_surface(name: str) -> Surface:

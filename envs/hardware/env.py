@@ -47,6 +47,7 @@ from torchrl.envs import EnvBase
 from tactile_rl.envs.finger.env import set_finger_specs
 from tactile_rl.envs.finger.simulation import PRIMITIVES, WINDOW_SAMPLES
 from tactile_rl.envs.hardware.calibration import EncoderCalibration
+from tactile_rl.envs.hardware.link import WINDOW_TIMEOUT_S
 from tactile_rl.envs.hardware.mems_udp import (
     SINGLE_ENDED_CHIDS,
     MemsCounters,
@@ -111,7 +112,7 @@ class HardwareConfig:
     """``V`` sent to both motors when the session opens."""
     far_fraction: float = 0.5
     """A moving motor's goal lies this fraction of its span past the limit."""
-    window_timeout_s: float = 2.0
+    window_timeout_s: float = WINDOW_TIMEOUT_S
     """Wall time allowed beyond a window's nominal span before it is assembled as is."""
     retry: RetryPolicy = field(default_factory=RetryPolicy)
     """The serial timeout and retry rule."""

@@ -65,6 +65,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tactile_rl.envs.hardware.link import (
+    DIFFERENTIAL_CHIDS,
+    N_CHANNELS,
+    SINGLE_ENDED_CHIDS,
+    describe_chids,
+)
 from tactile_rl.envs.hardware.transport import UdpTransport
 
 LOG = logging.getLogger(__name__)
@@ -77,19 +83,12 @@ STATUS_NEW = 0x80
 STATUS_OVF = 0x40
 STATUS_SUPPLY = 0x20
 CHID_MASK = 0x1F
-CHID_MAX = 0x1D
-"""The largest channel ID the ADS1258 reports (0x18..0x1D are its internal monitors)."""
-SINGLE_ENDED_CHIDS = tuple(range(0x08, 0x18))
-"""AIN0..AIN15 as the ADS1258 numbers them: the finger's 16 channels, the default map."""
-DIFFERENTIAL_CHIDS = tuple(range(0x00, 0x08))
-"""DIFF0..DIFF7 (a board wired differentially has 8 channels)."""
 SAMPLE_MIN = -(2**23)
 SAMPLE_MAX = 2**23 - 1
 SEQUENCE_MOD = 2**32
 RESTART_BEHIND = 4096
 """A sequence number this far behind the last one (and never seen) means the sender
 restarted: the receiver starts over (counted as ``restarts``)."""
-N_CHANNELS = 16
 SAMPLE_RATE_HZ = 380.0
 FULL_SCALE_MV = 2500.0
 """The ADC's full scale: code 2**23 - 1 is +FULL_SCALE_MV (the simulated sensor's range)."""
@@ -124,55 +123,6 @@ class MemsWindowError(RuntimeError):
 
 class MemsLinkError(MemsWindowError):
     """The MEMS link is failing: too many invalid windows lately, or no datagram at all."""
-
-
-def describe_chids(chids: tuple[int, ...]) -> str:
-    """``0x08..0x17`` for a run of consecutive IDs, else the IDs joined by commas.
-
-    Examples:
-        >>> describe_chids(SINGLE_ENDED_CHIDS)
-        '0x08..0x17'
-        >>> describe_chids((8, 3))
-        '0x08,0x03'
-    """
-    if len(chids) > 1 and list(chids) == list(range(chids[0], chids[0] + len(chids))):
-        return f"0x{chids[0]:02X}..0x{chids[-1]:02X}"
-    return ",".join(f"0x{c:02X}" for c in chids)
-
-
-def parse_chid_map(text: str, channels: int = N_CHANNELS) -> tuple[int, ...]:
-    """The CHID of each channel from ``--chid-map``: ``single-ended`` (AIN0..AIN15 =
-    0x08..0x17), ``differential`` (DIFF0..DIFF7 = 0x00..0x07), a range ``FIRST..LAST`` or a
-    comma list (decimal or 0x hex), one distinct CHID (0..0x1D) per channel in order.
-
-    Examples:
-        >>> parse_chid_map("single-ended") == SINGLE_ENDED_CHIDS
-        True
-        >>> parse_chid_map("0..3", channels=4)
-        (0, 1, 2, 3)
-    """
-    name = text.strip().lower()
-    if name in ("single-ended", "single_ended"):
-        chids = SINGLE_ENDED_CHIDS
-    elif name == "differential":
-        chids = DIFFERENTIAL_CHIDS
-    else:
-        try:
-            if ".." in name:
-                first, _, last = name.partition("..")
-                chids = tuple(range(int(first, 0), int(last, 0) + 1))
-            else:
-                chids = tuple(int(part, 0) for part in name.split(","))
-        except ValueError:
-            raise ValueError(f"--chid-map must be single-ended, differential, FIRST..LAST or a "
-                             f"comma list of CHIDs, got {text!r}") from None
-    if len(chids) != channels:
-        raise ValueError(f"--chid-map {text!r} gives {len(chids)} channels; the stream has "
-                         f"{channels}")
-    if any(not 0 <= c <= CHID_MAX for c in chids) or len(set(chids)) != len(chids):
-        raise ValueError(f"--chid-map {text!r}: CHIDs must be distinct and in "
-                         f"0x00..0x{CHID_MAX:02X}")
-    return chids
 
 
 def _default_chids(channels: int) -> tuple[int, ...]:

@@ -30,6 +30,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
+from tactile_rl.envs.hardware.link import RetryPolicy
 from tactile_rl.envs.hardware.transport import PortLostError, SerialTransport
 
 LOG = logging.getLogger(__name__)
@@ -102,22 +103,6 @@ def error_reply(body: bytes) -> bytes | None:
         if lowered.startswith(words.lower()):
             return words
     return None
-
-
-@dataclass(frozen=True)
-class RetryPolicy:
-    """How long to wait for a reply and how often to send a command."""
-
-    timeout_s: float = 0.2
-    """Time allowed for one complete reply line."""
-    max_attempts: int = 3
-    """Sends of one command before giving up (1: no retry)."""
-
-    def __post_init__(self) -> None:
-        if self.timeout_s <= 0:
-            raise ValueError(f"timeout_s must be > 0, got {self.timeout_s}")
-        if self.max_attempts < 1:
-            raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
 
 
 @dataclass

@@ -19,32 +19,9 @@ import termios
 
 import serial
 
-DEFAULT_BAUDRATE = 9600
-"""The controllers' default line speed (8N1)."""
-DEFAULT_UDP_HOST = "127.0.0.1"
-"""The MEMS stream's default bind address: loopback, so nothing listens on a network."""
-DEFAULT_UDP_PORT = 5005
-"""The MEMS stream's default UDP port."""
+from tactile_rl.envs.hardware.link import DEFAULT_BAUDRATE, DEFAULT_UDP_HOST, DEFAULT_UDP_PORT
+
 MAX_DATAGRAM_BYTES = 65535
-
-
-def parse_host_port(text: str) -> tuple[str, int]:
-    """``HOST:PORT`` -> ``(host, port)`` with a clear error.
-
-    Examples:
-        >>> parse_host_port("127.0.0.1:5005")
-        ('127.0.0.1', 5005)
-    """
-    host, sep, port_text = text.rpartition(":")
-    if not sep or not host:
-        raise ValueError(f"--udp must be HOST:PORT, got {text!r}")
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise ValueError(f"--udp port must be an integer, got {port_text!r}") from None
-    if not 1 <= port <= 65535:
-        raise ValueError(f"--udp port must be in [1, 65535], got {port}")
-    return host, port
 
 
 class TransportError(RuntimeError):

@@ -1,10 +1,20 @@
-"""TorchRL transforms of the tactile signal path (paper section 3.2.1, DESIGN 2.6)."""
+"""TorchRL transforms of the tactile signal path (paper section 3.2.1, DESIGN 2.6).
+
+Its names are imported when first used (:mod:`tactile_rl.lazy`).
+"""
 
 from __future__ import annotations
 
-from tactile_rl.transforms.channel_selection import channel_quality_db, select_channels
-from tactile_rl.transforms.iir import BlockSosFilter, design_filter_sos
-from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
+from typing import TYPE_CHECKING
+
+from tactile_rl.lazy import lazy_imports
+
+if TYPE_CHECKING:
+    from tactile_rl.transforms.channel_selection import channel_quality_db, select_channels
+    from tactile_rl.transforms.iir import BlockSosFilter, design_filter_sos
+    from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
+
+__getattr__, __dir__ = lazy_imports(__name__, __file__)
 
 __all__ = [
     "BlockSosFilter",

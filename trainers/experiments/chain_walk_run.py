@@ -10,16 +10,6 @@ from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, build, explore
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--inskills", type=int, default=4)
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="20 episodes, for tests")
-    parser.add_argument("--run-dir", type=Path, default=None,
-                        help="the exploration run to plot (made if it does not exist yet)")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
-
-
 def trained_run(args: argparse.Namespace) -> tuple[CuriousAgent, RunConfig, Path]:
     """Load the run in ``--run-dir`` if it is complete with this config, else make it."""
     episodes = 20 if args.quick else args.episodes

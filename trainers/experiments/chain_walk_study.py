@@ -40,10 +40,11 @@ import torch
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
-from tactile_rl.config import PROGRESS_FORMS, ModelConfig
-from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args
+from tactile_rl.config import ModelConfig
+from tactile_rl.trainers.executors import executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.explore import RunConfig, explore, read_metrics
+from tactile_rl.trainers.options.figures import chain_walk_study_arguments as add_arguments
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
 from tactile_rl.trainers.units import UnitStore, run_units
@@ -146,20 +147,6 @@ def _median_or_none(values: list[int | None]) -> float | None:
     """The median of the values that are not None (None if there are none)."""
     found = [v for v in values if v is not None]
     return statistics.median(found) if found else None
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seeds", type=int, default=20)
-    parser.add_argument("--extra-seeds", type=int, default=5, help="seeds for k = 7 and 10")
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
-                        help="the pinned reading's progress form (DESIGN 2.3; default max); "
-                             "with another form the literal reading is not run")
-    add_executor_arguments(parser)
-    parser.add_argument("--resume", action="store_true",
-                        help="reuse the runs finished in <out>/<name>.units (the same "
-                             "settings) and run only the rest")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:

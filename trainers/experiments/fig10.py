@@ -27,11 +27,11 @@ from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES, PRIMITIVES
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_run import (
     FingerRun,
-    add_run_arguments,
     coverage,
     inskill_names,
     trained_run,
 )
+from tactile_rl.trainers.options.figures import fig10_arguments as add_arguments
 
 _MCP = {1: "f", -1: "e", 0: "-"}
 _PDIP = {1: "p", -1: "r", 0: "-"}
@@ -123,10 +123,6 @@ def plot(data: dict[str, Any], path: Path) -> None:
     fig.tight_layout(rect=(0, 0.45 / fig.get_figheight(), 1, 1))  # room for the key
     fig.savefig(path, dpi=100)
     plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -26,7 +26,6 @@ import torch
 
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_data import (
-    add_common_arguments,
     choose_channels,
     kmeans,
     majority_prediction,
@@ -35,22 +34,11 @@ from tactile_rl.trainers.experiments.finger_data import (
     repetitions_of,
     write_json,
 )
+from tactile_rl.trainers.options.figures import FIG11_K as K
+from tactile_rl.trainers.options.figures import FIG11_PROTOCOLS as PROTOCOLS
+from tactile_rl.trainers.options.figures import fig11_arguments as add_arguments
 
-K = 10
-"""The paper's number of clusters (the confusion matrix's)."""
-KS = (7, 10, 15)
-PROTOCOLS = ("all", "balanced")
 SEEDS = 10
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
-    parser.add_argument("--protocol", default="all", choices=PROTOCOLS,
-                        help="all windows, as the paper (default), or as many free and tap "
-                             "windows as slides of one surface")
-    parser.add_argument("--k", type=int, nargs="+", default=list(KS),
-                        help=f"cluster counts whose accuracy is reported (default: {KS}); the "
-                             f"confusion matrix is at k = {K}")
 
 
 def dataset(reps: int, seed: int, cache: object, protocol: str = "all"

@@ -48,27 +48,34 @@ from typing import Any
 
 import torch
 
-from tactile_rl.envs.finger.surfaces import SURFACES
-from tactile_rl.envs.finger_task import CLASSES, nearest_class, scripted_recordings, slide_recordings
-from tactile_rl.envs.finger_world import surface_name
 from tactile_rl.agent import TASK
+from tactile_rl.envs.finger.surface_names import surface_name
+from tactile_rl.envs.finger.surfaces import SURFACES
+from tactile_rl.envs.finger_task import (
+    CLASSES,
+    nearest_class,
+    scripted_recordings,
+    slide_recordings,
+)
 from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint
-from tactile_rl.trainers.executors import LocalExecutor, add_executor_arguments, executor_from_args
+from tactile_rl.trainers.executors import LocalExecutor, executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.exploit import (
-    RECORDINGS_CACHE,
-    SLIDE_REFERENCES,
     ExploitConfig,
     metrics_row,
     saved_run,
     task_agent,
 )
 from tactile_rl.trainers.explore import module_name
-from tactile_rl.trainers.locations import RELEASED_SKILLS
+from tactile_rl.trainers.options.figures import FIG12_AGENT_OPTIONS as AGENT_OPTIONS
+from tactile_rl.trainers.options.figures import (
+    FIG12_MIN_REPEATS_PER_SURFACE as MIN_REPEATS_PER_SURFACE,
+)
+from tactile_rl.trainers.options.figures import FIG12_UNTRAINED as UNTRAINED
+from tactile_rl.trainers.options.figures import FIG12_WITH_SKILLS as WITH_SKILLS
+from tactile_rl.trainers.options.figures import fig12_arguments as add_arguments
 from tactile_rl.trainers.units import UnitStore, run_units
 
-WITH_SKILLS = "saved skills"
-UNTRAINED = "untrained inSkills"
 AGENTS: dict[str, tuple[str, str]] = {
     WITH_SKILLS: ("saved", "primitives+explorer+inskills"),
     UNTRAINED: ("untrained", "primitives+explorer+inskills"),
@@ -77,17 +84,10 @@ AGENTS: dict[str, tuple[str, str]] = {
 }
 """agent -> (its inSkills: the saved skill set's, as many untrained, or none; the exSkill's
 action set)."""
-AGENT_OPTIONS = {"saved-skills": WITH_SKILLS, "untrained": UNTRAINED,
-                 "primitives": "primitives only", "primitives-explorer": "primitives + explorer"}
-"""``--agents`` names -> agents (a subset runs only those; the others can be added later with
-``--resume``, since the runs of each agent are kept apart)."""
-DEFAULT_SKILLS_DIR = RELEASED_SKILLS
 FIRST = 10
 """The first measure: the mean reward over episodes 1-10."""
 WINDOWS = ((1, 5), (6, 10), (11, 20), (21, 30))
 """Episode windows (1-based, inclusive) for whether the reward rises during the task."""
-MIN_REPEATS_PER_SURFACE = 10
-"""Per-surface differences are claimed only from this many repeats on each surface."""
 
 
 @dataclass(frozen=True)
@@ -244,38 +244,6 @@ def summarise(runs: list[dict[str, Any]], surfaces: list[str], episodes: int
 
 def _ratio(a: float, b: float) -> float | None:
     return a / b if b > 0 else None
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--skills-dir", type=Path, default=DEFAULT_SKILLS_DIR,
-                        help="folder of finger-<surface>.pt skill sets (default: the released "
-                             "ones, made by `tactile-rl reproduce pretrained`)")
-    parser.add_argument("--surfaces", nargs="+", default=None,
-                        help="a subset of the five surfaces (default: all)")
-    parser.add_argument("--repeats", type=int, default=10,
-                        help=f"repeats per agent and surface (per-surface claims need "
-                             f">= {MIN_REPEATS_PER_SURFACE})")
-    parser.add_argument("--episodes", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=12_000, help="task seed of repeat 0")
-    parser.add_argument("--task-epsilon", type=float, default=0.1,
-                        help="epsilon of every module in the task (the paper keeps it on)")
-    parser.add_argument("--slide-references", default="primitive", choices=SLIDE_REFERENCES,
-                        help="slide references from the finger's own primitives (default) or "
-                             "the scripted ramp (the paper's previously recorded slides)")
-    parser.add_argument("--epsilon-actions", choices=("all", "primitives"), default="all",
-                        help="what an epsilon draw picks from: all of a module's available "
-                             "actions (the paper's literal reading) or only its primitives")
-    parser.add_argument("--agents", nargs="+", choices=list(AGENT_OPTIONS), default=None,
-                        help="run only these agents (default: all four)")
-    parser.add_argument("--resume", action="store_true",
-                        help="reuse the finished runs in <out>/<name>.units (the same settings)")
-    parser.add_argument("--quick", action="store_true",
-                        help="1 repeat, 3 episodes, one process (for tests)")
-    add_executor_arguments(parser)
-    parser.add_argument("--cache", type=Path, default=RECORDINGS_CACHE,
-                        help="folder of cached scripted recordings (the references)")
-    parser.add_argument("--no-cache", action="store_true", help="record the references afresh")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def unit_key(job: Job) -> str:

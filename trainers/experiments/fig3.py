@@ -22,8 +22,9 @@ from matplotlib.ticker import MaxNLocator
 from tactile_rl.agent import CuriousAgent
 from tactile_rl.agent.problems import novelty
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.experiments.chain_walk_run import add_run_arguments, trained_run
+from tactile_rl.trainers.experiments.chain_walk_run import trained_run
 from tactile_rl.trainers.explore import module_name
+from tactile_rl.trainers.options.figures import fig3_arguments as add_arguments
 
 
 def action_name(agent: CuriousAgent, action: int) -> str:
@@ -89,10 +90,6 @@ def plot(data: dict, path) -> None:
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

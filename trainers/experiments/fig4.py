@@ -17,8 +17,9 @@ import matplotlib.pyplot as plt
 from matplotlib.ticker import MaxNLocator
 
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.experiments.chain_walk_run import add_run_arguments, trained_run
+from tactile_rl.trainers.experiments.chain_walk_run import trained_run
 from tactile_rl.trainers.explore import read_metrics
+from tactile_rl.trainers.options.figures import fig4_arguments as add_arguments
 
 
 def figure_data(rows: list[dict[str, str]], k: int, r_x: float) -> dict:
@@ -54,10 +55,6 @@ def plot(data: dict, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -32,12 +32,17 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.skills import load_skills
-from tactile_rl.trainers.executors import Executor, LocalExecutor, add_executor_arguments, executor_from_args
+from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
+from tactile_rl.trainers.executors import (
+    Executor,
+    LocalExecutor,
+    executor_from_args,
+)
 from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.options.figures import fig5_arguments as add_arguments
 from tactile_rl.trainers.units import UnitStore, run_units
 
 AGENTS: dict[str, tuple[int, str]] = {
@@ -225,23 +230,6 @@ def summarise(hits: list[list[int]], by: int = 10) -> dict:
         "cumulative_all": sum(total) / (n * episodes),
         "cumulative_all_ci95": wilson(sum(total), n * episodes),
     }
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--repeats", type=int, default=500)
-    parser.add_argument("--quick", action="store_true",
-                        help="3 repeats, 10 pretraining episodes, 5 task episodes (for tests)")
-    parser.add_argument("--task-epsilon", type=float, default=0.1,
-                        help="epsilon of every module in the task (the paper: 0.1)")
-    parser.add_argument("--epsilon-actions", choices=("all", "primitives"), default="all",
-                        help="what an epsilon draw of the task picks from: all of a module's "
-                             "available actions (the paper's literal reading) or only its "
-                             "primitives")
-    add_executor_arguments(parser)
-    parser.add_argument("--resume", action="store_true",
-                        help="reuse the units finished in <out>/<name>.units (the same "
-                             "settings) and run only the rest")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:

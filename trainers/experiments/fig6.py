@@ -12,7 +12,6 @@ the paper's and beside speed / period at the sliding speed measured at the MEMS 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,7 +23,6 @@ from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_data import (
     PAPER_PEAKS_HZ,
-    add_common_arguments,
     choose_channels,
     export_movements,
     frequencies_hz,
@@ -33,6 +31,7 @@ from tactile_rl.trainers.experiments.finger_data import (
     repetitions_of,
     write_json,
 )
+from tactile_rl.trainers.options.figures import fig6_arguments as add_arguments
 
 PEAK_DB = 6.0
 """How far above the running median of the slide-over-free rise a line must stand."""
@@ -61,14 +60,6 @@ def texture_peak(slide_db: np.ndarray, free_db: np.ndarray, freqs: np.ndarray
         offset = float(0.5 * (a - c) / denominator) if denominator < 0 else 0.0
     step = float(freqs[1] - freqs[0])
     return float(freqs[i] + offset * step), float(local[i])
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
-    parser.add_argument("--export-recordings", type=Path, default=None, metavar="DIR",
-                        help="also write each scripted movement window as a recording file "
-                             "under DIR/<movement>/ (for tactile-rl cluster)")
-    parser.add_argument("--export-format", default=".csv", choices=(".csv", ".npz"))
 
 
 def slide_peaks(recordings: dict[str, Any], channels: tuple[int, ...]

@@ -16,7 +16,6 @@ import torch
 
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_data import (
-    add_common_arguments,
     choose_channels,
     kmeans,
     majority_prediction,
@@ -25,12 +24,8 @@ from tactile_rl.trainers.experiments.finger_data import (
     repetitions_of,
     write_json,
 )
-
-KS = (3, 4, 5)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser)
+from tactile_rl.trainers.options.figures import FIG7_KS as KS
+from tactile_rl.trainers.options.figures import fig7_arguments as add_arguments
 
 
 def run(args: argparse.Namespace) -> int:

@@ -23,8 +23,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.experiments.finger_run import add_run_arguments, inskill_names, trained_run
+from tactile_rl.trainers.experiments.finger_run import inskill_names, trained_run
 from tactile_rl.trainers.explore import read_metrics
+from tactile_rl.trainers.options.figures import fig9_arguments as add_arguments
 from tactile_rl.trainers.stabilisation import stabilisation
 
 
@@ -67,10 +68,6 @@ def plot(data: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -27,31 +27,16 @@ from typing import Any
 import numpy as np
 import torch
 
+from tactile_rl.abstractors.lloyd import fit_from_scratch
 from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording, record_scripted
 from tactile_rl.envs.finger.surfaces import SURFACES
-from tactile_rl.abstractors.lloyd import fit_from_scratch
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
-from tactile_rl.trainers.locations import recordings_cache
 
-DEFAULT_CACHE = recordings_cache()
 PAPER_PEAKS_HZ: dict[str, float | None] = {
     "grating320": 55.0, "grating480": 30.0, "paper": None,
     "fine_textile": 25.0, "coarse_textile": 12.0}
 """The slide peaks the paper reports (section 3.2.1); paper: no peak."""
-
-
-def add_common_arguments(parser: argparse.ArgumentParser, repetitions: int = 50) -> None:
-    parser.add_argument("--quick", action="store_true",
-                        help="a tiny budget (4 repetitions) that runs in seconds, for tests")
-    parser.add_argument("--repetitions", type=int, default=repetitions,
-                        help="scripted repetitions of each movement per surface")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("figures"),
-                        help="folder for the PNG and JSON")
-    parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE,
-                        help="folder for cached recordings")
-    parser.add_argument("--no-cache", action="store_true", help="record afresh, keep nothing")
 
 
 def repetitions_of(args: argparse.Namespace) -> int:
@@ -136,7 +121,7 @@ def write_json(path: Path, payload: dict[str, Any]) -> None:
     path.write_text(json.dumps(payload, indent=2))
 
 
-__all__ = ["MOVEMENTS", "PAPER_PEAKS_HZ", "add_common_arguments", "choose_channels",
+__all__ = ["MOVEMENTS", "PAPER_PEAKS_HZ", "choose_channels",
            "export_movements",
            "frequencies_hz", "kmeans", "majority_prediction", "movement_spectra", "record_all",
            "repetitions_of", "write_json"]

@@ -8,7 +8,6 @@ over the surface; writes ``finger.png`` and the drawn joint angles as ``finger.j
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
@@ -17,6 +16,7 @@ from tactile_rl.envs.finger.scripted import MOVEMENTS, ScriptedRecorder
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_data import write_json
+from tactile_rl.trainers.options.figures import finger_picture_arguments as add_arguments
 
 
 def joint_points_mm(geometry: FingerGeometry, joints_rad: np.ndarray) -> np.ndarray:
@@ -28,12 +28,6 @@ def joint_points_mm(geometry: FingerGeometry, joints_rad: np.ndarray) -> np.ndar
         angle += q
         points.append(points[-1] + length * np.array([np.cos(angle), -np.sin(angle)]))
     return np.stack(points)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("docs"), help="folder for the PNG")
-    parser.add_argument("--surface", default="grating480")
-    parser.add_argument("--seed", type=int, default=0)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,10 +20,10 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
-from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.explore import (
     QUICK_CALIBRATION_REPETITIONS,
@@ -32,24 +32,7 @@ from tactile_rl.trainers.explore import (
     build,
     explore,
 )
-
-QUICK_EPISODES = 6
-"""Episodes of a ``--quick`` figure run (seconds, for tests)."""
-
-
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--surface", default="coarse-textile",
-                        help="grating320, grating480, paper, fine-textile, coarse-textile")
-    parser.add_argument("--inskills", type=int, default=5)
-    parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"))
-    parser.add_argument("--quick", action="store_true",
-                        help=f"{QUICK_EPISODES} episodes and a "
-                             f"{QUICK_CALIBRATION_REPETITIONS}-repetition calibration, for tests")
-    parser.add_argument("--run-dir", type=Path, default=None,
-                        help="a finished finger exploration run to plot (made if absent)")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
+from tactile_rl.trainers.options.figures import FINGER_RUN_QUICK_EPISODES as QUICK_EPISODES
 
 
 def run_config(args: argparse.Namespace) -> RunConfig:

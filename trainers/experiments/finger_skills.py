@@ -25,14 +25,14 @@ from typing import Any
 
 import torch
 
-from tactile_rl.envs.finger.scripted import MOVEMENTS
-from tactile_rl.envs.finger.surfaces import SURFACES
-from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.agent import AgentConfig
-from tactile_rl.config import PROGRESS_FORMS, ModelConfig
+from tactile_rl.config import ModelConfig
+from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_run import coverage, inskill_names, load_run
-from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, explore, read_metrics
+from tactile_rl.trainers.explore import RunConfig, explore, read_metrics
+from tactile_rl.trainers.options.figures import finger_skills_arguments as add_arguments
 from tactile_rl.trainers.stabilisation import stabilisation
 
 EARLY = 20
@@ -100,21 +100,6 @@ def update_cost_ms(abstractor: Any, per_episode: int, repeats: int = 5) -> float
         copy.update(newest)
         times.append((time.perf_counter() - start) * 1e3)
     return sorted(times)[len(times) // 2]
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--seeds", type=int, nargs="+", default=None,
-                        help="several seeds, summarised together (default: --seed alone)")
-    parser.add_argument("--surfaces", nargs="+", default=list(SURFACES))
-    parser.add_argument("--calibration-repetitions", type=int, default=20)
-    parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
-                        help="the inSkills' progress form (DESIGN 2.3); default: the finger's")
-    parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"),
-                        help="the abstractor clustering the spectra (default: k-means)")
-    parser.add_argument("--root", type=Path, default=RUNS_ROOT)
-    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:

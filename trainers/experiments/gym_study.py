@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,10 +23,7 @@ from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.explore import RunConfig, build
-
-ENVS = ("FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1")
-"""FrozenLake's 4x4 and 8x8 maps (slippery: a move goes sideways 2/3 of the time) and the
-cliff walk (deterministic; stepping into the cliff returns to the start)."""
+from tactile_rl.trainers.options.figures import gym_study_arguments as add_arguments
 
 
 def reach_probability(agent: CuriousAgent, module: int, start: int, horizon: int) -> float:
@@ -74,15 +70,6 @@ def one_run(env_id: str, seed: int, episodes: int, k: int) -> dict[str, Any]:
             "states_reached": len(seen), "all_reached_in_episode": reached_by.index(len(seen)) + 1,
             "start_state": start, "inskill_reach_probability": skills,
             "explorer_share_last_50": explorer_steps / (min(50, episodes) * agent.config.tau_e)}
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--envs", nargs="+", default=list(ENVS), metavar="ID")
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--inskills", type=int, default=4)
-    parser.add_argument("--quick", action="store_true", help="one env, one seed, 5 episodes")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def run(args: argparse.Namespace) -> int:

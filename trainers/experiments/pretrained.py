@@ -29,61 +29,31 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint, records, save_checkpoint
-from tactile_rl.trainers.executors import add_executor_arguments, executor_from_args
+from tactile_rl.trainers.executors import executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.experiments.releases import SEED, Release, releases
 from tactile_rl.trainers.explore import RunConfig, config_from_args, explore, read_metrics
 from tactile_rl.trainers.explore import add_arguments as add_explore_arguments
-from tactile_rl.trainers.locations import RELEASED_SKILLS
+from tactile_rl.trainers.options.figures import pretrained_arguments as add_arguments
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
 from tactile_rl.trainers.units import UnitStore, run_units
 
-RELEASE_DIR = RELEASED_SKILLS
-SEED = 0
-FINGER_EPISODES, CHAIN_WALK_EPISODES = 100, 200
-CHAIN_WALK_K = (4, 7, 10)
 SKILL_SET_KEYS = ("format_version", "config", "agent", "episode", "abstractor", "skill_set")
 """The keys of a released skill set (``load_checkpoint`` adds nothing)."""
 
 
-@dataclass(frozen=True)
-class Release:
-    """One released skill set: its file name and the ``tactile-rl explore`` options."""
-
-    name: str
-    options: tuple[str, ...]
-
-    @property
-    def command(self) -> str:
-        return "tactile-rl explore " + " ".join(self.options)
-
-    def config(self) -> RunConfig:
-        """The run's configuration, parsed from the options as the CLI parses them."""
-        parser = argparse.ArgumentParser()
-        add_explore_arguments(parser)
-        return config_from_args(parser.parse_args(list(self.options)))
-
-
-def releases() -> dict[str, Release]:
-    """Every released skill set by name, fingers first."""
-    made = [Release(f"finger-{surface.replace('_', '-')}",
-                    ("--env", "finger-sim", "--surface", surface.replace("_", "-"),
-                     "--inskills", "5", "--episodes", str(FINGER_EPISODES),
-                     "--seed", str(SEED)))
-            for surface in SURFACES]
-    made += [Release(f"chain-walk-k{k}",
-                     ("--env", "chain-walk", "--inskills", str(k),
-                      "--episodes", str(CHAIN_WALK_EPISODES), "--seed", str(SEED)))
-             for k in CHAIN_WALK_K]
-    return {release.name: release for release in made}
+def release_config(release: Release) -> RunConfig:
+    """The release's run configuration, parsed from its options as the CLI parses them."""
+    parser = argparse.ArgumentParser()
+    add_explore_arguments(parser)
+    return config_from_args(parser.parse_args(list(release.options)))
 
 
 def summary(config: RunConfig, rows: list[dict[str, str]]) -> dict[str, Any]:
@@ -98,7 +68,7 @@ def summary(config: RunConfig, rows: list[dict[str, str]]) -> dict[str, Any]:
 
 def skill_set(release: Release) -> dict[str, Any]:
     """Run the release's exploration (in a temporary folder) and return its skill set."""
-    config = release.config()
+    config = release_config(release)
     with tempfile.TemporaryDirectory(prefix=f"{release.name}-") as tmp:
         run_dir = Path(tmp) / "run"
         torch.manual_seed(config.seed)  # as ``tactile-rl explore`` does (nothing draws from it)
@@ -152,21 +122,6 @@ def differences(made: Path, tracked: Path) -> list[str]:
 
     walk(a, b, "")
     return out or ["same values, different bytes (torch.save's layout changed?)"]
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--only", action="append", choices=list(releases()), metavar="NAME",
-                        help=f"make only this skill set (repeatable): "
-                             f"{', '.join(releases())}")
-    parser.add_argument("--out", type=Path, default=RELEASE_DIR,
-                        help="where to write the files (default: the tracked folder)")
-    parser.add_argument("--check", action="store_true",
-                        help="regenerate into a temporary folder and compare with the files "
-                             "in --out; exit 1 on a mismatch")
-    parser.add_argument("--resume", action="store_true",
-                        help="skip the files an earlier run of this command wrote into --out "
-                             "that are unchanged (not with --check)")
-    add_executor_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -42,7 +42,7 @@ from tactile_rl.envs.finger_task import (
 )
 from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.exploit import RECORDINGS_CACHE
+from tactile_rl.trainers.options.exploit import RECORDINGS_CACHE
 
 NO_SLIDE: tuple[str, ...] = ("free", "tap", "onset", "lift-off", "press")
 """True labels for which a reward is false."""

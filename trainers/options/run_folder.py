@@ -1,0 +1,34 @@
+"""The options every training command shares (``explore``, ``exploit``): the run folder,
+``--resume``, the checkpoints kept and the progress bar (standard library only; the run
+folder's rules are :mod:`tactile_rl.trainers.run`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tactile_rl.trainers.locations import RUNS_ROOT
+
+DEFAULT_KEEP = 3
+"""Periodic checkpoints kept besides ``last.pt`` (``--keep-checkpoints``)."""
+
+
+def add_run_arguments(parser: argparse.ArgumentParser, default_dir: str) -> None:
+    """The options every training command shares: ``--run-dir``, ``--resume``,
+    ``--keep-checkpoints`` and ``--quiet`` (``--checkpoint-every`` is each command's own, for
+    its default).
+
+    Args:
+        parser: the command's parser.
+        default_dir: the default folder's name under ``./runs``, for the help.
+    """
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help=f"the run folder (default: {RUNS_ROOT}/{default_dir} under the "
+                             f"current folder)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --run-dir from its last.pt")
+    parser.add_argument("--keep-checkpoints", type=int, default=DEFAULT_KEEP, metavar="N",
+                        help=f"periodic checkpoints kept besides last.pt (default: "
+                             f"{DEFAULT_KEEP}; 0: last.pt only)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
