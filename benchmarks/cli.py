@@ -1,12 +1,11 @@
-"""How fast the command line answers: ``--help`` and argument errors, target < 1 s each.
+"""How fast the command line answers: ``--help`` and argument errors, target < 0.3 s each.
 
 Each command runs as a user runs it (``tactile-rl ...`` in a fresh process, from a folder
-outside the checkout, with a fresh cache folder). First the option tables are cached (the
-first ``--help`` of each subcommand, or ``make install``), then every form is timed
-``--repeats`` times and its median reported, beside ``python -c pass`` (the interpreter's own
-start-up) and one cold ``explore --help`` (before the cache: what it cost before the cache).
+outside the checkout, with an empty cache folder: nothing is cached, the parser is built from
+the light options modules every time). Every form is timed ``--repeats`` times and its median
+reported, beside ``python -c pass`` (the interpreter's own start-up).
 
-Run: ``python benchmarks/cli.py [--repeats 3]``; it exits 1 if any median is 1 s or more.
+Run: ``python benchmarks/cli.py [--repeats 3]``; it exits 1 if any median is 0.3 s or more.
 """
 
 from __future__ import annotations
@@ -22,11 +21,12 @@ from pathlib import Path
 
 TACTILE_RL = Path(sys.executable).with_name("tactile-rl")
 FORMS = [["--help"], ["explore", "--help"], ["exploit", "--help"], ["demo", "--help"],
-         ["emulate", "--help"], ["calibrate", "--help"], ["reproduce", "--help"],
-         ["reproduce", "fig3", "--help"], ["reproduce", "fig12", "--help"],
-         ["explore", "--inskills", "x"], ["exploit", "--task", "nothing"],
-         ["explore", "--no-such-option"], ["no-such-command"]]
-LIMIT_S = 1.0
+         ["sweep", "--help"], ["emulate", "--help"], ["calibrate", "--help"],
+         ["cluster", "--help"], ["reproduce", "--help"], ["reproduce", "fig3", "--help"],
+         ["reproduce", "fig12", "--help"], ["explore", "--inskills", "x"],
+         ["exploit", "--task", "nothing"], ["explore", "--no-such-option"],
+         ["reproduce", "fig5", "--bogus"], ["no-such-command"]]
+LIMIT_S = 0.3
 
 
 def timed(argv: list[str], env: dict[str, str], cwd: str) -> float:
@@ -42,20 +42,16 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "XDG_CACHE_HOME": str(Path(tmp) / "cache")}
         env.pop("TACTILE_RL_CACHE", None)
-        cold = timed([str(TACTILE_RL), "explore", "--help"], env, tmp)
-        subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli_cache"], env=env, cwd=tmp,
-                       check=True, capture_output=True)
         baseline = statistics.median(timed([sys.executable, "-c", "pass"], env, tmp)
                                      for _ in range(args.repeats))
-        print(f"python -c pass: {baseline:.2f} s; explore --help before the cache: "
-              f"{cold:.2f} s")
+        print(f"python -c pass: {baseline:.2f} s")
         slow = 0
         for form in FORMS:
             median = statistics.median(timed([str(TACTILE_RL), *form], env, tmp)
                                        for _ in range(args.repeats))
             slow += median >= LIMIT_S
             print(f"tactile-rl {' '.join(form):<32} {median:.2f} s")
-    print(f"{len(FORMS) - slow} of {len(FORMS)} forms under {LIMIT_S:.0f} s")
+    print(f"{len(FORMS) - slow} of {len(FORMS)} forms under {LIMIT_S:.1f} s")
     return 1 if slow else 0
 
 
