@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tactile_rl.envs.hardware.faults import DATAGRAM_FAULTS, DatagramFaultInjector, FaultSpec, InjectedFaults
+from tactile_rl.envs.hardware.link import parse_chid_map
 from tactile_rl.envs.hardware.mems_udp import (
     CorruptedDatagramError,
     MemsLinkError,
@@ -23,7 +24,6 @@ from tactile_rl.envs.hardware.mems_udp import (
     decode_datagram,
     encode_datagram,
     mv_to_counts,
-    parse_chid_map,
 )
 from tactile_rl.envs.hardware.transport import UdpTransport
 

@@ -62,7 +62,7 @@ def test_a_released_finger_skill_set_loads_into_a_task_agent():
     config = RunConfig.from_dict(checkpoint["config"])
     assert config.env == "finger-sim" and config.agent.k == 5
     assert (config.episodes, config.seed, config.finger.surface) == (100, 0, "coarse_textile")
-    assert config == pretrained.releases()["finger-coarse-textile"].config()
+    assert config == pretrained.release_config(pretrained.releases()["finger-coarse-textile"])
     assert checkpoint["episode"] == 100 and checkpoint["abstractor"] == "kmeans"
     assert set(checkpoint["skill_set"]["inskill_names"]) == set(MOVEMENTS)
     # The task agent adds an exSkill; the skill set fills its inSkills, model and abstractor.

@@ -100,7 +100,7 @@ def test_the_metrics_are_rewritten_aside_and_moved_into_place(tmp_path, monkeypa
     def killed(*args, **kwargs):
         raise KeyboardInterrupt  # the resume is killed while it rewrites the metrics
 
-    monkeypatch.setattr("tactile_rl.trainers.run.os.replace", killed)
+    monkeypatch.setattr("tactile_rl.atomic.os.replace", killed)
     with pytest.raises(KeyboardInterrupt):
         explore(RunConfig(episodes=9, seed=1, checkpoint_every=5), tmp_path, resume=True)
     assert (tmp_path / "metrics.csv").read_bytes() == before  # all 7 rows, not truncated
