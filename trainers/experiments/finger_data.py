@@ -121,7 +121,6 @@ def write_json(path: Path, payload: dict[str, Any]) -> None:
     path.write_text(json.dumps(payload, indent=2))
 
 
-__all__ = ["MOVEMENTS", "PAPER_PEAKS_HZ", "choose_channels",
-           "export_movements",
-           "frequencies_hz", "kmeans", "majority_prediction", "movement_spectra", "record_all",
-           "repetitions_of", "write_json"]
+__all__ = ["MOVEMENTS", "PAPER_PEAKS_HZ", "choose_channels", "export_movements", "frequencies_hz",
+           "kmeans", "majority_prediction", "movement_spectra", "record_all", "repetitions_of",
+           "write_json"]
