@@ -33,10 +33,10 @@ from pathlib import Path
 
 import torch
 from record import BenchmarkRecord, add_json_options
-from tactile_rl.envs.chain_walk import ChainWalk
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
+from tactile_rl.envs.chain_walk import ChainWalk
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE_REV = "2986231"

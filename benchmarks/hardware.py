@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from record import BenchmarkRecord, add_json_options
+
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.envs.finger_observer import POSITIONING_KEY
 from tactile_rl.envs.finger_world import FingerWorldConfig

@@ -142,11 +142,11 @@ of milliseconds pull the mean up while the median stays at the nominal step.""")
     Benchmark("cli", "Command-line answer times", "python benchmarks/cli.py", """\
 How fast the command line answers: `--help` of the command and of each subcommand, and some
 argument errors, each run as a user runs it (a fresh `tactile-rl` process, from a folder
-outside the checkout, with a fresh cache folder); the median of 3 runs per form, beside
-`python -c pass` (the interpreter's own start-up) and one `explore --help` before the option
-tables are cached.
+outside the checkout, with an empty cache folder: nothing is cached, every parser is built
+from the light options modules, which import no torch); the median of 3 runs per form, beside
+`python -c pass` (the interpreter's own start-up).
 
-Target: each form under 1 s."""),
+Target: each form under 0.3 s."""),
     Benchmark("fig5", "Figure 5's whole experiment", "python benchmarks/fig5.py", """\
 Exactly what `tactile-rl reproduce fig5` runs: 500 repeats, each agent's repeats as batches
 (units) of 125 curious agents, pretraining included, in two forked worker processes of one

@@ -35,11 +35,11 @@ import numpy as np
 import scipy.signal
 import torch
 from record import BenchmarkRecord, add_json_options
-from tactile_rl.trainers.cli import quiet_libraries
 from tensordict import TensorDict
 
 import tactile_rl.threads
 from tactile_rl.abstractors import AutoencoderAbstractor, KMeansAbstractor
+from tactile_rl.trainers.cli import quiet_libraries
 from tactile_rl.transforms import SpectrumConfig, SpectrumTransform
 
 BATCH, CHANNELS, T = 500, 16, 125

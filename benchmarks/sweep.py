@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from record import BenchmarkRecord, add_json_options
+
 from tactile_rl.trainers.cli import build_parser, quiet_libraries
 
 
@@ -33,7 +34,7 @@ def sweep(folder: Path, episodes: int, seeds: str, executor: list[str]) -> float
 
     argv = ["sweep", "--grid", "inskills=4", "--grid", f"episodes={episodes}",
             "--seeds", seeds, "--sweep-dir", str(folder), *executor]
-    args = build_parser(argv).parse_args(argv)
+    args = build_parser().parse_args(argv)
     start = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
         code = run(args)

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording
 from torch import Tensor
 from torchrl.envs import EnvBase, TransformedEnv
 
+from tactile_rl.envs.finger.scripted import MOVEMENTS, Recording
 from tactile_rl.transforms.channel_selection import select_channels
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 

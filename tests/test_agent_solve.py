@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from tactile_rl.envs.chain_walk import ChainWalk
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.solve import solve_modules
 from tactile_rl.config import ModelConfig
+from tactile_rl.envs.chain_walk import ChainWalk
 from tactile_rl.lspi import model_terms, policy_iteration
 from tactile_rl.markov_model import AugmentedMarkovModel
 

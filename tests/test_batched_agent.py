@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import TASK, AgentConfig, CuriousAgent
 from tactile_rl.agent.skills import load_skills
 from tactile_rl.agent.streams import UniformStreams, pick
+from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
 
 SEEDS = [11, 12, 13, 14]
 

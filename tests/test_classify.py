@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
+from tactile_rl.agent import AgentConfig
 from tactile_rl.envs.finger.scripted import MOVEMENTS, record_scripted
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_observer import stream_spectra
@@ -29,8 +31,6 @@ from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.exploit import ExploitConfig, exploit, task_agent
 from tactile_rl.trainers.explore import RunConfig, explore
-
-from tactile_rl.agent import AgentConfig
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
 ROOT = Path(__file__).resolve().parents[1]

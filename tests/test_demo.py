@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from tactile_rl.trainers.demo import solve_goal_task
 
 

@@ -12,9 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
+from tactile_rl.agent import AgentConfig
 from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.envs.finger.surface_names import surface_name
 from tactile_rl.envs.finger_observer import nearest_movements
-from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig, surface_name
+from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.explore import (
     RunConfig,
@@ -33,8 +36,6 @@ from tactile_rl.trainers.stabilisation import (
     stabilisation,
     takeover_from,
 )
-
-from tactile_rl.agent import AgentConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_WORLD = FingerWorldConfig(calibration_repetitions=3)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
 from tactile_rl.trainers.experiments import finger_stages
 from tactile_rl.trainers.experiments.finger_stages import (
     RECORD,
@@ -24,7 +25,6 @@ from tactile_rl.trainers.experiments.finger_stages import (
     make_record,
     read_record,
 )
-
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
 

@@ -10,6 +10,9 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import check_env_specs
+
 from tactile_rl.envs.finger.env import SimulatedFingerEnv
 from tactile_rl.envs.hardware.calibration import (
     CalibrationSettings,
@@ -31,8 +34,6 @@ from tactile_rl.envs.hardware.motion import (
     SerialMotionController,
 )
 from tactile_rl.envs.hardware.transport import PortLostError, SerialTransport, UdpTransport
-from tensordict import TensorDict
-from torchrl.envs.utils import check_env_specs
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEED = 20.0

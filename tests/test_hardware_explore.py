@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
+from tactile_rl.agent import AgentConfig
 from tactile_rl.envs.finger.simulation import FingerConfig
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.envs.hardware.calibration import EncoderCalibration
@@ -32,8 +34,6 @@ from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.trainers import cli as tactile_rl
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.explore import RunConfig, add_arguments, read_metrics, run
-
-from tactile_rl.agent import AgentConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 SURFACE = "coarse_textile"

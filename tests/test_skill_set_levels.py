@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
+
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.experiments import pretrained
 from tactile_rl.trainers.experiments.skill_set_levels import (

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from tactile_rl.trainers import cli
 from tactile_rl.trainers.executors import RayExecutor
 from tactile_rl.trainers.sweep import (

@@ -53,21 +53,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tactile_rl.trainers.atomic import write_bytes_atomically
+from tactile_rl.atomic import write_text_atomically
+from tactile_rl.trainers.cli_parser import CommandParser
 from tactile_rl.trainers.executors import (
     LOCAL_RAY,
     Executor,
     Failure,
     RayExecutor,
-    add_executor_arguments,
     executor_from_args,
 )
 from tactile_rl.trainers.locations import RUNS_ROOT
-from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder, write_atomically
+from tactile_rl.trainers.options.sweep import COMMANDS
+from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder
 from tactile_rl.trainers.run_summary import FIGURES, summary_figures
 
-COMMANDS = {"explore": "tactile_rl.trainers.explore", "exploit": "tactile_rl.trainers.exploit"}
-"""The commands a sweep runs -> their modules (``add_arguments``, ``run``)."""
 RESERVED = ("seed", "run_dir", "resume", "quiet", "help")
 """Options the sweep sets itself for every cell."""
 SWEEP_FILE, SUMMARY = "sweep.json", "summary"
@@ -100,13 +99,7 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def option_action(parser: argparse.ArgumentParser, key: str) -> argparse.Action | None:
-    """The action of the option ``--key`` (``_`` and ``-`` alike) of ``parser``."""
-    flag = "--" + key.replace("_", "-")
-    return next((a for a in parser._actions if flag in a.option_strings), None)
-
-
-def parse_grid(items: Sequence[str], parser: argparse.ArgumentParser, command: str
+def parse_grid(items: Sequence[str], parser: CommandParser, command: str
                ) -> list[tuple[str, list[str]]]:
     """``--grid KEY=V1,V2,...`` items -> ``[(key, values)]``, each key an option of the
     command (``parser``'s)."""
@@ -120,7 +113,7 @@ def parse_grid(items: Sequence[str], parser: argparse.ArgumentParser, command: s
         if key in RESERVED:
             raise GridError(f"--grid {item}: the sweep sets --{key.replace('_', '-')} itself"
                             + (" (use --seeds)" if key == "seed" else ""))
-        if option_action(parser, key) is None:
+        if parser.option(key) is None:
             raise GridError(f"--grid {item}: tactile-rl {command} has no option "
                             f"--{key.replace('_', '-')}")
         if any(key == k for k, _ in grid):
@@ -131,9 +124,9 @@ def parse_grid(items: Sequence[str], parser: argparse.ArgumentParser, command: s
     return grid
 
 
-def option_words(parser: argparse.ArgumentParser, key: str, value: str) -> list[str]:
+def option_words(parser: CommandParser, key: str, value: str) -> list[str]:
     """The command-line words that set option ``key`` to ``value``."""
-    action = option_action(parser, key)
+    action = parser.option(key)
     assert action is not None
     flag = action.option_strings[-1]
     if action.nargs == 0:  # a flag (store_true)
@@ -181,11 +174,11 @@ def cell_name(values: Sequence[tuple[str, str]], seed: int) -> str:
                     for k, v in [*values, ("seed", str(seed))])
 
 
-def command_parser(command: str) -> argparse.ArgumentParser:
+def command_parser(command: str) -> CommandParser:
     """The command's own parser, raising :class:`GridError` instead of exiting."""
     module = importlib.import_module(COMMANDS[command])
 
-    class Parser(argparse.ArgumentParser):
+    class Parser(CommandParser):
         def error(self, message: str) -> Any:
             raise GridError(message)
 
@@ -195,7 +188,7 @@ def command_parser(command: str) -> argparse.ArgumentParser:
 
 
 def plan(command: str, grid: list[tuple[str, list[str]]], seeds: list[int], sweep_dir: Path,
-         parser: argparse.ArgumentParser) -> list[Cell]:
+         parser: CommandParser) -> list[Cell]:
     """Every cell of the grid times the seeds, each checked as the command would parse it."""
     module = importlib.import_module(COMMANDS[command])
     cells = []
@@ -236,7 +229,7 @@ def write_status(cell: Cell, state: str, error: str | None, seconds: float) -> d
               "wall_time_s": float(previous.get("wall_time_s", 0.0)) + seconds,
               "attempts": int(previous.get("attempts", 0)) + 1}
     cell.status_path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomically(cell.status_path, json.dumps(status, indent=1) + "\n")
+    write_text_atomically(cell.status_path, json.dumps(status, indent=1) + "\n")
     return status
 
 
@@ -291,7 +284,7 @@ def check_sweep_file(sweep_dir: Path, command: str, grid: list[tuple[str, list[s
         raise GridError(f"--sweep-dir {sweep_dir} holds another sweep (tactile-rl "
                         f"{saved.get('command')} over {over}): choose another --sweep-dir")
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    write_atomically(path, json.dumps(wanted, indent=1) + "\n")
+    write_text_atomically(path, json.dumps(wanted, indent=1) + "\n")
 
 
 def sees(path: str) -> bool:
@@ -331,12 +324,12 @@ def write_table(sweep_dir: Path, rows: list[dict[str, Any]], keys: list[str]) ->
     writer = csv.DictWriter(text, fieldnames=fields)
     writer.writeheader()
     writer.writerows({k: "" if v is None else v for k, v in row.items()} for row in rows)
-    write_bytes_atomically(sweep_dir / f"{SUMMARY}.csv", text.getvalue().encode())
+    write_text_atomically(sweep_dir / f"{SUMMARY}.csv", text.getvalue())
     data = {"keys": keys, "figures": list(FIGURES),
             "done": sum(r["state"] == DONE for r in rows),
             "failed": [r["cell"] for r in rows if r["state"] == FAILED],
             "pending": [r["cell"] for r in rows if r["state"] == PENDING], "runs": rows}
-    write_atomically(sweep_dir / f"{SUMMARY}.json", json.dumps(data, indent=1) + "\n")
+    write_text_atomically(sweep_dir / f"{SUMMARY}.json", json.dumps(data, indent=1) + "\n")
 
 
 def mean_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
@@ -411,27 +404,6 @@ def plot(path: Path, lines: dict[str, list[dict[str, Any]]], figure: str, agains
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--command", choices=list(COMMANDS), default="explore",
-                        dest="sweep_command",
-                        help="the command each cell runs (default: explore)")
-    parser.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
-                        help="an option of the command and its values (repeatable; one value "
-                             "fixes it), e.g. --grid inskills=4,7,10 --grid w_q=0.1,0.2")
-    parser.add_argument("--seeds", default="0", metavar="SEEDS",
-                        help="the seeds of every grid point: ranges and lists, e.g. 0-19 or "
-                             "0,3,7 (default: 0)")
-    parser.add_argument("--sweep-dir", type=Path, default=None,
-                        help=f"the sweep folder (default: {RUNS_ROOT}/sweep-<command>-<keys>)")
-    parser.add_argument("--plot-figure", default=None, choices=FIGURES, metavar="FIGURE",
-                        help=f"the summary figure to plot: {', '.join(FIGURES)} (default: "
-                             f"coverage_episode for explore, task_success for exploit)")
-    parser.add_argument("--plot-against", default=None, metavar="KEY",
-                        help="the grid key on the plot's x axis (default: the first key with "
-                             "more than one value)")
-    add_executor_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:

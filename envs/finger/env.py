@@ -33,6 +33,10 @@ from typing import Any
 
 import numpy as np
 import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
 from tactile_rl.envs.finger.faults import FaultConfig
 from tactile_rl.envs.finger.sensor import N_CHANNELS
 from tactile_rl.envs.finger.simulation import (
@@ -41,9 +45,6 @@ from tactile_rl.envs.finger.simulation import (
     FingerConfig,
     FingerSimulation,
 )
-from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase
 
 
 def to_plain(value: Any) -> Any:

@@ -49,6 +49,7 @@ import tty
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from tactile_rl.envs.finger.simulation import WINDOW_SAMPLES, FingerConfig, FingerSimulation
 from tactile_rl.envs.hardware.faults import (
     DATAGRAM_FAULTS,

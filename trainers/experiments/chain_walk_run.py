@@ -5,20 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, build, explore
-
-from tactile_rl.agent import AgentConfig, CuriousAgent
-
-
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--inskills", type=int, default=4)
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="20 episodes, for tests")
-    parser.add_argument("--run-dir", type=Path, default=None,
-                        help="the exploration run to plot (made if it does not exist yet)")
-    parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
 def trained_run(args: argparse.Namespace) -> tuple[CuriousAgent, RunConfig, Path]:

@@ -45,13 +45,14 @@ from typing import Any
 import numpy as np
 import torch
 from numpy.typing import NDArray
-from tactile_rl.envs.finger.physics import PhysicsTrace
-from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
-from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.locations import RELEASED_SKILLS
 
 from tactile_rl.abstractors.lloyd import fit_from_scratch
+from tactile_rl.envs.finger.physics import PhysicsTrace
+from tactile_rl.envs.finger.simulation import FingerConfig, FingerSimulation
 from tactile_rl.threads import one_thread_for_small_work
+from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.options.figures import FINGER_STAGES_RECORD
+from tactile_rl.trainers.options.figures import finger_stages_arguments as add_arguments
 from tactile_rl.transforms.spectrum import SpectrumConfig, SpectrumTransform
 
 STAGES = ("physics", "mechanics", "decimated", "mems", "filtered", "spectrum", "cluster")
@@ -60,7 +61,7 @@ SCRIPT = (6, 2, 2, 0, 5, 5, 1, 3, 4, 7)
 """The episode's primitives after the reset (pull, flex, flex, flex+pull, extend, extend,
 flex+release, extend+pull, extend+release, release): it touches, presses and slides."""
 SURFACE, SEED, CHANNELS, CLUSTERS = "paper", 0, (8, 9, 10), 3
-RECORD = RELEASED_SKILLS / "finger-stages.json"
+RECORD = FINGER_STAGES_RECORD
 CROSS_MACHINE_RTOL = 1e-6
 """Relative tolerance of a stage's sums across machines: float64 rounding differences of a
 short episode stay far below it (measured: docs/pretrained.md), a changed signal does not."""
@@ -235,19 +236,6 @@ def beyond_tolerance(record: dict[str, Any], other: dict[str, Any],
             if abs(a[key] - b[key]) > rtol * scale:
                 return f"{name}: {key} differs by {abs(a[key] - b[key]) / scale:.3g}"
     return None
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=None,
-                        help=f"add this machine's entry to that record file, replacing an "
-                             f"entry of the same platform (the tracked record is "
-                             f"{RECORD.name} beside the skill sets)")
-    parser.add_argument("--arrays", type=Path, default=None, metavar="FILE.npz",
-                        help="also save every stage's arrays (about 6 MB), to measure how "
-                             "large a difference between two machines is")
-    parser.add_argument("--compare", type=Path, default=None, metavar="FILE",
-                        help=f"name, for every platform in that record file (default: "
-                             f"{RECORD.name}), the first stage where this machine differs")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 import torch
+
 from tactile_rl.envs.finger.contact_labels import LABELS, label_trace
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_task import (
@@ -43,7 +44,7 @@ from tactile_rl.envs.finger_task import (
 )
 from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.exploit import RECORDINGS_CACHE
+from tactile_rl.trainers.options.exploit import RECORDINGS_CACHE
 
 NO_SLIDE: tuple[str, ...] = ("free", "tap", "onset", "lift-off", "press")
 """True labels for which a reward is false."""

@@ -33,8 +33,10 @@ from typing import Any
 
 import torch
 from scipy.optimize import linear_sum_assignment
+
 from tactile_rl.envs.finger.scripted import record_scripted
 from tactile_rl.envs.finger_observer import nearest_movements
+from tactile_rl.envs.finger_world import observer
 from tactile_rl.trainers.checkpoint import load_checkpoint, records
 from tactile_rl.trainers.exploit import ExploitConfig, exploit
 from tactile_rl.trainers.explore import RunConfig
@@ -88,7 +90,7 @@ def skills_of_means(config: dict[str, Any], means_by_file: list[torch.Tensor]) -
     finger = RunConfig.from_dict(config).finger
     recording = record_scripted(finger.surface, finger.calibration_repetitions,
                                 seed=finger.calibration_seed, cache_dir=recordings_cache())
-    references = finger.observer(recording).movement_references
+    references = observer(finger, recording).movement_references
     return [nearest_movements(means, references)[0] for means in means_by_file]
 
 
