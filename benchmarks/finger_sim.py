@@ -95,8 +95,8 @@ def measure(steps: int, rounds: int, surface: str) -> dict[str, dict[str, float]
 
 
 def report(result: dict[str, dict[str, float]], threads: int, record: BenchmarkRecord) -> None:
-    primitive_s = WINDOW_SAMPLES * STEPS_PER_SAMPLE * FingerWorldConfig().finger_config(
-        ).geometry.timestep_s
+    primitive_s = (WINDOW_SAMPLES * STEPS_PER_SAMPLE
+                   * finger_config(FingerWorldConfig()).geometry.timestep_s)
     wall, cpu = result["wall"], result["cpu"]
     print(f"torch threads {threads}:")
     for name in PATHS:

@@ -125,7 +125,7 @@ def measure(udp: UdpTransport, serial_path: str, steps: int, world: bool,
             finally:
                 waits.append(time.perf_counter() - start)
 
-        env.receiver.wait_for_slot = timed_wait
+        env.receiver.wait_for_slot = timed_wait  # type: ignore[method-assign]
         for k in range(steps):
             start = time.perf_counter()
             if adapter is not None:
