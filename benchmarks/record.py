@@ -6,7 +6,7 @@ against and whether each is met, and the conditions it ran under, written as JSO
 A script makes a :class:`BenchmarkRecord` before it measures anything (so that the load
 average is the one before the run), adds each figure as it prints it, and writes the record
 once it has finished: a run that fails leaves the previous file as it was. The file is written
-atomically (``tactile_rl.trainers.atomic``).
+atomically (``tactile_rl.atomic``).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 
-from tactile_rl.trainers.atomic import write_bytes_atomically
+from tactile_rl.atomic import write_bytes_atomically
 
 BENCHMARKS = Path(__file__).resolve().parent
 RESULTS = BENCHMARKS / "results"
