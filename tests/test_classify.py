@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,18 +30,16 @@ from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.exploit import ExploitConfig, exploit, task_agent
 from tactile_rl.trainers.explore import RunConfig, explore
 
-ROOT = Path(__file__).resolve().parents[1]
 REPETITIONS = 3
 """Scripted repetitions behind the references and the tiny skill set's calibration."""
 WORLD = FingerWorldConfig(calibration_repetitions=REPETITIONS)
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory) -> Path:
-    """Recordings of every surface, made once for the whole module."""
-    folder = tmp_path_factory.mktemp("recordings")
-    scripted_recordings(REPETITIONS, 0, folder)
-    return folder
+def cache(recordings_cache) -> Path:
+    """Recordings of every surface, made once (in this process's recordings cache)."""
+    scripted_recordings(REPETITIONS, 0, recordings_cache)
+    return recordings_cache
 
 
 @pytest.fixture(scope="module")
@@ -180,15 +175,14 @@ def test_cli_exploit_classify_surface_and_a_missing_skill_set(skill_set, cache, 
     assert "finger-grating320.pt" in error and "reproduce pretrained" in error
 
 
-def test_cli_fig12_quick(skill_set, cache, tmp_path):
+def test_cli_fig12_quick(skill_set, cache, tmp_path, tactile_rl_here):
     skills = tmp_path / "skills"
     skills.mkdir()
     shutil.copy(skill_set, skills / "finger-coarse-textile.pt")
-    done = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
-         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "fig")],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    done = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "fig"))
     assert done.returncode == 0, done.stderr
     data = json.loads((tmp_path / "fig" / "fig12.json").read_text())
     assert set(data["agents"]) == {"saved skills", "untrained inSkills", "primitives only",
@@ -219,11 +213,10 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert "path" not in header
     moved = tmp_path / "moved"
     shutil.copytree(skills, moved)
-    again = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
-         str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "fig"), "--resume"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    again = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "fig"), "--resume")
     assert again.returncode == 0, again.stderr
     assert "fig12: 0 runs in" in again.stdout
     resumed = json.loads((tmp_path / "fig" / "fig12.json").read_text())
@@ -232,19 +225,17 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     regenerated = load_checkpoint(moved / "finger-coarse-textile.pt")
     regenerated["note"] = "made again"
     save_checkpoint(moved / "finger-coarse-textile.pt", regenerated)
-    refused = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
-         str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "fig"), "--resume"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    refused = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "fig"), "--resume")
     assert refused.returncode != 0
     assert "made with other settings (skills differ)" in refused.stderr
     # --agents runs a subset only: the skilled agent and the paper's baseline, nothing else.
-    subset = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick", "--skills-dir",
-         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    subset = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills")
     assert subset.returncode == 0, subset.stderr
     assert "fig12: 2 runs in" in subset.stdout
     only = json.loads((tmp_path / "subset" / "fig12.json").read_text())

@@ -134,29 +134,30 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
                           env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
 
 
-def test_cli_explore_and_resume_smoke(tmp_path):
+def test_cli_explore_and_resume_smoke(tmp_path, tactile_rl_here):
     run = tmp_path / "run"
     done = cli("explore", "--episodes", "3", "--run-dir", str(run), "--quiet", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert json.loads((run / "config.json").read_text())["agent"]["k"] == 4
-    again = cli("explore", "--episodes", "5", "--run-dir", str(run), "--quiet", "--resume",
-                cwd=tmp_path)
+    again = tactile_rl_here("explore", "--episodes", "5", "--run-dir", str(run), "--quiet",
+                            "--resume", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert len((run / "metrics.csv").read_text().splitlines()) == 6
 
 
-def test_cli_rejects_a_bad_field_by_name(tmp_path):
-    done = cli("explore", "--episodes", "3", "--w-p", "1.5", "--run-dir", str(tmp_path / "r"),
-               cwd=tmp_path)
+def test_cli_rejects_a_bad_field_by_name(tmp_path, tactile_rl_here):
+    done = tactile_rl_here("explore", "--episodes", "3", "--w-p", "1.5", "--run-dir",
+                           str(tmp_path / "r"), cwd=tmp_path)
     assert done.returncode == 2 and "w_p must be in (0, 1]" in done.stderr
-    done = cli("explore", "--p-stay", "1.5", "--run-dir", str(tmp_path / "r"), cwd=tmp_path)
+    done = tactile_rl_here("explore", "--p-stay", "1.5", "--run-dir", str(tmp_path / "r"),
+                           cwd=tmp_path)
     assert done.returncode == 2 and "p_stay" in done.stderr
 
 
 @pytest.mark.parametrize("figure", ["fig3", "fig4"])
-def test_cli_figures_quick(tmp_path, figure):
-    done = cli("reproduce", figure, "--quick", "--out", str(tmp_path / "out"),
-               "--run-dir", str(tmp_path / "run"), cwd=tmp_path)
+def test_cli_figures_quick(tmp_path, figure, tactile_rl_here):
+    done = tactile_rl_here("reproduce", figure, "--quick", "--out", str(tmp_path / "out"),
+                           "--run-dir", str(tmp_path / "run"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "out" / f"{figure}.png").stat().st_size > 1000
     data = json.loads((tmp_path / "out" / f"{figure}.json").read_text())

@@ -5,9 +5,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,7 +27,6 @@ from tactile_rl.trainers.stabilisation import (
     takeover_from,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
 QUICK_WORLD = FingerWorldConfig(calibration_repetitions=3)
 
 
@@ -124,19 +120,11 @@ def test_bad_abstractor_for_the_env_is_named():
         RunConfig(abstractor="kmeans")
 
 
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    code = ("import sys; from tactile_rl.trainers.explore import add_arguments, run; import argparse; "
-            "p = argparse.ArgumentParser(); add_arguments(p); "
-            "sys.exit(run(p.parse_args(sys.argv[1:])))")
-    return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True,
-                          text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
-                          timeout=120)
-
-
-def test_cli_quick_finger_exploration_and_resume(tmp_path):
+def test_cli_quick_finger_exploration_and_resume(tmp_path, tactile_rl_here):
     run = tmp_path / "run"
-    done = cli("--env", "finger-sim", "--surface", "coarse-textile", "--inskills", "5",
-               "--quick", "--run-dir", str(run), "--quiet", cwd=tmp_path)
+    done = tactile_rl_here("explore", "--env", "finger-sim", "--surface", "coarse-textile",
+                           "--inskills", "5", "--quick", "--run-dir", str(run), "--quiet",
+                           cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "5 episodes" in done.stdout and "coarse_textile" in done.stdout
     assert re.search(r"the explorer took over \(the inSkills stabilised\) from episode \d+|"
@@ -150,8 +138,8 @@ def test_cli_quick_finger_exploration_and_resume(tmp_path):
     assert saved.agent == AgentConfig.finger()  # Table 1: k 5, r_x 0.2, w_f 0, tau 20
     assert saved.agent.r_x == 0.2 and saved.agent.model.w_f == 0.0 and saved.agent.tau_e == 20
     assert saved.finger.calibration_repetitions == 4 and saved.abstractor_kind == "kmeans"
-    more = cli("--env", "finger-sim", "--quick", "--episodes", "7", "--run-dir", str(run),
-               "--quiet", "--resume", cwd=tmp_path)
+    more = tactile_rl_here("explore", "--env", "finger-sim", "--quick", "--episodes", "7",
+                           "--run-dir", str(run), "--quiet", "--resume", cwd=tmp_path)
     assert more.returncode == 0, more.stderr
     assert len(read_metrics(run / "metrics.csv")) == 7
 

@@ -77,13 +77,15 @@ def test_a_released_finger_skill_set_loads_into_a_task_agent():
 
 
 @pytest.mark.parametrize("k", [4, 7, 10])
-def test_a_released_chain_walk_skill_set_runs_the_goal_task(tmp_path, k):
-    result = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "exploit", "--skills",
-         str(TRACKED / f"chain-walk-k{k}.pt"), "--task", "chain-goal", "--episodes", "2",
-         "--run-dir", str(tmp_path / "run")],
-        cwd=tmp_path, capture_output=True, text=True, timeout=300,
-        env={**os.environ, "PYTHONPATH": str(ROOT)})
+def test_a_released_chain_walk_skill_set_runs_the_goal_task(tmp_path, k, tactile_rl_here):
+    argv = ["exploit", "--skills", str(TRACKED / f"chain-walk-k{k}.pt"), "--task", "chain-goal",
+            "--episodes", "2", "--run-dir", str(tmp_path / "run")]
+    if k == 4:  # once as its own process, as a user runs it; the others in this one
+        result = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli", *argv],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                                env={**os.environ, "PYTHONPATH": str(ROOT)})
+    else:
+        result = tactile_rl_here(*argv, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert "2 task episodes" in result.stdout
     config = RunConfig.from_dict(load_checkpoint(TRACKED / f"chain-walk-k{k}.pt")["config"])
