@@ -1,10 +1,11 @@
-# Two commands: `make demo` (set up, then run the main job) and `make test` (set up, then the tests).
+# Two commands: `make demo` (set up, then run the main job) and `make test` (set up, then the tests;
+# `make test-fast` skips the slow ones).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test test-fast lint bench clean
 
 install: $(STAMP)
 
@@ -22,8 +23,18 @@ $(STAMP): pyproject.toml
 demo: install
 	$(BIN)/tactile-rl demo
 
+# The tests run on parallel pytest-xdist workers (WORKERS=auto: one per core; WORKERS=0 runs
+# them in this process). Tests that share an expensive module fixture are grouped onto one
+# worker (pytest.mark.xdist_group), the others are spread over the workers as they free up.
+WORKERS ?= auto
+PYTEST := $(BIN)/python -m pytest --numprocesses $(WORKERS) --dist loadgroup
+
 test: install
-	$(BIN)/python -m pytest
+	$(PYTEST)
+
+# The edit-test loop: every test but those marked slow (which `make test` and CI still run).
+test-fast: install
+	$(PYTEST) -m "not slow"
 
 lint: install
 	$(BIN)/ruff check .

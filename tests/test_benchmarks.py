@@ -8,6 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # each a fresh interpreter running a benchmark
+
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -33,6 +33,11 @@ from tactile_rl.trainers.explore import RunConfig, explore
 REPETITIONS = 3
 """Scripted repetitions behind the references and the tiny skill set's calibration."""
 WORLD = FingerWorldConfig(calibration_repetitions=REPETITIONS)
+# One xdist worker runs the module: its recordings and skill set are made once.
+pytestmark = pytest.mark.xdist_group("classify")
+EACH_SURFACE = [surface if surface == "paper" else pytest.param(surface, marks=pytest.mark.slow)
+                for surface in SURFACES]
+"""Every surface; make test-fast takes paper only."""
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +62,7 @@ def test_classes_are_free_tap_and_a_slide_per_surface():
     assert slide_class("grating320") == 2
 
 
-@pytest.mark.parametrize("surface", list(SURFACES))
+@pytest.mark.parametrize("surface", EACH_SURFACE)
 def test_a_new_slide_recording_is_that_surfaces_slide_and_free_and_tap_are_not(surface, cache):
     recordings = scripted_recordings(REPETITIONS, 0, cache)
     config = SpectrumConfig(channels=(8, 9, 10), log=True, flatten=True)
@@ -74,7 +79,7 @@ def test_a_new_slide_recording_is_that_surfaces_slide_and_free_and_tap_are_not(s
         assert (predicted[windows] == expected).all(), (movement, predicted[windows])
 
 
-@pytest.mark.parametrize("surface", list(SURFACES))
+@pytest.mark.parametrize("surface", EACH_SURFACE)
 def test_the_task_references_know_a_primitive_slide_from_the_ramp_slide(surface, cache):
     # The task's slide references are slides made by the finger's own extend primitives: a
     # new one (another seed) is that surface's slide; the scripted free and tap are still free
@@ -175,6 +180,7 @@ def test_cli_exploit_classify_surface_and_a_missing_skill_set(skill_set, cache, 
     assert "finger-grating320.pt" in error and "reproduce pretrained" in error
 
 
+@pytest.mark.slow
 def test_cli_fig12_quick(skill_set, cache, tmp_path, tactile_rl_here):
     skills = tmp_path / "skills"
     skills.mkdir()

@@ -134,6 +134,7 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
                           env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
 
 
+@pytest.mark.slow
 def test_cli_explore_and_resume_smoke(tmp_path, tactile_rl_here):
     run = tmp_path / "run"
     done = cli("explore", "--episodes", "3", "--run-dir", str(run), "--quiet", cwd=tmp_path)

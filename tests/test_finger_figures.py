@@ -8,11 +8,13 @@ import pytest
 
 from tactile_rl.trainers.experiments import fig6, fig7, fig11, run_as_script
 
+# One xdist worker runs the module: the figures' recordings are made once, in its cache.
+pytestmark = pytest.mark.xdist_group("finger-figures")
+
 
 @pytest.mark.parametrize("module", [fig6, fig7, fig11], ids=["fig6", "fig7", "fig11"])
-def test_quick_figure_writes_png_and_json(module, tmp_path_factory):
-    cache = tmp_path_factory.getbasetemp() / "finger-cache"  # shared: recorded once
-    out = tmp_path_factory.mktemp("out")
+def test_quick_figure_writes_png_and_json(module, tmp_path, recordings_cache):
+    cache, out = recordings_cache, tmp_path  # the recordings shared: recorded once
     assert run_as_script(module.add_arguments, module.run, None,
                          ["--quick", "--out", str(out), "--cache", str(cache)]) == 0
     name = module.__name__.rsplit(".", 1)[-1]
@@ -28,13 +30,12 @@ def test_negative_repetitions_is_a_clear_error(tmp_path):
 
 
 @pytest.mark.parametrize("protocol, free_tap", [("all", 20), ("balanced", 5)])
-def test_fig11_protocols_count_the_windows_and_the_confusion(protocol, free_tap,
-                                                             tmp_path_factory):
+def test_fig11_protocols_count_the_windows_and_the_confusion(protocol, free_tap, tmp_path,
+                                                             recordings_cache):
     # 4 repetitions of each movement on 5 surfaces: all windows give 20 free and 20 tap
     # (4 per surface) and 4 slides per surface; balanced keeps 4 // 5 -> 1 free and 1 tap
     # per surface.
-    cache = tmp_path_factory.getbasetemp() / "finger-cache"
-    out = tmp_path_factory.mktemp("fig11")
+    cache, out = recordings_cache, tmp_path
     assert run_as_script(fig11.add_arguments, fig11.run, None,
                          ["--quick", "--out", str(out), "--cache", str(cache),
                           "--protocol", protocol, "--k", "7", "15"]) == 0

@@ -276,7 +276,8 @@ def test_fault_spec_errors(spec: str, words: str):
 
 
 @pytest.mark.slow
-def test_emulate_and_calibrate_commands(tmp_path: Path):
+def test_emulate_and_calibrate_commands(tmp_path: Path, free_udp_port: int):
+    udp = f"127.0.0.1:{free_udp_port}"
     link = tmp_path / "finger"
     # Ctrl-C as in a terminal, even where this test runs with SIGINT ignored (a shell's
     # background job; Python keeps an inherited SIG_IGN): with a handler here, the child
@@ -285,7 +286,7 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
     try:
         emulate = subprocess.Popen(
             [sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper", "--serial-link",
-             str(link), "--udp", "127.0.0.1:45991", "--speed", "20", "--duration-s", "900"],
+             str(link), "--udp", udp, "--speed", "20", "--duration-s", "900"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     finally:
         signal.signal(signal.SIGINT, ignored)
@@ -294,7 +295,7 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
         assert "emulated finger on" in emulate.stdout.readline()
         out = tmp_path / "cal.json"
         command = [sys.executable, "-m", "tactile_rl.trainers.calibrate", "--serial", str(link),
-                   "--output", str(out), "--settle-s", "0.1", "--udp", "127.0.0.1:45991"]
+                   "--output", str(out), "--settle-s", "0.1", "--udp", udp]
         done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr
         assert EncoderCalibration.load(out).mcp_counts_at_1 > 5000
@@ -315,11 +316,11 @@ def test_emulate_and_calibrate_commands(tmp_path: Path):
     assert emulate.returncode == 0 and "injected faults" in rest
     missing = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.calibrate", "--serial",
                               str(tmp_path / "nothing"), "--output", str(tmp_path / "c.json")],
-                             cwd=ROOT, capture_output=True, text=True, timeout=60)
+                             cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert missing.returncode == 1 and "cannot open serial port" in missing.stderr
     bad = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper",
                           "--faults", "fog=1", "--duration-s", "0.1"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "unknown fault 'fog'" in bad.stderr
 
 

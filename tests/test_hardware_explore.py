@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import csv
 import shlex
-import socket
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -46,20 +45,14 @@ EPISODE_2_STEP_1 = 14 + 210 + 10 + 1
 IN_EPISODE_2 = 300
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
-
-
 class Bench:
     """A serial link path and a UDP port that successive emulators serve (as a replugged
     finger would: the resume command stays valid)."""
 
-    def __init__(self, tmp_path: Path) -> None:
+    def __init__(self, tmp_path: Path, port: int) -> None:
         self.tmp_path = tmp_path
         self.link = tmp_path / "finger"
-        self.port = free_udp_port()
+        self.port = port
         self.calibration = tmp_path / "calibration.json"
         CALIBRATION.save(self.calibration)
         self.run_dir = tmp_path / "run"
@@ -94,8 +87,8 @@ class Bench:
 
 
 @pytest.fixture
-def bench(tmp_path: Path) -> Iterator[Bench]:
-    made = Bench(tmp_path)
+def bench(tmp_path: Path, free_udp_port: int) -> Iterator[Bench]:
+    made = Bench(tmp_path, free_udp_port)
     yield made
     made.stop()
 
@@ -174,7 +167,9 @@ def test_three_curious_episodes_end_to_end(bench: Bench, capsys):
     assert "episode 3: commands=210" in log and "session closed" in log
 
 
-@pytest.mark.parametrize("kind", ["timeout", "duplicate", "drop"])
+@pytest.mark.parametrize("kind", [  # one kind in make test-fast
+    "timeout", pytest.param("duplicate", marks=pytest.mark.slow),
+    pytest.param("drop", marks=pytest.mark.slow)])
 def test_recoverable_faults_are_counted_and_the_episode_goes_on(bench: Bench, kind: str):
     emulator = bench.start(f"{kind}@{EPISODE_2_STEP_1}")
     assert explore_cli(bench.args(episodes=2)) == 0
@@ -219,7 +214,9 @@ UNRECOVERABLE = {
 }
 
 
-@pytest.mark.parametrize("fault", list(UNRECOVERABLE))
+@pytest.mark.parametrize("fault", [  # one kind in make test-fast
+    fault if fault == "overtemperature" else pytest.param(fault, marks=pytest.mark.slow)
+    for fault in UNRECOVERABLE])
 def test_an_unrecoverable_fault_stops_cleanly_and_the_run_resumes(bench: Bench, capsys,
                                                                    fault: str):
     spec, error_name = UNRECOVERABLE[fault]
@@ -277,6 +274,7 @@ def test_ctrl_c_stops_cleanly_with_the_resume_command(bench: Bench, capsys, monk
     assert load_checkpoint(bench.run_dir / "last.pt")["episode"] == 1
 
 
+@pytest.mark.slow
 def test_the_process_exits_non_zero_with_the_message_and_no_traceback(bench: Bench):
     bench.start(f"overtemp@{IN_EPISODE_2}")
     done = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli", "explore", *bench.args()],

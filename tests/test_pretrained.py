@@ -76,7 +76,7 @@ def test_a_released_finger_skill_set_loads_into_a_task_agent():
     assert len(agent.abstractor.buffer) == 500  # the k-means keeps learning from its buffer
 
 
-@pytest.mark.parametrize("k", [4, 7, 10])
+@pytest.mark.parametrize("k", [pytest.param(4, marks=pytest.mark.slow), 7, 10])
 def test_a_released_chain_walk_skill_set_runs_the_goal_task(tmp_path, k, tactile_rl_here):
     argv = ["exploit", "--skills", str(TRACKED / f"chain-walk-k{k}.pt"), "--task", "chain-goal",
             "--episodes", "2", "--run-dir", str(tmp_path / "run")]

@@ -52,7 +52,9 @@ def episodes_of(folder: Path) -> list[int]:
     return [int(row["episode"]) for row in read_metrics(folder / "metrics.csv")]
 
 
-def test_a_second_writer_fails_at_once_naming_the_first_and_a_killed_run_resumes(tmp_path):
+@pytest.mark.slow
+def test_a_second_writer_fails_at_once_naming_the_first_and_a_killed_run_resumes(
+        tmp_path, tactile_rl_here):
     run = tmp_path / "D"
     first = tactile_rl("explore", "--episodes", "100000", "--seed", "0", "--checkpoint-every",
                        "5", "--quiet", "--run-dir", str(run), cwd=tmp_path)
@@ -61,11 +63,11 @@ def test_a_second_writer_fails_at_once_naming_the_first_and_a_killed_run_resumes
         while not (run / "last.pt").exists():  # the first run is writing
             assert first.poll() is None and time.monotonic() < deadline, first.stderr
             time.sleep(0.2)
-        second = tactile_rl("explore", "--episodes", "600", "--seed", "1", "--quiet",
-                            "--run-dir", str(run), cwd=tmp_path)
-        _, error = second.communicate(timeout=240)
+        # The second writer in this process: another process than the first all the same.
+        second = tactile_rl_here("explore", "--episodes", "600", "--seed", "1", "--quiet",
+                                 "--run-dir", str(run), cwd=tmp_path)
         assert second.returncode == 2
-        assert f"is in use by another run (PID {first.pid})" in error
+        assert f"is in use by another run (PID {first.pid})" in second.stderr
     finally:
         first.send_signal(signal.SIGKILL)  # killed: its lock file stays, naming it
         first.wait()

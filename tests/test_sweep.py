@@ -91,6 +91,7 @@ def test_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path: Path,
     assert f"1 failed: {bad}" in out
 
 
+@pytest.mark.slow
 def test_killed_sweep_reruns_only_the_missing_cells(tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     """20 cells; the sweep process is killed (SIGKILL) once 6 are done; the rerun (in this
@@ -135,6 +136,8 @@ def ray_instance():
     ray.shutdown()
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("ray")
 def test_local_and_ray_sweeps_write_identical_run_folders(tmp_path: Path, ray_instance,
                                                          capsys: pytest.CaptureFixture[str]
                                                          ) -> None:
@@ -152,6 +155,8 @@ def test_local_and_ray_sweeps_write_identical_run_folders(tmp_path: Path, ray_in
             == figures(tmp_path / "ray" / "summary.csv"))
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("ray")
 def test_ray_executor_returns_each_unit_and_its_error(ray_instance) -> None:
     executor = RayExecutor()
     assert sorted(executor.imap(abs, [-1, -2, 3])) == [(0, 1), (1, 2), (2, 3)]
