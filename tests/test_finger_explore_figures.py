@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+import pytest
+
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger.simulation import PRIMITIVE_NAMES
 from tactile_rl.trainers.experiments import fig9, fig10
@@ -16,6 +18,7 @@ def parse(module, *argv: str) -> argparse.Namespace:
     return parser.parse_args(list(argv))
 
 
+@pytest.mark.slow
 def test_fig9_and_fig10_quick_write_png_and_json_from_one_run(tmp_path):
     run_dir, out = tmp_path / "run", tmp_path / "figures"
     common = ("--quick", "--surface", "coarse-textile", "--run-dir", str(run_dir),

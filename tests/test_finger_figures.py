@@ -12,7 +12,9 @@ from tactile_rl.trainers.experiments import fig6, fig7, fig11, run_as_script
 pytestmark = pytest.mark.xdist_group("finger-figures")
 
 
-@pytest.mark.parametrize("module", [fig6, fig7, fig11], ids=["fig6", "fig7", "fig11"])
+@pytest.mark.parametrize("module", [  # make test-fast draws fig11 only
+    pytest.param(fig6, marks=pytest.mark.slow), pytest.param(fig7, marks=pytest.mark.slow),
+    fig11], ids=["fig6", "fig7", "fig11"])
 def test_quick_figure_writes_png_and_json(module, tmp_path, recordings_cache):
     cache, out = recordings_cache, tmp_path  # the recordings shared: recorded once
     assert run_as_script(module.add_arguments, module.run, None,

@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 from tactile_rl.trainers.cli import main
 
 
+@pytest.mark.slow
 def test_two_seed_study_writes_its_summary_and_figure_and_reuses_its_runs(tmp_path, capsys):
     args = ["reproduce", "finger-skills", "--episodes", "3", "--seeds", "0", "1",
             "--surfaces", "paper", "--calibration-repetitions", "2", "--progress", "per-state",

@@ -81,6 +81,7 @@ def test_summarise_counts_hits_false_rewards_and_precision():
     assert set(NO_SLIDE) < set(LABELS)
 
 
+@pytest.mark.slow
 def test_confusion_of_random_primitives_is_seeded(tmp_path):
     world = FingerWorldConfig(calibration_repetitions=2)
     recordings = scripted_recordings(2, 0, tmp_path)
