@@ -92,6 +92,7 @@ def test_a_changed_source_file_makes_the_cache_stale(tmp_path, monkeypatch):
     assert cli_cache.load("calibrate") is None
 
 
+@pytest.mark.slow  # two fresh interpreters importing torch and TorchRL
 def test_torchrl_info_stays_off_stdout(tmp_path):
     code = ("from tactile_rl.trainers.cli import quiet_libraries\nquiet_libraries()\nimport torch\n"
             "from torchrl.data import LazyTensorStorage, ReplayBuffer\n"

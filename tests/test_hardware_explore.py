@@ -189,6 +189,7 @@ def test_recoverable_faults_are_counted_and_the_episode_goes_on(bench: Bench, ki
     assert not bench.motors_enabled()
 
 
+@pytest.mark.slow
 def test_a_lost_window_is_counted_and_the_run_goes_on(bench: Bench):
     # Three datagrams in a row (30 samples) lost in episode 2's first primitive: more than
     # the repair rule's 25-sample gap, so that window is lost, and the episode goes on.
@@ -255,6 +256,7 @@ def test_an_unrecoverable_fault_stops_cleanly_and_the_run_resumes(bench: Bench, 
     assert not bench.motors_enabled()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_with_the_resume_command(bench: Bench, capsys, monkeypatch):
     bench.start()
     step = HardwareFingerWorld.step
