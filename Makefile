@@ -27,7 +27,7 @@ demo: install
 # them in this process). Tests that share an expensive module fixture are grouped onto one
 # worker (pytest.mark.xdist_group), the others are spread over the workers as they free up.
 WORKERS ?= auto
-PYTEST := $(BIN)/python -m pytest --numprocesses $(WORKERS) --dist loadgroup
+PYTEST := $(BIN)/python -m pytest --numprocesses $(WORKERS) --dist loadgroup --durations=15
 
 test: install
 	$(PYTEST)
