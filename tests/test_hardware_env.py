@@ -276,7 +276,7 @@ def test_fault_spec_errors(spec: str, words: str):
 
 
 @pytest.mark.slow
-def test_emulate_and_calibrate_commands(tmp_path: Path, free_udp_port: int):
+def test_emulate_and_calibrate_commands(tmp_path: Path, free_udp_port: int, tactile_rl_here):
     udp = f"127.0.0.1:{free_udp_port}"
     link = tmp_path / "finger"
     # Ctrl-C as in a terminal, even where this test runs with SIGINT ignored (a shell's
@@ -314,13 +314,12 @@ def test_emulate_and_calibrate_commands(tmp_path: Path, free_udp_port: int):
             emulate.communicate()
             raise
     assert emulate.returncode == 0 and "injected faults" in rest
-    missing = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.calibrate", "--serial",
-                              str(tmp_path / "nothing"), "--output", str(tmp_path / "c.json")],
-                             cwd=ROOT, capture_output=True, text=True, timeout=300)
+    # The two refusals in this process, through the tactile-rl command.
+    missing = tactile_rl_here("calibrate", "--serial", str(tmp_path / "nothing"), "--output",
+                              str(tmp_path / "c.json"))
     assert missing.returncode == 1 and "cannot open serial port" in missing.stderr
-    bad = subprocess.run([sys.executable, "-m", "tactile_rl.trainers.emulate", "--surface", "paper",
-                          "--faults", "fog=1", "--duration-s", "0.1"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)
+    bad = tactile_rl_here("emulate", "--surface", "paper", "--faults", "fog=1", "--duration-s",
+                          "0.1")
     assert bad.returncode != 0 and "unknown fault 'fog'" in bad.stderr
 
 
