@@ -104,8 +104,3 @@ def exit_code(exit: SystemExit) -> int:
     print(exit.code, file=sys.stderr)
     return 1
 
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """The slow tests first (otherwise in their order): parallel workers then end together,
-    instead of one picking up a long test while the other has run out of work."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
