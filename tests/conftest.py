@@ -66,12 +66,6 @@ def free_udp_port() -> int:
 
 
 @pytest.fixture
-def run_dir(tmp_path: Path) -> Path:
-    """A run folder to make (``tmp_path / "run"``, not made yet)."""
-    return tmp_path / "run"
-
-
-@pytest.fixture
 def tactile_rl_here(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch):
     """``tactile-rl ARGS`` run in this process (``cwd``: the folder it runs in), as a
     :class:`subprocess.CompletedProcess` with its exit code and what it printed: the same
