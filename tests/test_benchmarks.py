@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # each a fresh interpreter running a benchmark
+
 ROOT = Path(__file__).resolve().parent.parent
 UPDATE_ARGS = ("--episodes", "4", "--warmup", "1")
 

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,18 +30,21 @@ from tactile_rl.trainers.exploit import ExploitConfig, exploit, task_agent
 from tactile_rl.trainers.explore import RunConfig, explore
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
-ROOT = Path(__file__).resolve().parents[1]
 REPETITIONS = 3
 """Scripted repetitions behind the references and the tiny skill set's calibration."""
 WORLD = FingerWorldConfig(calibration_repetitions=REPETITIONS)
+# One xdist worker runs the module: its recordings and skill set are made once.
+pytestmark = pytest.mark.xdist_group("classify")
+EACH_SURFACE = [surface if surface == "paper" else pytest.param(surface, marks=pytest.mark.slow)
+                for surface in SURFACES]
+"""Every surface; make test-fast takes paper only."""
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory) -> Path:
-    """Recordings of every surface, made once for the whole module."""
-    folder = tmp_path_factory.mktemp("recordings")
-    scripted_recordings(REPETITIONS, 0, folder)
-    return folder
+def cache(recordings_cache) -> Path:
+    """Recordings of every surface, made once (in this process's recordings cache)."""
+    scripted_recordings(REPETITIONS, 0, recordings_cache)
+    return recordings_cache
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,7 @@ def test_classes_are_free_tap_and_a_slide_per_surface():
     assert slide_class("grating320") == 2
 
 
-@pytest.mark.parametrize("surface", list(SURFACES))
+@pytest.mark.parametrize("surface", EACH_SURFACE)
 def test_a_new_slide_recording_is_that_surfaces_slide_and_free_and_tap_are_not(surface, cache):
     recordings = scripted_recordings(REPETITIONS, 0, cache)
     config = SpectrumConfig(channels=(8, 9, 10), log=True, flatten=True)
@@ -79,7 +79,7 @@ def test_a_new_slide_recording_is_that_surfaces_slide_and_free_and_tap_are_not(s
         assert (predicted[windows] == expected).all(), (movement, predicted[windows])
 
 
-@pytest.mark.parametrize("surface", list(SURFACES))
+@pytest.mark.parametrize("surface", EACH_SURFACE)
 def test_the_task_references_know_a_primitive_slide_from_the_ramp_slide(surface, cache):
     # The task's slide references are slides made by the finger's own extend primitives: a
     # new one (another seed) is that surface's slide; the scripted free and tap are still free
@@ -180,16 +180,15 @@ def test_cli_exploit_classify_surface_and_a_missing_skill_set(skill_set, cache, 
     assert "finger-grating320.pt" in error and "reproduce pretrained" in error
 
 
-def test_cli_fig12_quick(skill_set, cache, tmp_path):
+@pytest.mark.slow
+def test_cli_fig12_quick(skill_set, cache, tmp_path, tactile_rl_here):
     skills = tmp_path / "skills"
     skills.mkdir()
     shutil.copy(skill_set, skills / "finger-coarse-textile.pt")
-    done = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
-         "--skills-dir",
-         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "fig")],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    done = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "fig"))
     assert done.returncode == 0, done.stderr
     data = json.loads((tmp_path / "fig" / "fig12.json").read_text())
     assert set(data["agents"]) == {"saved skills", "untrained inSkills", "primitives only",
@@ -220,12 +219,10 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     assert "path" not in header
     moved = tmp_path / "moved"
     shutil.copytree(skills, moved)
-    again = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
-         "--skills-dir",
-         str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "fig"), "--resume"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    again = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "fig"), "--resume")
     assert again.returncode == 0, again.stderr
     assert "fig12: 0 runs in" in again.stdout
     resumed = json.loads((tmp_path / "fig" / "fig12.json").read_text())
@@ -234,21 +231,17 @@ def test_cli_fig12_quick(skill_set, cache, tmp_path):
     regenerated = load_checkpoint(moved / "finger-coarse-textile.pt")
     regenerated["note"] = "made again"
     save_checkpoint(moved / "finger-coarse-textile.pt", regenerated)
-    refused = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
-         "--skills-dir",
-         str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "fig"), "--resume"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    refused = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(moved), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "fig"), "--resume")
     assert refused.returncode != 0
     assert "made with other settings (skills differ)" in refused.stderr
     # --agents runs a subset only: the skilled agent and the paper's baseline, nothing else.
-    subset = subprocess.run(
-        [sys.executable, "-m", "tactile_rl.trainers.cli", "reproduce", "fig12", "--quick",
-         "--skills-dir",
-         str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
-         "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills"],
-        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    subset = tactile_rl_here(
+        "reproduce", "fig12", "--quick", "--skills-dir",
+        str(skills), "--surfaces", "coarse-textile", "--cache", str(cache),
+        "--out", str(tmp_path / "subset"), "--agents", "untrained", "saved-skills")
     assert subset.returncode == 0, subset.stderr
     assert "fig12: 2 runs in" in subset.stdout
     only = json.loads((tmp_path / "subset" / "fig12.json").read_text())

@@ -88,6 +88,7 @@ print(sorted(m for m in {HEAVY!r} if m in sys.modules))
     assert done.stdout == "[]\n"
 
 
+@pytest.mark.slow  # two fresh interpreters importing torch and TorchRL
 def test_torchrl_info_stays_off_stdout(tmp_path):
     code = ("from tactile_rl.trainers.cli import quiet_libraries\nquiet_libraries()\nimport torch\n"
             "from torchrl.data import LazyTensorStorage, ReplayBuffer\n"
