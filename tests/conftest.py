@@ -56,6 +56,25 @@ def recordings_cache() -> Path:
     return recordings_cache()
 
 
+QUICK_CALIBRATION_REPETITIONS = 3
+"""Repetitions of each scripted movement in a quick finger world's calibration recording."""
+
+
+@pytest.fixture
+def quick_finger_world():
+    """A factory of simulated finger worlds that take seconds to build: ``make(seed, **config)``
+    gives a :class:`~tactile_rl.envs.finger_world.FingerWorld` whose calibration recording has
+    3 repetitions of each scripted movement (its other settings the defaults or ``config``)."""
+    from tactile_rl.envs.finger_world import FingerWorld
+    from tactile_rl.envs.finger_world_config import FingerWorldConfig
+
+    def make(seed: int = 0, **config):
+        settings = {"calibration_repetitions": QUICK_CALIBRATION_REPETITIONS, **config}
+        return FingerWorld(FingerWorldConfig(**settings), seed=seed)
+
+    return make
+
+
 @pytest.fixture
 def free_udp_port() -> int:
     """A loopback UDP port that was free a moment ago (the system's choice, so parallel

@@ -14,7 +14,7 @@ from tactile_rl.agent import AgentConfig
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger.surface_names import surface_name
 from tactile_rl.envs.finger_observer import nearest_movements
-from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
+from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.explore import (
     RunConfig,
@@ -65,8 +65,9 @@ def test_surface_names_accept_hyphens_and_reject_unknown_ones():
         FingerWorldConfig(calibration_repetitions=0)
 
 
-def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_path):
-    world = FingerWorld(QUICK_WORLD, seed=5)
+def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_path,
+                                                                          quick_finger_world):
+    world = quick_finger_world(seed=5)
     assert len(world.channels) == 3 and world.num_features == 3 * 63
     assert world.movement_references.shape == (3, world.num_features)
     names, _ = nearest_movements(world.movement_references, world.movement_references)
@@ -81,7 +82,7 @@ def test_the_world_gives_spectra_and_continues_bit_exactly_from_its_state(tmp_pa
     # continues the saved stream.
     ahead = ([world.reset(one)] + [world.step(np.array([a % 8])) for a in range(4)]
              + [world.reset(one), world.step(np.array([2]))])
-    other = FingerWorld(QUICK_WORLD, seed=99)
+    other = quick_finger_world(seed=99)
     other.load_state_dict(load_checkpoint(tmp_path / "w.pt")["world"])
     again = ([other.reset(one)] + [other.step(np.array([a % 8])) for a in range(4)]
              + [other.reset(one), other.step(np.array([2]))])
