@@ -38,6 +38,7 @@ from tactile_rl.envs.finger.scripted import record_scripted
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import observer
 from tactile_rl.trainers.checkpoint import load_checkpoint, records
+from tactile_rl.trainers.experiments.fig12 import mean, sem
 from tactile_rl.trainers.exploit import ExploitConfig, exploit
 from tactile_rl.trainers.explore import RunConfig
 from tactile_rl.trainers.locations import recordings_cache
@@ -108,19 +109,11 @@ def greedy_values(agent: dict[str, Any], visited: torch.Tensor, k: int) -> list[
     return [float(best[j][visited].mean()) for j in range(k)]
 
 
-def mean_and_variance(values: list[float]) -> tuple[float, float]:
-    """The mean and the variance of the mean (sample variance / n) of ``values``."""
-    n = len(values)
-    mean = sum(values) / n
-    variance = sum((v - mean) ** 2 for v in values) / (n - 1) if n > 1 else 0.0
-    return mean, variance / n
-
-
 def rewards_agree(made: list[float], tracked: list[float]) -> tuple[bool, str]:
     """Whether two evaluations' mean rewards agree within the 95% CI of their difference
     (Welch's standard error); and the figures."""
-    (m1, v1), (m2, v2) = mean_and_variance(made), mean_and_variance(tracked)
-    half = Z_95 * math.sqrt(v1 + v2)
+    m1, m2 = mean(made), mean(tracked)
+    half = Z_95 * math.hypot(sem(made), sem(tracked))
     agree = abs(m1 - m2) <= half
     return agree, (f"task reward {m1:.2f} vs {m2:.2f} per episode over {len(made)} episodes, "
                    f"difference {m1 - m2:+.2f}, 95% CI +-{half:.2f}")
