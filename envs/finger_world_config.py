@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from tactile_rl.envs.finger.primitive_ramps import check_primitive_ramps
 from tactile_rl.envs.finger.surface_names import surface_name
 
 
@@ -55,5 +56,4 @@ class FingerWorldConfig:
                 self.calibration_repetitions < 1:
             raise ValueError(f"calibration_repetitions must be an integer >= 1, got "
                              f"{self.calibration_repetitions!r}")
-        if self.mcp_step_rad < 0 or self.tension_step_n < 0 or self.anti_windup_rad < 0:
-            raise ValueError("mcp_step_rad, tension_step_n and anti_windup_rad must be >= 0")
+        check_primitive_ramps(self.mcp_step_rad, self.tension_step_n, self.anti_windup_rad)

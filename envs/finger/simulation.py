@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from tactile_rl.envs.finger.faults import FaultConfig
 from tactile_rl.envs.finger.model import MM, FingerGeometry
 from tactile_rl.envs.finger.physics import FingerPhysics, PhysicsTrace, concat_traces
+from tactile_rl.envs.finger.primitive_ramps import check_primitive_ramps
 from tactile_rl.envs.finger.sensor import MemsImperfections, MemsResponse, MemsSensor
 from tactile_rl.envs.finger.skin import MemsArrayGeometry
 from tactile_rl.envs.finger.surfaces import get_surface
@@ -92,8 +93,7 @@ class FingerConfig:
                 raise ValueError(f"{name} must satisfy 0 <= low <= high <= 1, got {(low, high)}")
         if self.n_bins < 1:
             raise ValueError(f"n_bins must be >= 1, got {self.n_bins}")
-        if self.mcp_step_rad < 0 or self.tension_step_n < 0 or self.anti_windup_rad < 0:
-            raise ValueError("mcp_step_rad, tension_step_n and anti_windup_rad must be >= 0")
+        check_primitive_ramps(self.mcp_step_rad, self.tension_step_n, self.anti_windup_rad)
 
     @property
     def n_states(self) -> int:
