@@ -34,6 +34,10 @@ class WorldStep:
         next_start: after a step, ``[B]`` the states the next decisions start from when some
             members' own episodes ended and they were reset (a TorchRL env's ``done``); the
             transition into ``state`` is recorded first. None: they go on from ``state``.
+        terminated: after a step, ``[rows]`` bool, whether the env itself ended each member's
+            episode in a terminal state (gymnasium's ``terminated``, not a time limit's
+            truncation). A task on the env's own reward ends its exSkill there. None: the env
+            knows no terminal states (an exSkill's goal is then a positive reward).
     """
 
     state: np.ndarray
@@ -41,6 +45,7 @@ class WorldStep:
     reward: np.ndarray
     valid: np.ndarray | None = None
     next_start: np.ndarray | None = None
+    terminated: np.ndarray | None = None
 
 
 def check_one_member(rows: np.ndarray | list[int], action: np.ndarray | None = None) -> None:
