@@ -147,7 +147,7 @@ BASE = AgentConfig(k=3, ex_skill_actions="primitives+explorer+inskills", tau_z=8
     ("caller_cuts_callee", True), ("progressor_reward_per_step", False),
     ("explorer_optimism", False), ("ex_skill_actions", "primitives"),
     ("ex_skill_epsilon", 0.5), ("share_external_reward", True), ("epsilon_actions", "primitives"),
-    ("max_policy_iterations", 1),
+    ("max_policy_iterations", 1), ("ex_skill_goal", "termination"),
 ])
 def test_every_agent_config_field_is_honoured_by_the_engine(field, value):
     import dataclasses
@@ -162,5 +162,5 @@ def test_every_agent_config_field_is_covered_by_that_test():
     tested = {"k", "epsilon", "gamma", "r_x", "tau_e", "tau_z", "caller_cuts_callee",
               "progressor_reward_per_step", "explorer_optimism", "ex_skill_actions",
               "ex_skill_epsilon", "share_external_reward", "epsilon_actions",
-              "max_policy_iterations", "model"}  # the model's fields: tests/test_markov_model
+              "max_policy_iterations", "ex_skill_goal", "model"}  # the model's fields: tests/test_markov_model
     assert {f.name for f in dataclasses.fields(AgentConfig)} == tested

@@ -17,6 +17,8 @@ EX_SKILL_ACTIONS: tuple[str, ...] = ("primitives", "primitives+explorer",
                                      "primitives+explorer+inskills")
 EpsilonActions = Literal["all", "primitives"]
 EPSILON_ACTIONS: tuple[str, ...] = ("all", "primitives")
+ExSkillGoal = Literal["positive-reward", "termination"]
+EX_SKILL_GOALS: tuple[str, ...] = ("positive-reward", "termination")
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,10 @@ class AgentConfig:
     (a module without primitives, the progressor, still draws among its calls)."""
     max_policy_iterations: int = 50
     """Cap on LSPI's policy-iteration steps per solve."""
+    ex_skill_goal: ExSkillGoal = "positive-reward"
+    """What ends an exSkill (its goal): a step with a positive external reward (the paper's
+    tasks), or ``termination``, the env's own terminal state (``exploit --task env-reward``:
+    the env's reward and termination as they are, e.g. FrozenLake's holes end it too)."""
 
     def __post_init__(self) -> None:
         if int(self.k) != self.k or self.k < 0:
@@ -80,6 +86,7 @@ class AgentConfig:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         check_choice("ex_skill_actions", self.ex_skill_actions, EX_SKILL_ACTIONS)
         check_choice("epsilon_actions", self.epsilon_actions, EPSILON_ACTIONS)
+        check_choice("ex_skill_goal", self.ex_skill_goal, EX_SKILL_GOALS)
 
     @classmethod
     def finger(cls, **overrides: object) -> AgentConfig:

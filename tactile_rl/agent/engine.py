@@ -164,7 +164,7 @@ class EpisodeRunner:
         self.depth_limit = layout.k + 2  # the top module, the explorer and every inSkill
         self.tracked = np.array([-1 if (c := layout.tracked_column(m)) is None else c
                                  for m in range(layout.n_modules)], dtype=np.int64)
-        self.rules = np.zeros(7, dtype=np.int64)
+        self.rules = np.zeros(kernel.N_RULES, dtype=np.int64)
         self.rules[kernel.R_PRIMITIVES] = layout.n_primitives
         self.rules[kernel.R_K] = layout.k
         self.rules[kernel.R_TAU_Z] = config.tau_z
@@ -172,6 +172,7 @@ class EpisodeRunner:
         self.rules[kernel.R_SHARE] = int(config.share_external_reward)
         self.rules[kernel.R_EPS_PRIMITIVES] = int(config.epsilon_actions == "primitives")
         self.rules[kernel.R_PROGRESSOR] = layout.progressor
+        self.rules[kernel.R_GOAL_ON_TERMINATION] = int(config.ex_skill_goal == "termination")
         self.draws_per_decision = 2 * self.depth_limit  # at most two uniforms per decision
         self._make_stacks()
 
@@ -345,8 +346,12 @@ class EpisodeRunner:
             self.learned.append(step.observation[self.learn_key])
         reward = np.asarray(step.reward, dtype=np.float64).reshape(B)
         next_state = np.asarray(step.state, dtype=np.int64).reshape(B)
+        terminated = (np.zeros(B, dtype=np.bool_) if step.terminated is None
+                      else np.asarray(step.terminated, dtype=np.bool_).reshape(B))
+        reached = np.empty(B, dtype=np.bool_)
+        kernel.goals_reached(self.rules, reward, terminated, reached)
         kernel.observe(self.rules, self.tracked, t, self.primitive, next_state,
-                       cluster.reshape(B), reward, valid, self.tried, *self._frames(),
+                       cluster.reshape(B), reward, reached, valid, self.tried, *self._frames(),
                        self.state, record.state, record.action, record.next_state,
                        record.duration, record.reward, record.termination, record.failure,
                        record.count, record.calls, record.n_calls, record.visited,
@@ -355,7 +360,7 @@ class EpisodeRunner:
             self.state[:] = np.asarray(step.next_start, dtype=np.int64).reshape(B)
         record.valid[:, t] = valid
         record.external_reward += reward
-        record.goals += reward > 0.0
+        record.goals += reached
         self.pending = False
         self.t += 1
         return np.flatnonzero(self.depth == 0)

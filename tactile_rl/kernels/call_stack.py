@@ -28,7 +28,21 @@ OWN, TAU_Z, CUT = 0, 1, 2
 """How a call ended (the call log's last column)."""
 
 # Columns of the integer parameter vector ``rules``.
-R_PRIMITIVES, R_K, R_TAU_Z, R_CUTS, R_SHARE, R_EPS_PRIMITIVES, R_PROGRESSOR = range(7)
+R_PRIMITIVES, R_K, R_TAU_Z, R_CUTS, R_SHARE, R_EPS_PRIMITIVES, R_PROGRESSOR, \
+    R_GOAL_ON_TERMINATION = range(8)
+N_RULES = 8
+
+
+@njit(cache=True)
+def goals_reached(rules, reward, terminated, out):  # pragma: no cover - compiled
+    """Whether each agent's step reached an exSkill's goal (``out`` ``[B]`` bool): a
+    positive external reward, or, with ``R_GOAL_ON_TERMINATION`` (a task on an env's own
+    reward and termination), the env's own terminal flag."""
+    for b in range(reward.shape[0]):
+        if rules[R_GOAL_ON_TERMINATION] != 0:
+            out[b] = terminated[b]
+        else:
+            out[b] = reward[b] > 0.0
 
 
 @njit(cache=True)
@@ -230,12 +244,14 @@ def _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last
 
 
 @njit(cache=True)
-def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried, module,
+def observe(rules, tracked, t, action, next_state, cluster, reward, reached, valid, tried,
+            module,
             calling, start, steps, last, goal, external, clusters, random_call, depth, blocked,
             state, sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z, sample_fail,
             count, calls, n_calls, visited, actions, cluster_log, in_drawn_call,
             hit):  # pragma: no cover - compiled
-    """Record every agent's primitive step ``t``, then end the frames whose condition holds.
+    """Record every agent's primitive step ``t``, then end the frames whose condition holds
+    (``reached``: :func:`goals_reached` of the step).
 
     A step whose sensor window was lost (``valid`` False) still takes its time on every
     frame and moves the state, but produces no cluster and no sample of its own; the top
@@ -248,14 +264,13 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried
         top = depth[b] - 1
         c = cluster[b] if valid[b] else -1
         r = reward[b]
-        reached = r > 0.0
         if valid[b]:
             hit[:] = False
             if c >= 0:
                 hit[c] = True
             tried[b, s, a] = True
-            last[b, top] = _add_sample(b, s, a, s2, 1.0, hit, r, reached, module[b, top], rules,
-                                       sample_s, sample_a, sample_s2, sample_d, sample_r,
+            last[b, top] = _add_sample(b, s, a, s2, 1.0, hit, r, reached[b], module[b, top],
+                                       rules, sample_s, sample_a, sample_s2, sample_d, sample_r,
                                        sample_z, count)
         else:  # the top frame's last (s, a) has no sample: a tau_z ending penalises none
             last[b, top] = -1
@@ -265,7 +280,7 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, valid, tried
             if 0 <= c < k:
                 clusters[b, f, c] = True
             external[b, f] += r
-            goal[b, f] = goal[b, f] or reached
+            goal[b, f] = goal[b, f] or reached[b]
             drawn = drawn or random_call[b, f]
         in_drawn_call[b, t] = drawn
         state[b] = s2

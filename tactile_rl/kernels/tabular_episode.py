@@ -103,6 +103,8 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
     reward = np.empty(B)
     cluster = np.full(B, -1, dtype=np.int64)
     valid = np.ones(B, dtype=np.bool_)
+    terminated = np.zeros(B, dtype=np.bool_)  # a tabular world has no terminal states
+    reached = np.zeros(B, dtype=np.bool_)
     as_float = np.empty(B)
     ended = np.empty(B, dtype=np.int64)
     for t in range(tau_e):
@@ -115,8 +117,9 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
             for b in range(B):
                 as_float[b] = reading[b]
             equal_division(as_float, low, high, seen, n_clusters, cluster)
-        call_stack.observe(rules, tracked, t, primitive, next_state, cluster, reward, valid,
-                           tried, module, calling, start, steps, last, goal, external, clusters,
+        call_stack.goals_reached(rules, reward, terminated, reached)
+        call_stack.observe(rules, tracked, t, primitive, next_state, cluster, reward, reached,
+                           valid, tried, module, calling, start, steps, last, goal, external, clusters,
                            random_call, depth, blocked, state, sample_s, sample_a, sample_s2,
                            sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls,
                            visited, actions, cluster_log, in_drawn_call, hit)
@@ -124,7 +127,7 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
         for b in range(B):
             reading_log[b, t] = reading[b]
             external_reward[b] += reward[b]
-            if reward[b] > 0.0:
+            if reached[b]:
                 goals[b] += 1
             if depth[b] == 0 and t + 1 < tau_e:  # the top module ended: reset, start again
                 world_state[b] = start_state
