@@ -23,8 +23,9 @@ from record import BenchmarkRecord, add_json_options
 
 from tactile_rl.agent import TASK, AgentConfig
 from tactile_rl.trainers.experiments.fig5 import experiment
-from tactile_rl.trainers.exploit import ExploitConfig, task_agent
-from tactile_rl.trainers.explore import RunConfig, build
+from tactile_rl.trainers.exploitation import ExploitConfig, task_agent
+from tactile_rl.trainers.run_config import RunConfig
+from tactile_rl.trainers.run_factory import build
 
 
 def single_agent_seconds(repeats: int, epsilon: float) -> float:

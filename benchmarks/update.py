@@ -30,7 +30,8 @@ from tactile_rl import threads as threads_module
 from tactile_rl.agent import AgentConfig
 from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.cli import quiet_libraries
-from tactile_rl.trainers.explore import RunConfig, build
+from tactile_rl.trainers.run_config import RunConfig
+from tactile_rl.trainers.run_factory import build
 
 
 def _timed(store: list[float], function: Callable[..., Any]) -> Callable[..., Any]:

@@ -162,5 +162,6 @@ def test_every_agent_config_field_is_covered_by_that_test():
     tested = {"k", "epsilon", "gamma", "r_x", "tau_e", "tau_z", "caller_cuts_callee",
               "progressor_reward_per_step", "explorer_optimism", "ex_skill_actions",
               "ex_skill_epsilon", "share_external_reward", "epsilon_actions",
-              "max_policy_iterations", "ex_skill_goal", "model"}  # the model's fields: tests/test_markov_model
+              "max_policy_iterations", "ex_skill_goal",
+              "model"}  # the model's fields: tests/test_markov_model
     assert {f.name for f in dataclasses.fields(AgentConfig)} == tested

@@ -26,8 +26,9 @@ from tactile_rl.envs.finger_task import (
 )
 from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from tactile_rl.trainers.exploit import ExploitConfig, exploit, task_agent
-from tactile_rl.trainers.explore import RunConfig, explore
+from tactile_rl.trainers.exploitation import ExploitConfig, exploit, task_agent
+from tactile_rl.trainers.exploration import explore
+from tactile_rl.trainers.run_config import RunConfig
 from tactile_rl.transforms.spectrum import SpectrumConfig
 
 REPETITIONS = 3

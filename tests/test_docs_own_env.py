@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 from tactile_rl.agent import AgentConfig
-from tactile_rl.trainers.explore import RunConfig, explore
+from tactile_rl.trainers.exploration import explore
 from tactile_rl.trainers.run import read_metrics
+from tactile_rl.trainers.run_config import RunConfig
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "gym-study.md"
 

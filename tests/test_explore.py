@@ -21,8 +21,9 @@ from tactile_rl.trainers.checkpoint import (
     records,
     save_checkpoint,
 )
-from tactile_rl.trainers.explore import RunConfig, explore
+from tactile_rl.trainers.exploration import explore
 from tactile_rl.trainers.run import RunFolderError
+from tactile_rl.trainers.run_config import RunConfig
 
 
 def flat_tensors(tree, prefix=""):

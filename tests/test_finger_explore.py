@@ -16,13 +16,10 @@ from tactile_rl.envs.finger.surface_names import surface_name
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from tactile_rl.trainers.explore import (
-    RunConfig,
-    add_arguments,
-    config_from_args,
-    explore,
-    read_metrics,
-)
+from tactile_rl.trainers.exploration import explore
+from tactile_rl.trainers.options.explore import add_arguments
+from tactile_rl.trainers.run import read_metrics
+from tactile_rl.trainers.run_config import RunConfig, config_from_args
 from tactile_rl.trainers.stabilisation import (
     explorer_greedy_from,
     explorer_takeover_from,

@@ -32,7 +32,10 @@ from tactile_rl.envs.hardware.faults import FaultSpec
 from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.trainers import cli as tactile_rl
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from tactile_rl.trainers.explore import RunConfig, add_arguments, read_metrics, run
+from tactile_rl.trainers.explore import run
+from tactile_rl.trainers.options.explore import add_arguments
+from tactile_rl.trainers.run import read_metrics
+from tactile_rl.trainers.run_config import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 SURFACE = "coarse_textile"

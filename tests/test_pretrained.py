@@ -17,7 +17,7 @@ from tactile_rl.agent.skills import load_skills
 from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.trainers.checkpoint import load_checkpoint, records, save_checkpoint
 from tactile_rl.trainers.experiments import pretrained
-from tactile_rl.trainers.explore import RunConfig
+from tactile_rl.trainers.run_config import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKED = ROOT / "checkpoints" / "pretrained"

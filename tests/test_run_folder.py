@@ -18,10 +18,11 @@ from tactile_rl.envs.chain_walk import ChainWalk
 from tactile_rl.envs.finger_world import FingerWorld
 from tactile_rl.trainers import cli
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
-from tactile_rl.trainers.exploit import ExploitConfig, exploit
-from tactile_rl.trainers.explore import RunConfig, explore
+from tactile_rl.trainers.exploitation import ExploitConfig, exploit
+from tactile_rl.trainers.exploration import explore
 from tactile_rl.trainers.locations import RELEASED_SKILLS
 from tactile_rl.trainers.run import RunFolderError, read_metrics
+from tactile_rl.trainers.run_config import RunConfig
 
 ROOT = Path(__file__).parents[1]
 

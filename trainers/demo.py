@@ -37,9 +37,9 @@ from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.trainers import exploit
 from tactile_rl.trainers.experiments import fig3, fig4, fig9, fig10
 from tactile_rl.trainers.experiments.chain_walk_run import trained_run
-from tactile_rl.trainers.explore import read_metrics
 from tactile_rl.trainers.locations import released_skill_set
 from tactile_rl.trainers.options.figures import add_finger_run_arguments
+from tactile_rl.trainers.run import read_metrics
 from tactile_rl.trainers.run_summary import coverage_episode
 
 SURFACE = "coarse-textile"

@@ -30,9 +30,11 @@ import csv
 import logging
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
+from typing import Any
 
+from tactile_rl.agent import EpisodeResult
 from tactile_rl.envs.hardware.calibration import (
     CalibrationError,
     EncoderCalibration,
@@ -44,6 +46,7 @@ from tactile_rl.envs.hardware.motion import MotionError, RetryPolicy, SerialMoti
 from tactile_rl.envs.hardware.transport import SerialTransport, TransportError
 from tactile_rl.envs.hardware_world import HardwareFingerWorld, HardwareLink
 from tactile_rl.trainers.run import resume_hint
+from tactile_rl.trainers.run_loop import Callback, Run
 
 LOG = logging.getLogger(__name__)
 HARDWARE_FAULTS: tuple[type[BaseException], ...] = (MotionError, TransportError,
@@ -251,3 +254,39 @@ class HardwareMonitor:
 
 def _nonzero(counters: dict[str, int]) -> str:
     return " ".join(f"{k}={v}" for k, v in counters.items() if v) or "no counts"
+
+
+class HardwareCallback(Callback):
+    """The real finger's part of a run (:mod:`tactile_rl.trainers.run_loop`): the run log from
+    the calibration on, the fault rule and counters around every episode (its counter
+    columns in ``metrics.csv``), ``last.pt`` after every episode, and the motors disabled and
+    the links released however the run ends."""
+
+    fields = tuple(counter_columns())
+    checkpoint_every_episode = True
+
+    def __init__(self) -> None:
+        self.monitor: HardwareMonitor | None = None
+
+    def setup(self, run_dir: Path | None) -> AbstractContextManager[Any]:
+        return run_log(run_dir) if run_dir is not None else nullcontext()
+
+    def on_start(self, run: Run) -> None:
+        assert isinstance(run.world, HardwareFingerWorld) and run.folder is not None
+        self.monitor = HardwareMonitor(run.world, run.folder.path, run.checkpointed)
+
+    def around_episode(self, run: Run, episode: int) -> AbstractContextManager[Any]:
+        assert self.monitor is not None
+        return self.monitor.episode(episode)
+
+    def on_episode(self, run: Run, result: EpisodeResult, row: dict[str, Any]) -> None:
+        assert self.monitor is not None
+        row.update(self.monitor.last_counters)
+
+    def on_checkpoint(self, run: Run, episode: int) -> None:
+        assert self.monitor is not None
+        self.monitor.checkpointed(episode)
+
+    def close(self, run: Run | None) -> None:
+        if self.monitor is not None:
+            self.monitor.close()

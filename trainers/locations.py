@@ -46,9 +46,13 @@ def released_skill_set(name: str) -> Path:
     return RELEASED_SKILLS / (name if name.endswith(".pt") else f"{name}.pt")
 
 
-def resolve_skills(path: Path) -> Path:
-    """``--skills PATH``: the file as given if it exists; else, for a bare name or a path in
-    the checkout's ``checkpoints/pretrained``, the released skill set of that name."""
+def resolve_skills(path: Path | str) -> Path:
+    """``--skills PATH``: the file as given if it exists; a run folder's ``last.pt`` for a
+    folder; else, for a bare name or a path in the checkout's ``checkpoints/pretrained``, the
+    released skill set of that name."""
+    path = Path(path)
+    if path.is_dir():
+        return path / "last.pt"
     if path.exists():
         return path
     if path.parent in (Path("."), RELEASED_SKILLS_IN_CHECKOUT):

@@ -77,7 +77,10 @@ class RunLockedError(RunFolderError):
 # ---- checkpoint kinds -----------------------------------------------------------------------
 def checkpoint_kind(data: dict[str, Any]) -> str | None:
     """What a loaded checkpoint is: an exploration run's (``explore``), an exploitation run's
-    (``exploit``), a released skill set (``reproduce pretrained``), or None (unknown)."""
+    (``exploit``), a released skill set (``reproduce pretrained``), or None (unknown). A run's
+    checkpoint says so (``kind``); older files are known by their keys."""
+    if data.get("kind") in KINDS and "agent" in data:
+        return str(data["kind"])
     if "skill_set" in data and "config" in data and "agent" in data:
         return SKILL_SET
     if "exploit_config" in data and "agent" in data:

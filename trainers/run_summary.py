@@ -2,6 +2,9 @@
 
 One row of a sweep's table (:mod:`tactile_rl.trainers.sweep`); the same measures the figures report:
 
+- every run: ``states_covered``, the distinct states visited by the run's end, and
+  ``full_coverage_episode``, the first episode by which every state had been visited, where
+  the state count is known (:func:`state_count`);
 - an exploration run (``tactile-rl explore``): ``coverage_episode``, the first episode whose
   walk had reached the chain's last state (the chain walk only); ``takeover_episode``, from
   which the explorer holds the majority of the progressor's steps to the end
@@ -29,8 +32,8 @@ from tactile_rl.trainers.stabilisation import (
     rewards_below_r_x_from,
 )
 
-EXPLORATION_FIGURES = ("coverage_episode", "takeover_episode", "rewards_below_r_x_from",
-                       "furthest_state")
+EXPLORATION_FIGURES = ("states_covered", "full_coverage_episode", "coverage_episode",
+                       "takeover_episode", "rewards_below_r_x_from", "furthest_state")
 TASK_FIGURES = ("task_success", "reward_per_episode", "first_goal_episode")
 FIGURES = ("episodes_run", *EXPLORATION_FIGURES, *TASK_FIGURES)
 """The columns of a run's summary, in the table's order."""
@@ -40,6 +43,43 @@ def coverage_episode(rows: list[dict[str, str]], n_states: int) -> int | None:
     """The first episode whose walk had reached the chain's last state (None if none did)."""
     return next((int(r["episode"]) for r in rows if int(r["furthest_so_far"]) == n_states - 1),
                 None)
+
+
+def state_count(config: dict[str, Any]) -> int | None:
+    """How many states a run's env has, from its ``config.json`` values, where they say it:
+    the chain walk's ``n_states``, a continuous gym env's abstract states (None elsewhere:
+    a discrete gym env's count is its own, known once it is built)."""
+    if "chain_walk" in config and config.get("env") == "chain-walk":
+        return int(config["chain_walk"]["n_states"])
+    gym = config.get("gym")
+    if isinstance(gym, dict) and gym.get("abstract_states"):
+        return int(gym["abstract_states"])
+    return None
+
+
+def full_coverage_episode(rows: list[dict[str, Any]], n_states: int | None) -> int | None:
+    """The first episode by which every one of ``n_states`` states had been visited."""
+    if n_states is None:
+        return None
+    return next((int(r["episode"]) for r in rows if int(r["states_covered"]) >= n_states),
+                None)
+
+
+def coverage_line(config: dict[str, Any], rows: list[dict[str, Any]],
+                  n_states: int | None = None) -> str:
+    """The run summary's words on coverage: the states covered of how many, and when all
+    were (the chain walk also says when its last state was first reached)."""
+    n_states = n_states or state_count(config)
+    covered = int(rows[-1]["states_covered"]) if rows else 0
+    line = f"{covered} of {n_states} states visited" if n_states else f"{covered} states visited"
+    full = full_coverage_episode(rows, n_states)
+    if n_states:
+        line += f" (all by episode {full})" if full is not None else ""
+    if config.get("env") == "chain-walk":
+        reached = coverage_episode(rows, int(config["chain_walk"]["n_states"]))
+        line += ("; the whole chain was first reached in episode " + str(reached)
+                 if reached is not None else "; the whole chain was not reached")
+    return line
 
 
 def exploration_figures(config: dict[str, Any], rows: list[dict[str, str]]) -> dict[str, Any]:
@@ -52,7 +92,8 @@ def exploration_figures(config: dict[str, Any], rows: list[dict[str, str]]) -> d
         "takeover_episode": (explorer_takeover_from(rows, agent["tau_e"])
                              if rows and has_explorer_steps(rows) else None),
         "rewards_below_r_x_from": rewards_below_r_x_from(rows, agent["k"], agent["r_x"]),
-        "furthest_state": max((int(r["furthest_so_far"]) for r in rows), default=None),
+        "furthest_state": (max((int(r["furthest_so_far"]) for r in rows), default=None)
+                           if on_chain else None),
     }
 
 
@@ -75,6 +116,9 @@ def summary_figures(run_dir: Path) -> dict[str, Any]:
     config = json.loads(config_path.read_text())
     rows = read_metrics(run_dir / METRICS_FILE)
     figures["episodes_run"] = len(rows)
+    if rows and "states_covered" in rows[0]:
+        figures["states_covered"] = int(rows[-1]["states_covered"])
+        figures["full_coverage_episode"] = full_coverage_episode(rows, state_count(config))
     if "task" in config:  # an exploitation run (ExploitConfig)
         figures.update(task_figures(rows))
     else:

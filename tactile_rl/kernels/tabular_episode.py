@@ -119,7 +119,8 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
             equal_division(as_float, low, high, seen, n_clusters, cluster)
         call_stack.goals_reached(rules, reward, terminated, reached)
         call_stack.observe(rules, tracked, t, primitive, next_state, cluster, reward, reached,
-                           valid, tried, module, calling, start, steps, last, goal, external, clusters,
+                           valid, tried, module, calling, start, steps, last, goal, external,
+                           clusters,
                            random_call, depth, blocked, state, sample_s, sample_a, sample_s2,
                            sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls,
                            visited, actions, cluster_log, in_drawn_call, hit)

@@ -7,7 +7,10 @@ from pathlib import Path
 
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.checkpoint import load_checkpoint
-from tactile_rl.trainers.explore import RUNS_ROOT, RunConfig, build, explore
+from tactile_rl.trainers.exploration import explore
+from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.run_config import RunConfig
+from tactile_rl.trainers.run_factory import build
 
 
 def trained_run(args: argparse.Namespace) -> tuple[CuriousAgent, RunConfig, Path]:

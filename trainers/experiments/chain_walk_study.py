@@ -44,8 +44,10 @@ from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.config import ModelConfig
 from tactile_rl.trainers.executors import executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.explore import RunConfig, explore, read_metrics
+from tactile_rl.trainers.exploration import explore
 from tactile_rl.trainers.options.figures import chain_walk_study_arguments as add_arguments
+from tactile_rl.trainers.run import read_metrics
+from tactile_rl.trainers.run_config import RunConfig
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
 from tactile_rl.trainers.units import UnitStore, run_units

@@ -50,7 +50,7 @@ from typing import Any
 
 import torch
 
-from tactile_rl.agent import TASK
+from tactile_rl.agent import EpisodeResult
 from tactile_rl.envs.finger.surface_names import surface_name
 from tactile_rl.envs.finger.surfaces import SURFACES
 from tactile_rl.envs.finger_task import (
@@ -59,16 +59,12 @@ from tactile_rl.envs.finger_task import (
     scripted_recordings,
     slide_recordings,
 )
+from tactile_rl.trainers import run_loop
 from tactile_rl.trainers.checkpoint import file_sha256, load_checkpoint
 from tactile_rl.trainers.executors import LocalExecutor, executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.exploit import (
-    ExploitConfig,
-    metrics_row,
-    saved_run,
-    task_agent,
-)
-from tactile_rl.trainers.explore import module_name
+from tactile_rl.trainers.exploitation import ExploitConfig, exploitation_spec
+from tactile_rl.trainers.exploration import module_name
 from tactile_rl.trainers.options.figures import FIG12_AGENT_OPTIONS as AGENT_OPTIONS
 from tactile_rl.trainers.options.figures import (
     FIG12_MIN_REPEATS_PER_SURFACE as MIN_REPEATS_PER_SURFACE,
@@ -76,6 +72,8 @@ from tactile_rl.trainers.options.figures import (
 from tactile_rl.trainers.options.figures import FIG12_UNTRAINED as UNTRAINED
 from tactile_rl.trainers.options.figures import FIG12_WITH_SKILLS as WITH_SKILLS
 from tactile_rl.trainers.options.figures import fig12_arguments as add_arguments
+from tactile_rl.trainers.run_loop import Callback, Run
+from tactile_rl.trainers.tasks import task_of
 from tactile_rl.trainers.units import UnitStore, run_units
 
 AGENTS: dict[str, tuple[str, str]] = {
@@ -136,7 +134,7 @@ def one_run(job: Job) -> dict[str, Any]:
     k = 0
     if inskills == "untrained":
         assert checkpoint is not None
-        k = saved_run(checkpoint, "classify-surface").agent.k
+        k = task_of("classify-surface").saved_run(checkpoint).agent.k
     config = ExploitConfig(task="classify-surface", episodes=job.episodes,
                            seed=job.seed + job.repeat,
                            skills=job.skills if inskills == "saved" else None, inskills=k,
@@ -145,27 +143,44 @@ def one_run(job: Job) -> dict[str, Any]:
                            reference_repetitions=job.repetitions,
                            slide_references=job.slide_references,
                            epsilon_actions=job.epsilon_actions)
-    agent, world = task_agent(config, checkpoint if inskills == "saved" else None,
-                              None if job.cache is None else Path(job.cache))
-    references = world.class_references  # type: ignore[attr-defined]
-
-    def centre_classes() -> list[str]:
-        if agent.abstractor is None:
-            return []
-        centres = agent.abstractor.centres()
-        return [CLASSES[int(c)] for c in nearest_class(centres, references)]
-
-    before = centre_classes()
-    rows, calls = [], Counter[str]()
-    for episode in range(1, job.episodes + 1):
-        record = agent.run_episode(world, mode=TASK).record
-        rows.append(metrics_row(episode, agent, world, record))
-        calls.update(module_name(agent, called) for caller, called, _, _ in record.agent(0).calls
-                     if caller == agent.layout.ex_skill(0))
+    spec = exploitation_spec(config, checkpoint if inskills == "saved" else None,
+                             None if job.cache is None else Path(job.cache))
+    usage = SkillUsage()
+    rows = run_loop.run(spec, None, callbacks=[usage]).rows
     return {"agent": job.agent, "surface": job.surface, "repeat": job.repeat,
             "rewards": [float(r["external_reward"]) for r in rows],
-            "ex_skill_calls": dict(sorted(calls.items())),
-            "inskill_classes_before": before, "inskill_classes_after": centre_classes()}
+            "ex_skill_calls": dict(sorted(usage.calls.items())),
+            "inskill_classes_before": usage.before, "inskill_classes_after": usage.after}
+
+
+class SkillUsage(Callback):
+    """What the exSkill called, and the classes nearest the inSkills' cluster centres before
+    and after the task."""
+
+    def __init__(self) -> None:
+        self.calls = Counter[str]()
+        self.before: list[str] = []
+        self.after: list[str] = []
+
+    @staticmethod
+    def centre_classes(run: Run) -> list[str]:
+        agent = run.agent
+        if agent.abstractor is None:
+            return []
+        references = run.world.class_references  # type: ignore[attr-defined]
+        return [CLASSES[int(c)] for c in nearest_class(agent.abstractor.centres(), references)]
+
+    def on_start(self, run: Run) -> None:
+        self.before = self.centre_classes(run)
+
+    def on_episode(self, run: Run, result: EpisodeResult, row: dict[str, Any]) -> None:
+        agent = run.agent
+        self.calls.update(module_name(agent, called)
+                          for caller, called, _, _ in result.record.agent(0).calls
+                          if caller == agent.layout.ex_skill(0))
+
+    def on_end(self, run: Run) -> None:
+        self.after = self.centre_classes(run)
 
 
 def mean(values: list[float]) -> float:
@@ -267,7 +282,7 @@ def run(args: argparse.Namespace) -> int:
     skills: dict[str, dict[str, Any]] = {}
     for surface in surfaces:
         path = skill_path(args.skills_dir, surface)
-        saved = saved_run(load_checkpoint(path), "classify-surface")
+        saved = task_of("classify-surface").saved_run(load_checkpoint(path))
         if saved.finger.surface != surface:
             raise ValueError(f"{path} was learned on {saved.finger.surface}, not {surface}")
         skills[surface] = {"path": str(path), "sha256": file_sha256(path),

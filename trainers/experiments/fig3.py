@@ -23,7 +23,7 @@ from tactile_rl.agent import CuriousAgent
 from tactile_rl.agent.problems import novelty
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.chain_walk_run import trained_run
-from tactile_rl.trainers.explore import module_name
+from tactile_rl.trainers.exploration import module_name
 from tactile_rl.trainers.options.figures import fig3_arguments as add_arguments
 
 

@@ -18,8 +18,8 @@ from matplotlib.ticker import MaxNLocator
 
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.chain_walk_run import trained_run
-from tactile_rl.trainers.explore import read_metrics
 from tactile_rl.trainers.options.figures import fig4_arguments as add_arguments
+from tactile_rl.trainers.run import read_metrics
 
 
 def figure_data(rows: list[dict[str, str]], k: int, r_x: float) -> dict:

@@ -24,8 +24,8 @@ import matplotlib.pyplot as plt
 
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_run import inskill_names, trained_run
-from tactile_rl.trainers.explore import read_metrics
 from tactile_rl.trainers.options.figures import fig9_arguments as add_arguments
+from tactile_rl.trainers.run import read_metrics
 from tactile_rl.trainers.stabilisation import stabilisation
 
 

@@ -25,14 +25,12 @@ from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import FingerWorld, FingerWorldConfig
 from tactile_rl.trainers.checkpoint import load_checkpoint
-from tactile_rl.trainers.explore import (
-    QUICK_CALIBRATION_REPETITIONS,
-    RUNS_ROOT,
-    RunConfig,
-    build,
-    explore,
-)
+from tactile_rl.trainers.exploration import explore
+from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.options.explore import QUICK_CALIBRATION_REPETITIONS
 from tactile_rl.trainers.options.figures import FINGER_RUN_QUICK_EPISODES as QUICK_EPISODES
+from tactile_rl.trainers.run_config import RunConfig
+from tactile_rl.trainers.run_factory import build
 
 
 def run_config(args: argparse.Namespace) -> RunConfig:

@@ -32,8 +32,10 @@ from tactile_rl.envs.finger.scripted import MOVEMENTS
 from tactile_rl.envs.finger_world import FingerWorldConfig
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.finger_run import coverage, inskill_names, load_run
-from tactile_rl.trainers.explore import RunConfig, explore, read_metrics
+from tactile_rl.trainers.exploration import explore
 from tactile_rl.trainers.options.figures import finger_skills_arguments as add_arguments
+from tactile_rl.trainers.run import read_metrics
+from tactile_rl.trainers.run_config import RunConfig
 from tactile_rl.trainers.stabilisation import stabilisation
 
 EARLY = 20

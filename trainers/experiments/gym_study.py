@@ -22,8 +22,9 @@ import numpy as np
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.trainers.experiments import run_as_script
-from tactile_rl.trainers.explore import RunConfig, build
 from tactile_rl.trainers.options.figures import gym_study_arguments as add_arguments
+from tactile_rl.trainers.run_config import RunConfig
+from tactile_rl.trainers.run_factory import build
 
 
 def reach_probability(agent: CuriousAgent, module: int, start: int, horizon: int) -> float:

@@ -43,9 +43,11 @@ from tactile_rl.trainers.executors import executor_from_args
 from tactile_rl.trainers.experiments import run_as_script
 from tactile_rl.trainers.experiments.releases import SEED, Release, releases
 from tactile_rl.trainers.experiments.skill_set_levels import BIT_EXACT, DIFFERENT, EQUAL, judge
-from tactile_rl.trainers.explore import RunConfig, config_from_args, explore, read_metrics
-from tactile_rl.trainers.explore import add_arguments as add_explore_arguments
+from tactile_rl.trainers.exploration import explore
+from tactile_rl.trainers.options.explore import add_arguments as add_explore_arguments
 from tactile_rl.trainers.options.figures import pretrained_arguments as add_arguments
+from tactile_rl.trainers.run import read_metrics
+from tactile_rl.trainers.run_config import RunConfig, config_from_args
 from tactile_rl.trainers.run_summary import coverage_episode
 from tactile_rl.trainers.stabilisation import stabilisation
 from tactile_rl.trainers.units import UnitStore, run_units

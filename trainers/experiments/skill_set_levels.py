@@ -39,9 +39,9 @@ from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import observer
 from tactile_rl.trainers.checkpoint import load_checkpoint, records
 from tactile_rl.trainers.experiments.fig12 import mean, sem
-from tactile_rl.trainers.exploit import ExploitConfig, exploit
-from tactile_rl.trainers.explore import RunConfig
+from tactile_rl.trainers.exploitation import ExploitConfig, exploit
 from tactile_rl.trainers.locations import recordings_cache
+from tactile_rl.trainers.run_config import RunConfig
 
 BIT_EXACT, EQUAL, DIFFERENT = "bit-exact", "behaviourally equal", "different"
 TAKEOVER_TOLERANCE = 10

@@ -13,26 +13,21 @@ from tactile_rl.envs.chain_walk_config import ChainWalkConfig
 from tactile_rl.envs.finger_world_config import FingerWorldConfig
 from tactile_rl.envs.hardware.link import HardwareLink
 from tactile_rl.trainers.config_cli import add_config_arguments
-from tactile_rl.trainers.options.run_folder import add_run_arguments
+from tactile_rl.trainers.env_registry import ENTRIES, ENVS, all_abstractors
+from tactile_rl.trainers.options.gym import add_gym_arguments
+from tactile_rl.trainers.options.run_folder import add_logger_argument, add_run_arguments
 
-ENVS = ("chain-walk", "finger-sim", "finger-hw")
-FINGER_ENVS = ("finger-sim", "finger-hw")
-GYM_PREFIX = "gym:"
-"""``--env gym:<ID>``: any gymnasium env with discrete observations and actions, through
-TorchRL's ``GymEnv`` (the optional extra ``pip install tactile-rl[gym]``)."""
-ENV_ABSTRACTORS: dict[str, tuple[str, ...]] = {
-    "chain-walk": ("equal-division",), "finger-sim": ("kmeans", "autoencoder"),
-    "finger-hw": ("kmeans", "autoencoder"), "gym": ("equal-division",)}
-"""The abstractors each env can use; the first is its default."""
-QUICK_EPISODES = 5
-QUICK_CALIBRATION_REPETITIONS = 4
+QUICK_EPISODES, QUICK_CALIBRATION_REPETITIONS = 5, 4
+"""``--quick``: the episodes, and the finger's calibration repetitions (as
+:mod:`tactile_rl.trainers.run_config` applies them)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="chain-walk", metavar="ENV",
-                        help=f"{', '.join(ENVS)}, or gym:<ID> for a gymnasium env with "
-                             f"discrete observations and actions (pip install "
-                             f"tactile-rl[gym]), e.g. gym:FrozenLake-v1")
+                        help="; ".join(f"{name}: {ENTRIES[name].summary}" for name in ENVS)
+                        + "; gym:<ID> or gym:<module>:<ID>: a gymnasium env (discrete "
+                          "observations as states, continuous ones through --abstractor), "
+                          "e.g. gym:FrozenLake-v1, gym:MountainCar-v0")
     parser.add_argument("--inskills", type=int, default=None,
                         help="k, the number of inSkills (default: 4 chain walk, 5 finger)")
     parser.add_argument("--episodes", type=int, default=None,
@@ -41,18 +36,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--checkpoint-every", type=int, default=None,
                         help="default: 50 chain walk, 25 finger")
-    parser.add_argument("--abstractor", default=None,
-                        choices=sorted({a for kinds in ENV_ABSTRACTORS.values() for a in kinds}),
-                        help="default: equal-division (chain walk), kmeans (finger)")
+    parser.add_argument("--abstractor", default=None, choices=all_abstractors(),
+                        help="default: equal-division (chain walk, discrete gym envs), kmeans "
+                             "(finger, continuous gym envs); grid: continuous gym envs")
     parser.add_argument("--quick", action="store_true",
                         help=f"a tiny budget for tests: {QUICK_EPISODES} episodes (and a "
                              f"{QUICK_CALIBRATION_REPETITIONS}-repetition calibration on the "
                              f"finger) unless given")
     add_run_arguments(parser, "<env>[-<surface>]-k<k>-seed<seed>")
+    add_logger_argument(parser)
+    add_gym_arguments(parser)
     parser.add_argument("--literal", action="store_true",
                         help="the literal reading of the paper (docs/design.md#validation) "
                              "instead of the pinned choices")
-    add_config_arguments(parser, AgentConfig, skip=("k",),
+    add_config_arguments(parser, AgentConfig, skip=("k", "ex_skill_goal"),
                          title="agent (Table 1; the finger column with --env finger-sim or "
                                "finger-hw)")
     add_config_arguments(parser, ModelConfig, title="Markov model (Table 1)")

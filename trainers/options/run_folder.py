@@ -32,3 +32,15 @@ def add_run_arguments(parser: argparse.ArgumentParser, default_dir: str) -> None
                         help=f"periodic checkpoints kept besides last.pt (default: "
                              f"{DEFAULT_KEEP}; 0: last.pt only)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+LOGGERS = ("csv", "tensorboard", "wandb", "mlflow")
+"""TorchRL's loggers (``torchrl.record.loggers.get_logger``); all but csv need their package."""
+
+
+def add_logger_argument(parser: argparse.ArgumentParser) -> None:
+    """``--logger KIND``: every numeric metric also to a TorchRL logger, under RUN/logs."""
+    parser.add_argument("--logger", default=None, choices=LOGGERS,
+                        help="also log every episode's numeric metrics with TorchRL's logger "
+                             "of this kind, under the run folder's logs/ (csv needs nothing "
+                             "more; tensorboard, wandb and mlflow their own package)")

@@ -1,0 +1,1 @@
+"""Gymnasium envs as the curious agent's worlds (``--env gym:<ID>``)."""
