@@ -155,7 +155,7 @@ def test_the_task_from_scratch_runs(actions, cache):
 def test_mismatched_skill_sets_and_options_are_clear_errors(skill_set, tmp_path):
     with pytest.raises(ValueError, match="needs --surface"):
         task_agent(ExploitConfig(task="classify-surface"))
-    with pytest.raises(ValueError, match="surface is for the classify-surface task"):
+    with pytest.raises(ValueError, match="--surface is for --task classify-surface"):
         ExploitConfig(surface="paper")
     chain = tmp_path / "chain"
     explore(RunConfig(episodes=1, checkpoint_every=1), chain)

@@ -152,9 +152,9 @@ def test_cli_quick_finger_exploration_and_resume(tmp_path, tactile_rl_here):
 def test_finger_fields_need_the_finger_env(tmp_path):
     parser = argparse.ArgumentParser()
     add_arguments(parser)
-    with pytest.raises(ValueError, match="surface: finger fields"):
+    with pytest.raises(ValueError, match="--surface: finger options"):
         config_from_args(parser.parse_args(["--surface", "paper"]))
-    with pytest.raises(ValueError, match="n_states: chain-walk fields"):
+    with pytest.raises(ValueError, match="--n-states: chain-walk options"):
         config_from_args(parser.parse_args(["--env", "finger-sim", "--n-states", "9"]))
     config = config_from_args(parser.parse_args(["--env", "finger-sim", "--w-f", "0.3"]))
     assert config.agent.model.w_f == 0.3 and config.agent.k == 5

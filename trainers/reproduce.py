@@ -31,6 +31,9 @@ FIGURES: dict[str, tuple[str, str]] = {
                          "(docs/design.md#validation)"),
     "gym-study": ("tactile_rl.trainers.experiments.gym_study",
                   "curious exploration on gymnasium envs (FrozenLake 4x4 and 8x8, CliffWalking)"),
+    "env-reward": ("tactile_rl.trainers.experiments.env_reward_study",
+                   "skills reused on gymnasium envs' own tasks (FrozenLake 8x8, CliffWalking, "
+                   "Taxi) against learning from scratch"),
     "fig6": ("tactile_rl.trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
     "fig7": ("tactile_rl.trainers.experiments.fig7",

@@ -139,9 +139,10 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     for section, given in overrides.items():
         if given and section not in entry.sections:
             flags = ", ".join("--" + name.replace("_", "-") for name in sorted(given))
-            owner = {"chain_walk": "chain-walk", "finger": "finger-sim",
-                     "hardware": "finger-hw"}[section]
-            raise ValueError(f"{flags}: {owner} options, but --env is {args.env} (pass --env "
+            what, owner = {"chain_walk": ("chain-walk", "chain-walk"),
+                           "finger": ("finger", "finger-sim"),
+                           "hardware": ("real-finger", "finger-hw")}[section]
+            raise ValueError(f"{flags}: {what} options, but --env is {args.env} (pass --env "
                              f"{owner})")
     simulation_only = sorted(set(overrides["finger"]) & set(FingerWorldConfig.SIMULATION_FIELDS))
     if args.env == "finger-hw" and simulation_only:

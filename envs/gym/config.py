@@ -13,3 +13,8 @@ class GymConfig:
     options: dict[str, Any] = dataclasses.field(default_factory=dict)
     abstract_states: int | None = None
     observation_key: str = "observation"
+
+
+def parse_env_option(text: str) -> tuple[str, Any]:
+    key, _, value = text.partition("=")
+    return key, value

@@ -139,6 +139,29 @@ def gym_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
+ENV_REWARD_ENVS = ("FrozenLake-v1,map_name=8x8", "CliffWalking-v1", "Taxi-v4")
+"""``reproduce env-reward``'s envs: ``ID[,KEY=VALUE...]`` (the options as ``--env-option``)."""
+
+
+def env_reward_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--envs", nargs="+", default=list(ENV_REWARD_ENVS), metavar="ID",
+                        help="gymnasium envs, each ID[,KEY=VALUE...] (default: "
+                             f"{' '.join(ENV_REWARD_ENVS)})")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds per env (default: 10)")
+    parser.add_argument("--explore-episodes", type=int, default=100,
+                        help="curious exploration before the task (default: 100)")
+    parser.add_argument("--episodes", type=int, default=30,
+                        help="task episodes per agent (default: 30)")
+    parser.add_argument("--inskills", type=int, default=4)
+    parser.add_argument("--tau-e", type=int, default=100,
+                        help="primitive steps per episode (default: 100)")
+    parser.add_argument("--quick", action="store_true",
+                        help="the first env, 2 seeds, 3 exploration and 3 task episodes")
+    parser.add_argument("--resume", action="store_true", help="keep the units already run")
+    parser.add_argument("--out", type=Path, default=Path("figures"))
+    add_executor_arguments(parser)
+
+
 def fig6_arguments(parser: argparse.ArgumentParser) -> None:
     add_finger_data_arguments(parser)
     parser.add_argument("--export-recordings", type=Path, default=None, metavar="DIR",
@@ -262,6 +285,7 @@ FIGURE_ARGUMENTS: dict[str, Callable[[argparse.ArgumentParser], None]] = {
     "finger-skills": finger_skills_arguments,
     "chain-walk-study": chain_walk_study_arguments,
     "gym-study": gym_study_arguments,
+    "env-reward": env_reward_arguments,
     "fig6": fig6_arguments,
     "fig7": fig7_arguments,
     "fig11": fig11_arguments,
