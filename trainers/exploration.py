@@ -40,7 +40,9 @@ def metric_fields(config: RunConfig, n_modules: int) -> list[str]:
     k = config.agent.k
     chain = list(CHAIN_FIELDS) if config.family == "chain-walk" else []
     finger = list(FINGER_FIELDS) if config.entry.finger else []
-    return (["episode", *(f"intrinsic_reward_{j}" for j in range(k)), *COMMON_FIELDS, *chain,
+    seed = ["seed"] if config.agents > 1 else []
+    return (["episode", *seed, *(f"intrinsic_reward_{j}" for j in range(k)), *COMMON_FIELDS,
+             *chain,
              "boundaries", *finger, *(f"lspi_iterations_{m}" for m in range(n_modules))])
 
 
@@ -56,33 +58,40 @@ def module_name(agent: CuriousAgent, module: int) -> str:
     return f"E{module - layout.k - 1}"
 
 
-def metrics_row(run: Run, result: EpisodeResult) -> dict[str, Any]:
-    """One exploration episode's metrics (agent 0's)."""
+def metrics_row(run: Run, result: EpisodeResult, b: int = 0) -> dict[str, Any]:
+    """Agent ``b``'s metrics of one exploration episode."""
     agent = run.agent
-    record, layout = result.record.agent(0), agent.layout
+    record, layout = result.record.agent(b), agent.layout
     from_progressor = [(called, steps) for caller, called, steps, _ in record.calls
                        if caller == layout.progressor]
     calls = [module_name(agent, called) for called, _ in from_progressor]
-    row: dict[str, Any] = {f"intrinsic_reward_{j}": repr(value)
-                           for j, value in enumerate(result.progress[0].tolist())}
-    greedy = int(agent.policy[0, layout.progressor, record.start_state])
+    seed = int(run.spec.config["seed"]) + b
+    row: dict[str, Any] = {"seed": seed} if "seed" in run.spec.fields else {}
+    row.update({f"intrinsic_reward_{j}": repr(value)
+                for j, value in enumerate(result.progress[b].tolist())})
+    greedy = int(agent.policy[b, layout.progressor, record.start_state])
     row.update(progressor_calls=";".join(calls), explorer_calls=calls.count("X"),
                explorer_steps=sum(steps for called, steps in from_progressor
                                   if called == layout.explorer),
                progressor_greedy=module_name(agent, layout.module_of_action(greedy)),
                states_visited=len(set(record.visited)))
     if "furthest_state" in run.spec.fields:
-        before = max((int(r["furthest_so_far"]) for r in run.rows), default=-1)
+        before = max((int(r["furthest_so_far"]) for r in run.rows
+                      if int(r.get("seed", seed)) == seed), default=-1)
         furthest = max(record.visited) if record.visited else -1
         row.update(furthest_state=furthest, furthest_so_far=max(before, furthest))
     abstractor = agent.abstractor
-    row["boundaries"] = (";".join(repr(b) for b in abstractor.boundaries().tolist())
-                         if isinstance(abstractor, EqualDivision) else "")
+    if isinstance(abstractor, EqualDivision):
+        boundaries = abstractor.boundaries()
+        edges = boundaries[b] if boundaries.dim() > 1 else boundaries
+        row["boundaries"] = ";".join(repr(edge) for edge in edges.tolist())
+    else:
+        row["boundaries"] = ""
     if "cluster_counts" in run.spec.fields:
         row["cluster_counts"] = ";".join(str(record.clusters.count(j))
                                          for j in range(agent.config.k))
         row["inskill_names"] = ";".join(inskill_classes(agent, run.world) or [])
-    for m, iterations in enumerate(result.lspi.iterations[0].tolist()):
+    for m, iterations in enumerate(result.lspi.iterations[b].tolist()):
         row[f"lspi_iterations_{m}"] = iterations
     return row
 
@@ -116,7 +125,7 @@ def exploration_spec(config: RunConfig) -> RunSpec:
                    checkpoint_every=config.checkpoint_every,
                    build=lambda run_dir: build(config, run_dir), row=metrics_row,
                    fields=metric_fields(config, n_modules), name=config.default_name(),
-                   setup_line=setup_line(config))
+                   setup_line=setup_line(config), agents=config.agents)
 
 
 def default_callbacks(config: RunConfig) -> list[Callback]:

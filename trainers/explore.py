@@ -80,6 +80,12 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_FAULT
     rows = read_metrics(run_dir / "metrics.csv")
     last = f"last checkpoint {run_dir / 'last.pt'} (episode {int(agent.episode)})"
+    if config.agents > 1:
+        for seed in config.seeds:
+            own = [row for row in rows if int(row["seed"]) == seed]
+            print(f"seed {seed}: {coverage_line(config.to_dict(), own, agent.n_states)}")
+        print(f"{config.agents} agents x {int(agent.episode)} episodes in {run_dir}; {last}")
+        return 0
     covered = coverage_line(config.to_dict(), rows, agent.n_states)
     if config.entry.finger:
         agent_config = config.agent

@@ -303,9 +303,11 @@ def read_metrics(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
-def metrics_up_to(folder: RunFolder, episode: int, fields: Sequence[str]) -> list[dict[str, str]]:
+def metrics_up_to(folder: RunFolder, episode: int, fields: Sequence[str],
+                  per_episode: int = 1) -> list[dict[str, str]]:
     """The metrics rows of episodes 1..``episode``, checked against the checkpoint at
-    ``episode``: every episode once, in order, with the run's columns.
+    ``episode``: every episode ``per_episode`` times (once per agent), in order, with the run's
+    columns.
 
     Raises:
         RunFolderError: naming the first missing episode or malformed row.
@@ -321,10 +323,10 @@ def metrics_up_to(folder: RunFolder, episode: int, fields: Sequence[str]) -> lis
             raise RunFolderError(f"{where}: its columns are not this run's")
         rows: list[dict[str, str]] = []
         for row in reader:
-            if len(rows) == episode:
+            if len(rows) == episode * per_episode:
                 break
             line = reader.line_num
-            expected = len(rows) + 1
+            expected = len(rows) // per_episode + 1
             if None in row or None in row.values():
                 raise RunFolderError(f"{where}: line {line} is malformed (episode {expected} "
                                      f"expected)")
@@ -332,9 +334,10 @@ def metrics_up_to(folder: RunFolder, episode: int, fields: Sequence[str]) -> lis
                 raise RunFolderError(f"{where}: episode {expected} is missing (line {line} "
                                      f"is episode {row['episode']!r})")
             rows.append(row)
-    if len(rows) < episode:
-        missing = (f"episode {episode}" if len(rows) + 1 == episode
-                   else f"episodes {len(rows) + 1}-{episode}")
+    if len(rows) < episode * per_episode:
+        done = len(rows) // per_episode
+        missing = (f"episode {episode}" if done + 1 == episode
+                   else f"episodes {done + 1}-{episode}")
         raise RunFolderError(f"{where}: {missing} missing")
     return rows
 

@@ -43,10 +43,16 @@ class RunConfig:
     """The gymnasium env (``gym:<ID>``): its id, constructor options, abstract states."""
     abstractor: str = ""
     """The abstractor (the entry's ``abstractors``); empty: the env's default."""
+    agents: int = 1
+    """Agents run in lockstep on one batched world (``--seeds A-B``): agent b has seed
+    ``seed + b`` and learns on its own, as a run of that seed alone would."""
 
     def __post_init__(self) -> None:
         entry = entry_of(self.env)
-        for name in ("episodes", "checkpoint_every"):
+        if self.agents > 1 and entry.finger:
+            raise ValueError(f"--seeds: --env {self.env} runs one agent (one physical or "
+                             f"simulated finger); give one --seed")
+        for name in ("episodes", "checkpoint_every", "agents"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got "
                                  f"{getattr(self, name)!r}")
@@ -78,7 +84,15 @@ class RunConfig:
         env "" lets its observation space choose)."""
         return self.abstractor or self.entry.abstractors[0]
 
+    @property
+    def seeds(self) -> list[int]:
+        """Each agent's seed."""
+        return [self.seed + b for b in range(self.agents)]
+
     def default_name(self) -> str:
+        if self.agents > 1:
+            name = dataclasses.replace(self, agents=1).default_name()
+            return f"{name.rpartition('-seed')[0]}-seeds{self.seed}-{self.seeds[-1]}"
         if self.entry.finger:
             surface = self.finger.surface.replace("_", "-")
             suffix = "" if self.abstractor_kind == "kmeans" else f"-{self.abstractor_kind}"
@@ -156,7 +170,13 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     if episodes is None:
         episodes = QUICK_EPISODES if args.quick else entry.episodes
     every = args.checkpoint_every if args.checkpoint_every is not None else entry.checkpoint_every
-    return RunConfig(env=args.env, episodes=episodes, seed=args.seed, checkpoint_every=every,
+    seed, agents = args.seed, 1
+    if args.seeds is not None:
+        if args.seed != 0:
+            raise ValueError("--seed and --seeds: give one of them")
+        seed, agents = args.seeds[0], len(args.seeds)
+    return RunConfig(env=args.env, episodes=episodes, seed=seed, agents=agents,
+                     checkpoint_every=every,
                      agent=agent, chain_walk=ChainWalkConfig(**overrides["chain_walk"]),
                      finger=FingerWorldConfig(**overrides["finger"]),
                      hardware=HardwareLink(**overrides["hardware"]), gym=gym,

@@ -43,8 +43,11 @@ def build(config: RunConfig, run_dir: Path | None = None) -> tuple[CuriousAgent,
             calibration); None: nothing is kept.
     """
     parts = make_parts(config, run_dir)
+    seeds: int | list[int] = config.seed + AGENT_SEED_OFFSET
+    if config.agents > 1:
+        seeds = [seed + AGENT_SEED_OFFSET for seed in config.seeds]
     agent = CuriousAgent(parts.world.n_states, parts.world.n_primitives, config.agent,
-                         parts.abstractor, seeds=config.seed + AGENT_SEED_OFFSET,
+                         parts.abstractor, seeds=seeds,
                          sensor_key=parts.sensor_key, learn_key=parts.learn_key)
     return agent, parts.world
 
@@ -61,8 +64,9 @@ def chain_walk(config: RunConfig, run_dir: Path | None) -> RunParts:
     abstractor learns the ``state`` range and classifies the noisy ``sensor``)."""
     from tactile_rl.envs.chain_walk import ChainWalk
 
-    world = ChainWalk(config.chain_walk, seeds=[config.seed])
-    return RunParts(world, EqualDivision(config.agent.k), "sensor", "state")
+    world = ChainWalk(config.chain_walk, seeds=config.seeds)
+    batch = (config.agents,) if config.agents > 1 else ()
+    return RunParts(world, EqualDivision(config.agent.k, batch_shape=batch), "sensor", "state")
 
 
 def _finger_abstractor(config: RunConfig, num_features: int) -> Abstractor:
@@ -98,7 +102,7 @@ def gym(config: RunConfig, run_dir: Path | None) -> RunParts:
     they are, continuous ones through a state abstraction)."""
     from tactile_rl.envs.gym.world import build_gym
 
-    parts = build_gym(config.gym, config.abstractor, config.agent.k, [config.seed],
+    parts = build_gym(config.gym, config.abstractor, config.agent.k, config.seeds,
                       config.seed + ABSTRACTOR_SEED_OFFSET)
     return RunParts(parts.world, parts.abstractor, parts.sensor_key, parts.learn_key)
 

@@ -108,12 +108,14 @@ class RunSpec:
         episodes: the budget.
         checkpoint_every: episodes between periodic checkpoints.
         build: makes the agent and its world (given the run folder, or None).
-        row: one episode's metrics (the loop adds ``episode`` and ``states_covered``).
+        row: agent b's metrics of an episode, ``row(run, result, b)`` (the loop adds
+            ``episode`` and ``states_covered``).
         fields: the metrics columns, ``episode`` first.
         mode: the episodes' mode (curious, or task).
         name: the progress bar's label when the run has no folder.
         setup_line: printed before a long set-up (None: nothing).
         read_row: types a metrics row read back on resume (default: kept as text).
+        agents: the agents in lockstep; ``metrics.csv`` has a row per agent and episode.
     """
 
     kind: str
@@ -123,12 +125,13 @@ class RunSpec:
     episodes: int
     checkpoint_every: int
     build: Callable[[Path | None], tuple[CuriousAgent, World]]
-    row: Callable[[Run, EpisodeResult], dict[str, Any]]
+    row: Callable[[Run, EpisodeResult, int], dict[str, Any]]
     fields: Sequence[str]
     mode: str = CURIOUS
     name: str = "run"
     setup_line: str | None = None
     read_row: Callable[[dict[str, str]], dict[str, Any]] = field(default=dict)
+    agents: int = 1
 
 
 def run(spec: RunSpec, run_dir: Path | None = None, *, resume: bool = False, quiet: bool = True,
@@ -194,7 +197,8 @@ def _run(spec: RunSpec, folder: RunFolder | None, checkpoint: dict[str, Any] | N
         if checkpoint is not None:
             assert folder is not None
             checkpointed = int(checkpoint["episode"])
-            rows = [spec.read_row(r) for r in metrics_up_to(folder, checkpointed, fields)]
+            rows = [spec.read_row(r) for r in metrics_up_to(folder, checkpointed, fields,
+                                                            per_episode=spec.agents)]
             agent.load_state_dict(checkpoint["agent"])
             world.load_state_dict(checkpoint["world"])
             covered = checkpoint["covered"].numpy().copy()
@@ -225,17 +229,20 @@ def _episodes(run: Run, log: MetricsLog | None, quiet: bool, keep: int,
             with _around(run, episode, callbacks):
                 result = agent.run_episode(run.world, mode=spec.mode)
             record = result.record
+            rows = []
             for b in range(agent.size):
                 run.covered[b, record.start_state[b]] = True
                 run.covered[b, record.visited[b]] = True
-            row = {"episode": episode, **spec.row(run, result),
-                   "states_covered": int(run.covered[0].sum())}
-            for callback in callbacks:
-                callback.on_episode(run, result, row)
-            run.rows.append(row)
+                rows.append({"episode": episode, **spec.row(run, result, b),
+                             "states_covered": int(run.covered[b].sum())})
+            for row in rows:
+                for callback in callbacks:
+                    callback.on_episode(run, result, row)
+            run.rows += rows
             if folder is None or log is None:
                 continue
-            log.append(row)
+            for row in rows:
+                log.append(row)
             periodic = episode % spec.checkpoint_every == 0 or episode == spec.episodes
             if periodic or every_episode:
                 payload = {"kind": spec.kind, "config": spec.config,

@@ -21,10 +21,11 @@ import numpy as np
 
 from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent
+from tactile_rl.trainers import run_loop
 from tactile_rl.trainers.experiments import run_as_script
+from tactile_rl.trainers.exploration import exploration_spec
 from tactile_rl.trainers.options.figures import gym_study_arguments as add_arguments
 from tactile_rl.trainers.run_config import RunConfig
-from tactile_rl.trainers.run_factory import build
 
 
 def reach_probability(agent: CuriousAgent, module: int, start: int, horizon: int) -> float:
@@ -49,28 +50,26 @@ def reach_probability(agent: CuriousAgent, module: int, start: int, horizon: int
 
 
 def one_run(env_id: str, seed: int, episodes: int, k: int) -> dict[str, Any]:
-    """One exploration of ``env_id`` and what it found."""
+    """One exploration of ``env_id`` (the one run loop, in memory) and what it found."""
     config = RunConfig(env=f"gym:{env_id}", episodes=episodes, seed=seed,
                        checkpoint_every=episodes, agent=AgentConfig(k=k))
-    agent, world = build(config)
-    seen: set[int] = set()
-    reached_by: list[int] = []  # states reached so far, after each episode
-    explorer_steps = 0
-    for episode in range(episodes):
-        record = agent.run_episode(world).record.agent(0)
-        seen |= {record.start_state, *record.visited}
-        reached_by.append(len(seen))
-        if episode >= episodes - 50:
-            explorer_steps += sum(d for caller, called, d, _ in record.calls
-                                  if caller == agent.layout.progressor
-                                  and called == agent.layout.explorer)
-    start = record.start_state
+    done = run_loop.run(exploration_spec(config))
+    agent, rows = done.agent, done.rows
+    covered = [int(r["states_covered"]) for r in rows]
+    last = rows[-min(50, episodes):]
+    start = _start_state(done)
     skills = [round(reach_probability(agent, j, start, agent.config.tau_z), 3)
               for j in range(k)]
     return {"env": env_id, "seed": seed, "episodes": episodes, "n_states": agent.n_states,
-            "states_reached": len(seen), "all_reached_in_episode": reached_by.index(len(seen)) + 1,
+            "states_reached": covered[-1], "all_reached_in_episode": covered.index(covered[-1]) + 1,
             "start_state": start, "inskill_reach_probability": skills,
-            "explorer_share_last_50": explorer_steps / (min(50, episodes) * agent.config.tau_e)}
+            "explorer_share_last_50": sum(int(r["explorer_steps"]) for r in last)
+            / (len(last) * agent.config.tau_e)}
+
+
+def _start_state(done: run_loop.Run) -> int:
+    """The state the env's episodes start in (its reset's)."""
+    return int(done.world.reset([0]).state[0])
 
 
 def run(args: argparse.Namespace) -> int:

@@ -22,6 +22,18 @@ QUICK_EPISODES, QUICK_CALIBRATION_REPETITIONS = 5, 4
 :mod:`tactile_rl.trainers.run_config` applies them)."""
 
 
+def seed_range(text: str) -> list[int]:
+    """``--seeds A-B`` (or one seed ``A``): the seeds A..B."""
+    first, dash, last = text.partition("-")
+    try:
+        a, b = int(first), int(last) if dash else int(first)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A-B (e.g. 0-31), got {text!r}") from None
+    if a < 0 or b < a:
+        raise argparse.ArgumentTypeError(f"expected A-B with 0 <= A <= B, got {text!r}")
+    return list(range(a, b + 1))
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="chain-walk", metavar="ENV",
                         help="; ".join(f"{name}: {ENTRIES[name].summary}" for name in ENVS)
@@ -34,6 +46,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="episodes to run (default: 200 chain walk, 100 finger; "
                              "with --resume: the run's own)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=seed_range, default=None, metavar="A-B",
+                        help="run agents of seeds A..B in lockstep on one batched world (each "
+                             "learns as a run of its seed alone would); metrics.csv then has "
+                             "a row per agent and episode, with its seed")
     parser.add_argument("--checkpoint-every", type=int, default=None,
                         help="default: 50 chain walk, 25 finger")
     parser.add_argument("--abstractor", default=None, choices=all_abstractors(),

@@ -38,9 +38,9 @@ class Task(ABC):
               cache_dir: Path | None) -> tuple[CuriousAgent, World]:
         """The task agent (the skill set's learned state loaded, if given) and its world."""
 
-    def row(self, run: Run, result: EpisodeResult) -> dict[str, Any]:
-        """One episode's metrics after ``episode`` (agent 0's)."""
-        record = result.record.agent(0)
+    def row(self, run: Run, result: EpisodeResult, b: int = 0) -> dict[str, Any]:
+        """Agent ``b``'s metrics of one episode, after ``episode`` (a task runs one agent)."""
+        record = result.record.agent(b)
         return {"external_reward": record.external_reward, "goals": record.goals,
                 **self.extra_row(run, result)}
 
