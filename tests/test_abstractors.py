@@ -191,7 +191,7 @@ FACTORIES: dict[str, Callable[[int], Abstractor]] = {
 
 
 def test_registry_names_every_abstractor():
-    assert set(ABSTRACTORS) == {"equal-division", "kmeans", "autoencoder"}
+    assert set(ABSTRACTORS) == {"equal-division", "kmeans", "autoencoder", "grid"}
     assert isinstance(make_abstractor("kmeans", 3, num_features=8), KMeansAbstractor)
     assert isinstance(make_abstractor("autoencoder", 3, num_features=8), AutoencoderAbstractor)
     with pytest.raises(ValueError, match="abstractor must be one of"):

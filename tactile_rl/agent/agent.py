@@ -127,13 +127,19 @@ class CuriousAgent(BufferViews):
     # ------------------------------------------------------------- acting
     def run_episode(self, world: World, mode: str = CURIOUS) -> EpisodeResult:
         """One episode of every agent (from a reset of every world member, started by the
-        progressor, or by exSkill 0 in task mode), then the end-of-episode updates."""
+        progressor, or by exSkill 0 in task mode), then the end-of-episode updates, then the
+        world's own ``end_episode()`` if it has one (a state abstraction learning from the
+        episode: :class:`tactile_rl.agent.world.World`)."""
         one_thread_for_small_work(self.model.counts.numel())  # 1.6x faster at B = 1 (measured)
         top, epsilon = top_module(self.layout, self.config, mode)
         tried = tried_actions(self.model.numpy_entries("counts"))  # [B, S, A]
         record = self.runner.run(world, top, self._view("q"), tried, epsilon, self.streams,
                                  self.abstractor, self.sensor_key, self.learn_key)
-        return self.end_episode(record)
+        result = self.end_episode(record)
+        end_of_world_episode = getattr(world, "end_episode", None)
+        if end_of_world_episode is not None:
+            end_of_world_episode()
+        return result
 
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
         """Model, then abstractor, then LSPI for every module of every agent (3.1.1)."""

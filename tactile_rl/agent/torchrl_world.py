@@ -12,8 +12,18 @@ state is recorded, and the agent goes on from the reset state. With ``valid_key`
 observation ([B] or [B, 1] bool) says which members' observations are usable (a lost sensor
 window is not: :attr:`WorldStep.valid`).
 
+A continuous state observation (a Box, e.g. MountainCar's position and velocity) is made
+discrete by a *state abstraction*: an abstractor with batch shape ``[B]`` (one per member,
+:class:`tactile_rl.abstractors.PerAgentAbstractor`) whose clusters are the RL states. The world
+keeps every step's observation of the episode and, at :meth:`TorchRLWorld.end_episode` (which
+the agent calls after its own end-of-episode updates), the abstraction learns from them; it
+is part of the world's ``state_dict``. The observations then hold the raw observation under
+its own key besides ``state``. Where the env has a ``terminated`` entry,
+:attr:`WorldStep.terminated` carries it (not a time limit's truncation).
+
 ``state_dict`` holds the env's own ``state_dict`` (a ``TransformedEnv``'s includes its
-transforms' buffers and its base env's extra state) and, for a gymnasium env, its generator.
+transforms' buffers and its base env's extra state), for a gymnasium env its generator, and
+the state abstraction's state.
 """
 
 from __future__ import annotations
@@ -26,8 +36,8 @@ from tensordict import TensorDictBase
 from torch import Tensor
 from torchrl.data import Categorical, OneHot
 from torchrl.envs import EnvBase, TransformedEnv
-from torchrl.envs.utils import step_mdp
 
+from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.world import WorldStep
 
 
@@ -70,12 +80,15 @@ class TorchRLWorld:
             (an env whose state lives in the env, such as the finger's, reads none: ``()``);
             None: all of them (an env may read its observation back). TorchRL's
             ``TransformedEnv`` copies what a step is given, a sensor window included.
+        state_abstraction: for a continuous ``state_key`` observation, the abstractor (batch
+            shape ``[B]``) whose clusters are the states; None: the observation is discrete.
     """
 
     def __init__(self, env: EnvBase, state_key: str = "observation",
                  valid_key: str | None = None,
                  observation_keys: tuple[str, ...] | None = None,
-                 step_keys: tuple[str, ...] | None = None) -> None:
+                 step_keys: tuple[str, ...] | None = None,
+                 state_abstraction: Abstractor | None = None) -> None:
         if env.batch_size.numel() != len(env.batch_size) and len(env.batch_size) > 1:
             raise ValueError(f"the env's batch_size must be [B] or [], got {list(env.batch_size)}")
         self.env = env
@@ -89,7 +102,15 @@ class TorchRLWorld:
                              f"{', '.join(map(str, observation_spec.keys()))}")
         self.state_key = state_key
         self.state_spec = observation_spec[state_key]
-        self.n_states = _discrete_size(self.state_spec, f"{state_key!r} observation")
+        self.state_abstraction = state_abstraction
+        if state_abstraction is None:
+            self.n_states = _discrete_size(self.state_spec, f"{state_key!r} observation")
+        elif tuple(getattr(state_abstraction, "batch_shape", ())) != (self.batch_size,):
+            raise ValueError(f"the state abstraction needs batch shape [{self.batch_size}] (one "
+                             f"per member, e.g. a PerAgentAbstractor), got "
+                             f"{list(getattr(state_abstraction, 'batch_shape', ()))}")
+        else:
+            self.n_states = state_abstraction.num_clusters
         self.action_spec = env.full_action_spec[env.action_key]
         self.n_primitives = _discrete_size(self.action_spec, "action")
         self.one_hot_actions = isinstance(self.action_spec, OneHot)
@@ -97,8 +118,9 @@ class TorchRLWorld:
             raise ValueError(f"the env has no observation {valid_key!r} (valid_key); its "
                              f"observations: {', '.join(map(str, observation_spec.keys()))}")
         self.valid_key = valid_key
-        if observation_keys is None:
-            self.observation_keys = [key for key in observation_spec if key != state_key]
+        if observation_keys is None:  # a continuous state observation is handed on as well
+            self.observation_keys = [key for key in observation_spec
+                                     if key != state_key or state_abstraction is not None]
         else:
             missing = [key for key in observation_keys if key not in observation_spec]
             if missing:
@@ -107,10 +129,18 @@ class TorchRLWorld:
             self.observation_keys = list(observation_keys)
         self.step_keys = None if step_keys is None else list(step_keys)
         self.reward_key = env.reward_key
+        self.terminated_key = "terminated" if "terminated" in env.full_done_spec.keys() else None
         self._root: TensorDictBase | None = None
+        self._episode: list[Tensor] = []  # the state observations the abstraction learns from
 
     # --------------------------------------------------------------- helpers
+    def _rows(self, value: Tensor) -> Tensor:
+        """``value`` with the env's batch dims as one ``[B]`` dim."""
+        return value.reshape(self.batch_size, *value.shape[len(self.env_batch_size):])
+
     def _states(self, value: Tensor) -> np.ndarray:
+        if self.state_abstraction is not None:
+            return self.state_abstraction(self._rows(value)).numpy().astype(np.int64)
         if isinstance(self.state_spec, OneHot):
             value = value.argmax(dim=-1)
         return value.reshape(self.batch_size).numpy().astype(np.int64)
@@ -119,9 +149,7 @@ class TorchRLWorld:
         state = self._states(td.get(self.state_key))
         observation = {"state": torch.from_numpy(state)}
         for key in self.observation_keys:
-            value = td.get(key)
-            observation[str(key)] = value.reshape(self.batch_size, *value.shape[
-                len(self.env_batch_size):])
+            observation[str(key)] = self._rows(td.get(key))
         value = td.get(self.reward_key, None)
         reward = (np.zeros(self.batch_size) if value is None
                   else value.reshape(self.batch_size).double().numpy())
@@ -160,16 +188,25 @@ class TorchRLWorld:
         request = (self._root if self.step_keys is None
                    else self._root.select(*self.step_keys))
         request.set(self.action_key, value)
-        out = self.env.step(request)
+        # TorchRL's own step and partial reset of the members whose env episode ended
+        out, self._root = self.env.step_and_maybe_reset(request)
         following = out.get("next")
         step = self._outcome(following)
-        done = following.get("done")
-        if bool(done.any()):  # TorchRL's partial reset of the members whose episode ended
-            self._root = self.env.maybe_reset(step_mdp(out))
+        if self.terminated_key is not None:
+            step.terminated = following.get(self.terminated_key).reshape(
+                self.batch_size).numpy().copy()
+        if self.state_abstraction is not None:
+            self._episode.append(self._rows(following.get(self.state_key)).clone())
+        if bool(following.get("done").any()):
             step.next_start = self._states(self._root.get(self.state_key))
-        else:
-            self._root = following
         return step
+
+    def end_episode(self) -> None:
+        """The state abstraction learns from the episode's step observations (``[B, T, ...]``);
+        called by the agent after its own end-of-episode updates."""
+        episode, self._episode = self._episode, []
+        if self.state_abstraction is not None and episode:
+            self.state_abstraction.update(torch.stack(episode, dim=1))
 
     # ------------------------------------------------------------ state dict
     def _generator(self) -> np.random.Generator | None:
@@ -184,7 +221,9 @@ class TorchRLWorld:
         bit-exact resume needs."""
         generator = self._generator()
         return {"env": env_state(self.env),
-                "np_random": None if generator is None else generator.bit_generator.state}
+                "np_random": None if generator is None else generator.bit_generator.state,
+                "state_abstraction": (None if self.state_abstraction is None
+                                      else self.state_abstraction.state_dict())}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`; the next call must be a reset (as at an episode's
@@ -194,4 +233,7 @@ class TorchRLWorld:
         generator = self._generator()
         if state.get("np_random") is not None and generator is not None:
             generator.bit_generator.state = state["np_random"]
+        if self.state_abstraction is not None:
+            self.state_abstraction.load_state_dict(state["state_abstraction"])
         self._root = None
+        self._episode = []

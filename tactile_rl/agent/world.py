@@ -56,7 +56,15 @@ def check_one_member(rows: np.ndarray | list[int], action: np.ndarray | None = N
 
 
 class World(Protocol):
-    """B environments as the engine steps them."""
+    """B environments as the engine steps them.
+
+    A world may also define ``end_episode() -> None``, which
+    :meth:`tactile_rl.agent.CuriousAgent.run_episode` calls once per episode, after the
+    agent's own end-of-episode updates (model, abstractor, LSPI): a world whose states come
+    from a learned state abstraction (a continuous observation,
+    :class:`tactile_rl.agent.torchrl_world.TorchRLWorld`) updates it there. Whatever it
+    learns belongs in the world's ``state_dict``.
+    """
 
     n_states: int
     n_primitives: int
