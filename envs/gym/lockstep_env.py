@@ -20,6 +20,7 @@ gives one entry per key; the single-space key is ``observation``. Actions must b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -34,7 +35,10 @@ SINGLE_KEY = "observation"
 """The observation's key when the space is not a ``Dict``."""
 
 
-def observation_spaces(space: gymnasium.Space) -> dict[str, gymnasium.Space]:
+ObservationSpace = gymnasium.spaces.Discrete | gymnasium.spaces.Box
+
+
+def observation_spaces(space: gymnasium.Space) -> dict[str, ObservationSpace]:
     """The observation entries of ``space`` by key (``Dict``: its keys; else ``observation``).
 
     Raises:
@@ -42,17 +46,19 @@ def observation_spaces(space: gymnasium.Space) -> dict[str, gymnasium.Space]:
     """
     entries = (dict(space.spaces) if isinstance(space, gymnasium.spaces.Dict)
                else {SINGLE_KEY: space})
+    supported: dict[str, ObservationSpace] = {}
     for key, entry in entries.items():
         if not isinstance(entry, (gymnasium.spaces.Discrete, gymnasium.spaces.Box)):
             raise ValueError(f"observation {key!r} is a {type(entry).__name__} space: only "
                              f"Discrete and Box observations are supported")
-    return {str(key): entry for key, entry in entries.items()}
+        supported[str(key)] = entry
+    return supported
 
 
-def _spec(space: gymnasium.Space, shape: torch.Size) -> TensorSpec:
+def _spec(space: ObservationSpace, shape: torch.Size) -> TensorSpec:
     if isinstance(space, gymnasium.spaces.Discrete):
         return Categorical(int(space.n), shape=shape, dtype=torch.long)
-    size = int(np.prod(space.shape))
+    size = math.prod(space.shape)
     low = np.asarray(space.low, dtype=np.float64).reshape(-1)
     high = np.asarray(space.high, dtype=np.float64).reshape(-1)
     if np.isfinite(low).all() and np.isfinite(high).all():
@@ -95,7 +101,7 @@ class GymnasiumBatch(EnvBase):
                                    truncated=flag.clone(), shape=shape)
         self.pending_seeds: list[int | None] = [int(s) for s in seeds]
         self.current = {key: (np.zeros(B, dtype=np.int64) if self.discrete[key]
-                              else np.zeros((B, int(np.prod(space.shape))), dtype=np.float32))
+                              else np.zeros((B, math.prod(space.shape or ())), dtype=np.float32))
                         for key, space in self.spaces.items()}
         self._false = torch.zeros(B, 1, dtype=torch.bool)
 
@@ -106,7 +112,7 @@ class GymnasiumBatch(EnvBase):
         for key, array in self.current.items():
             value = values[key]
             if self.discrete[key]:
-                array[b] = int(value) - int(self.spaces[key].start)  # type: ignore[attr-defined]
+                array[b] = int(value) - int(self.spaces[key].start)  # type: ignore[union-attr]
             else:
                 array[b] = np.asarray(value, dtype=np.float32).reshape(-1)
 

@@ -194,7 +194,7 @@ def build_gym(config: GymConfig, abstractor: str, k: int, seeds: Sequence[int],
     if key not in env.spaces:
         raise ValueError(f"--observation-key {key}: {config.id} has no observation {key!r}; its "
                          f"observations: {', '.join(env.spaces)}")
-    space = env.spaces[key]
+    space: Any = env.spaces[key]  # a gymnasium Discrete or Box
     abstractor_seeds = [s + abstractor_seed_offset for s in seeds]
     if env.discrete[key]:
         if config.abstract_states is not None:
@@ -206,7 +206,7 @@ def build_gym(config: GymConfig, abstractor: str, k: int, seeds: Sequence[int],
                              f"discrete ({space.n} states); its inSkills divide the state "
                              f"index ({', '.join(DISCRETE_ABSTRACTORS)})")
         world = TorchRLWorld(env, state_key=key, step_keys=())
-        inskills = (None if k == 0 else EqualDivision(k) if len(seeds) == 1
+        inskills: Abstractor | None = (None if k == 0 else EqualDivision(k) if len(seeds) == 1
                     else EqualDivision(k, batch_shape=[len(seeds)]))
         return GymParts(world=world, abstractor=inskills, sensor_key="state",
                         learn_key="state", n_states=world.n_states,
@@ -248,8 +248,8 @@ def build_gym(config: GymConfig, abstractor: str, k: int, seeds: Sequence[int],
     state_abstraction = PerAgentAbstractor(
         [state_member(s + STATE_ABSTRACTION_SEED_SHIFT) for s in abstractor_seeds])
     world = TorchRLWorld(env, state_key=key, step_keys=(), state_abstraction=state_abstraction)
-    inskills = None if k == 0 else _per_agent([inskill_member(s) for s in abstractor_seeds])
-    return GymParts(world=world, abstractor=inskills, sensor_key=key, learn_key=key,
+    clusters = None if k == 0 else _per_agent([inskill_member(s) for s in abstractor_seeds])
+    return GymParts(world=world, abstractor=clusters, sensor_key=key, learn_key=key,
                     n_states=n, n_primitives=world.n_primitives, continuous=True,
                     abstractor_kind=kind, state_abstraction=state_abstraction,
                     observation_space=space)

@@ -11,7 +11,7 @@ depend on the batch around it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import Tensor, nn
@@ -49,15 +49,22 @@ class PerAgentAbstractor(Abstractor):
     def batch_shape(self) -> tuple[int, ...]:
         return (len(self.members),)
 
+    def member(self, b: int) -> Abstractor:
+        """Agent ``b``'s abstractor."""
+        return cast(Abstractor, self.members[b])
+
+    def _each(self) -> list[Abstractor]:
+        return [cast(Abstractor, member) for member in self.members]
+
     def forward(self, x: Tensor) -> Tensor:
         """``x`` ``[B, ...]`` -> ``[B, ...]``: row b classified by member b."""
         self._check_rows(x)
-        return torch.cat([member(x[b:b + 1]) for b, member in enumerate(self.members)])
+        return torch.cat([member(x[b:b + 1]) for b, member in enumerate(self._each())])
 
     def update(self, observations: Tensor) -> None:
         """Member b learns from ``observations[b]`` (``[B, N, ...]``)."""
         self._check_rows(observations)
-        for b, member in enumerate(self.members):
+        for b, member in enumerate(self._each()):
             member.update(observations[b])
 
     def _check_rows(self, x: Tensor) -> None:
@@ -67,11 +74,11 @@ class PerAgentAbstractor(Abstractor):
 
     @property
     def fitted(self) -> bool:
-        return all(member.fitted for member in self.members)
+        return all(member.fitted for member in self._each())
 
     def centres(self) -> Tensor:
         """``[B, ...]`` each member's :meth:`~Abstractor.centres`."""
-        return torch.stack([member.centres() for member in self.members])
+        return torch.stack([member.centres() for member in self._each()])
 
     def get_extra_state(self) -> dict[str, Any]:
         return {**super().get_extra_state(), "member_kind": self.member_kind,

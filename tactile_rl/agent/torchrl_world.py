@@ -129,7 +129,7 @@ class TorchRLWorld:
             self.observation_keys = list(observation_keys)
         self.step_keys = None if step_keys is None else list(step_keys)
         self.reward_key = env.reward_key
-        self.terminated_key = "terminated" if "terminated" in env.full_done_spec.keys() else None
+        self.terminated_key = "terminated" if "terminated" in env.full_done_spec else None
         self._root: TensorDictBase | None = None
         self._episode: list[Tensor] = []  # the state observations the abstraction learns from
 

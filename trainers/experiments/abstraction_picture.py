@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -60,8 +61,7 @@ class InSkillSuccess:
 
 
 def _member(abstractor: Abstractor, member: int) -> Abstractor:
-    return abstractor.members[member] if isinstance(abstractor, PerAgentAbstractor) \
-        else abstractor
+    return abstractor.member(member) if isinstance(abstractor, PerAgentAbstractor) else abstractor
 
 
 def greedy_rollouts(agent: CuriousAgent, world: TorchRLWorld, rollouts: int = 5,
@@ -74,7 +74,7 @@ def greedy_rollouts(agent: CuriousAgent, world: TorchRLWorld, rollouts: int = 5,
     if agent.abstractor is None or agent.config.k == 0:
         raise ValueError("the agent has no inSkills (k = 0): nothing to roll out")
     B = world.batch_size
-    if B != agent.size or not 0 <= member < B:
+    if agent.size != B or not 0 <= member < B:
         raise ValueError(f"the world has {B} members and the agent {agent.size}; member "
                          f"{member} asked for")
     config = dataclasses.replace(agent.config, tau_e=agent.config.tau_z)
@@ -139,7 +139,7 @@ def _plane_bounds(world: TorchRLWorld, runs: list[list[Rollout]]) -> np.ndarray:
     low_seen, high_seen = points.min(axis=0), points.max(axis=0)
     margin = 0.1 * np.maximum(high_seen - low_seen, 1e-6)
     bounds = np.stack([low_seen - margin, high_seen + margin])
-    space = getattr(world.state_spec, "space", None)
+    space: Any = getattr(world.state_spec, "space", None)
     if hasattr(space, "low") and hasattr(space, "high"):
         box = np.stack([np.asarray(space.low, dtype=np.float64).reshape(-1, 2)[0],
                         np.asarray(space.high, dtype=np.float64).reshape(-1, 2)[0]])
