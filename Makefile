@@ -67,6 +67,7 @@ bench: install
 	$(BIN)/python benchmarks/fig5_parts.py
 	-$(BIN)/python benchmarks/cli.py
 	$(BIN)/python benchmarks/sweep.py
+	$(BIN)/python benchmarks/foreign_env.py
 	$(BIN)/python benchmarks/report.py
 
 clean:

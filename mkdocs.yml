@@ -64,6 +64,7 @@ nav:
       - The command line: cli.md
       - A tour of the Python API: python-api.md
       - Your own env: gym-study.md
+      - Continuous observations: continuous-envs.md
       - Released skill sets: pretrained.md
       - Sweeps: sweeps.md
       - Where things live: layout.md

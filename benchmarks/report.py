@@ -185,6 +185,18 @@ Target: Ray's overhead over the pool at most 15% on 2 cores. The pool forks its 
 so has almost no start-up, while Ray's fixed cost (`ray.init`, then every Ray worker
 importing torch, TorchRL and the project) dominates small sweeps: on one machine use the
 pool; Ray is for sweeps too large for it."""),
+    Benchmark("foreign_env", "Stepping a foreign env (gymnasium's FrozenLake)",
+              "python benchmarks/foreign_env.py", """\
+The world of `--env gym:FrozenLake-v1` at one torch thread: `TorchRLWorld.step` over
+`GymnasiumBatch` (B gymnasium envs in lockstep as one TorchRL env; TorchRL's
+`step_and_maybe_reset` and the world's own work around it), per step at B = 1 and per
+agent-step at B = 32, with uniformly drawn actions. For reference: the raw gymnasium step
+(`env.step`, and a reset at an episode's end) and TorchRL's own `GymEnv.step_and_maybe_reset`.
+Then whole curious episodes (k = 4, tau_e = 100: the decisions, the world and the
+end-of-episode updates) per agent-step at B = 1 and B = 32, without a target. Medians of 5
+blocks.
+
+Targets: at most 400 us per step at B = 1, at most 60 us per agent-step at B = 32."""),
 )
 
 

@@ -143,6 +143,20 @@ def test_agent_benchmark_prints_its_rates(tmp_path):
     assert all(f["met"] is (f["value"] >= 1000) for f in recorded)
 
 
+def test_foreign_env_benchmark_prints_its_figures(tmp_path):
+    out = run_benchmark("foreign_env.py", "--steps", "64", "--runs", "1", "--json",
+                        str(tmp_path / "foreign_env.json"))
+    printed = dict(re.findall(r"^(.+): (\d+\.\d) us", out, re.MULTILINE))
+    figures = {f["name"]: f for f in json.loads((tmp_path / "foreign_env.json").read_text())[
+        "figures"]}
+    assert printed.keys() == figures.keys() and len(printed) == 6
+    for name, value in printed.items():
+        # printed to 0.1 us, recorded to 4 significant digits
+        assert float(value) > 0 and figures[name]["value"] == pytest.approx(
+            float(value), rel=1e-3, abs=0.051)
+    assert figures["world step, B = 1"]["target"] == {"relation": "<=", "value": 400.0}
+
+
 def test_fig5_parts_benchmark_times_parts_inside_the_episode():
     out = run_benchmark("fig5_parts.py", "--episodes", "3", "--agents", "3", "--no-json")
     rows = [line.split() for line in out.splitlines() if re.match(r"\s*\d+\s+\d+\s", line)]

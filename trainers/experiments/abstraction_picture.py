@@ -147,7 +147,7 @@ def _plane_bounds(world: TorchRLWorld, runs: list[list[Rollout]]) -> np.ndarray:
     return bounds
 
 
-def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: Path,
+def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
                      rollouts: int = 5, member: int = 0, resolution: int = 200,
                      title: str | None = None,
                      axis_names: tuple[str, str] = ("position", "velocity"),
@@ -210,8 +210,7 @@ def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: Path,
                  fontsize=9)
     ax.legend(loc="upper left", fontsize=8, title="inSkill", title_fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
+    with atomic_path(Path(path)) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return success_of(runs)
