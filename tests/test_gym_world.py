@@ -19,6 +19,7 @@ from tactile_rl.abstractors import EqualDivision, GridAbstractor, KMeansAbstract
 from tactile_rl.agent import AgentConfig, CuriousAgent
 from tactile_rl.envs.gym.config import GymConfig
 from tactile_rl.envs.gym.world import build_gym
+from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.experiments.abstraction_picture import (
     draw_abstraction,
     greedy_rollouts,
@@ -115,7 +116,7 @@ def episode_records(agent, world, episodes):
     return out
 
 
-def test_a_resume_continues_bit_exactly():
+def test_a_resume_continues_bit_exactly(tmp_path):
     def fresh():
         parts = build_gym(GymConfig("MountainCar-v0", abstract_states=8), "", 3, [0], 100)
         return agent_for(parts, k=3, tau_e=20, tau_z=8), parts.world
@@ -124,12 +125,12 @@ def test_a_resume_continues_bit_exactly():
     straight = episode_records(agent, world, 30)
     agent, world = fresh()
     episode_records(agent, world, 20)
-    saved_agent = {k: v.clone() if torch.is_tensor(v) else v
-                   for k, v in agent.state_dict().items()}
-    saved_world = world.state_dict()
+    path = save_checkpoint(tmp_path / "last.pt", {"agent": agent.state_dict(),
+                                                  "world": world.state_dict()})
+    saved = load_checkpoint(path)  # as a run's checkpoint is read: weights_only
     agent, world = fresh()  # rebuilt from the saved state
-    agent.load_state_dict(saved_agent)
-    world.load_state_dict(saved_world)
+    agent.load_state_dict(saved["agent"])
+    world.load_state_dict(saved["world"])
     resumed = episode_records(agent, world, 10)
     for (a, b) in zip(straight[20:], resumed, strict=True):
         for x, y in zip(a, b, strict=True):
@@ -274,6 +275,61 @@ def test_rollouts_and_picture_leave_the_run_as_it_was(tmp_path):
             assert rollout.reached == bool((labels == j).any())
             assert rollout.reached == (int(labels[-1]) == j)  # it stops there
             assert len(rollout.states) == len(rollout.observations) - 1 <= agent.config.tau_z
+    cart_pole = build_gym(GymConfig("CartPole-v1"), "", 2, [0], 0)
+    with pytest.raises(ValueError, match="this world's is 4-dimensional"):
+        draw_abstraction(agent_for(cart_pole, k=2), cart_pole.world, path)
     success = inskill_success(agent, world, rollouts=3)
     assert all(0.0 <= s.success <= 1.0 and set(s.states_reached) <= set(range(8))
                for s in success)
+
+
+class Rooms(gymnasium.Env):
+    """A Dict observation: ``room`` (Discrete(3)) and ``position`` (a Box of 2 values)."""
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Dict({
+            "room": spaces.Discrete(3, start=1),
+            "position": spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)})
+        self.action_space = spaces.Discrete(2)
+        self.room = 1
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.room = 1
+        return self._observation(), {}
+
+    def _observation(self):
+        return {"room": self.room, "position": np.array([self.room / 4, -0.5], np.float32)}
+
+    def step(self, action):
+        self.room = min(3, self.room + int(action))
+        return self._observation(), 0.0, False, False, {}
+
+
+gymnasium.register("TactileTestRooms-v0", entry_point=Rooms)
+
+
+def test_a_dict_observation_is_chosen_by_its_key():
+    rooms = build_gym(GymConfig("TactileTestRooms-v0", observation_key="room"), "", 2, [0], 0)
+    assert (rooms.continuous, rooms.n_states) == (False, 3)
+    world = rooms.world
+    assert world.reset(np.array([0])).state.tolist() == [0]  # room 1, gymnasium's start 1
+    assert [int(world.step(np.array([1])).state[0]) for _ in range(3)] == [1, 2, 2]
+    position = build_gym(GymConfig("TactileTestRooms-v0", observation_key="position",
+                                   abstract_states=4), "grid", 2, [0], 0)
+    assert position.continuous and position.sensor_key == "position"
+    world = position.world
+    world.reset(np.array([0]))  # x = 0.25, 0.5, 0.75 over [-1, 1] in two cells: all cell 1
+    steps = [world.step(np.array([1])) for _ in range(2)]
+    assert [int(s.state[0]) for s in steps] == [2, 2]  # (x cell 1, y cell 0)
+    assert steps[0].observation["position"].tolist() == [[0.5, -0.5]]
+    assert steps[0].observation["room"].tolist() == [1]
+
+
+@pytest.mark.parametrize("env_id", ["FrozenLake-v1", "MountainCar-v0", "TactileTestRooms-v0"])
+def test_the_lockstep_env_is_a_valid_torchrl_env(env_id):
+    from torchrl.envs.utils import check_env_specs
+
+    from tactile_rl.envs.gym.lockstep_env import GymnasiumBatch
+
+    check_env_specs(GymnasiumBatch([gymnasium.make(env_id) for _ in range(3)], [0, 1, 2]))

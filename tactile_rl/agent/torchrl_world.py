@@ -36,6 +36,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 from torchrl.data import Categorical, OneHot
 from torchrl.envs import EnvBase, TransformedEnv
+from torchrl.envs.utils import step_mdp
 
 from tactile_rl.abstractors import Abstractor
 from tactile_rl.agent.world import WorldStep
@@ -143,7 +144,8 @@ class TorchRLWorld:
             return self.state_abstraction(self._rows(value)).numpy().astype(np.int64)
         if isinstance(self.state_spec, OneHot):
             value = value.argmax(dim=-1)
-        return value.reshape(self.batch_size).numpy().astype(np.int64)
+        # NumPy reshapes and casts for a few hundred ns, where a torch op costs microseconds
+        return value.numpy().reshape(self.batch_size).astype(np.int64)
 
     def _outcome(self, td: TensorDictBase, rows: np.ndarray | None = None) -> WorldStep:
         state = self._states(td.get(self.state_key))
@@ -152,10 +154,10 @@ class TorchRLWorld:
             observation[str(key)] = self._rows(td.get(key))
         value = td.get(self.reward_key, None)
         reward = (np.zeros(self.batch_size) if value is None
-                  else value.reshape(self.batch_size).double().numpy())
+                  else value.numpy().reshape(self.batch_size).astype(np.float64))
         valid = None
         if self.valid_key is not None:
-            flags = td.get(self.valid_key).reshape(self.batch_size).numpy()
+            flags = td.get(self.valid_key).numpy().reshape(self.batch_size)
             valid = None if flags.all() else flags.copy()
         if rows is not None:
             return WorldStep(state[rows], {k: v[rows] for k, v in observation.items()},
@@ -180,25 +182,31 @@ class TorchRLWorld:
         """One primitive per member; members whose env episode ended are reset by TorchRL."""
         if self._root is None:
             raise RuntimeError("reset the world before stepping it")
-        index = torch.from_numpy(np.asarray(action, dtype=np.int64)).reshape(self.env_batch_size)
-        value = (torch.nn.functional.one_hot(index, self.n_primitives).to(self.action_spec.dtype)
-                 if self.one_hot_actions else index.to(self.action_spec.dtype))
+        index = torch.from_numpy(np.asarray(action, dtype=np.int64).reshape(self.env_batch_size))
+        if self.one_hot_actions:
+            value = torch.nn.functional.one_hot(index, self.n_primitives).to(
+                self.action_spec.dtype)
+        else:
+            value = index if self.action_spec.dtype == torch.long else index.to(
+                self.action_spec.dtype)
         # The request is the current observation itself (it is not used again), as in
         # TorchRL's rollout, or only what a step reads (``step_keys``).
         request = (self._root if self.step_keys is None
                    else self._root.select(*self.step_keys))
         request.set(self.action_key, value)
-        # TorchRL's own step and partial reset of the members whose env episode ended
-        out, self._root = self.env.step_and_maybe_reset(request)
+        out = self.env.step(request)
         following = out.get("next")
         step = self._outcome(following)
         if self.terminated_key is not None:
-            step.terminated = following.get(self.terminated_key).reshape(
-                self.batch_size).numpy().copy()
+            step.terminated = following.get(self.terminated_key).numpy().reshape(
+                self.batch_size).copy()
         if self.state_abstraction is not None:
             self._episode.append(self._rows(following.get(self.state_key)).clone())
-        if bool(following.get("done").any()):
+        if following.get("done").numpy().any():  # TorchRL's partial reset of the members whose
+            self._root = self.env.maybe_reset(step_mdp(out))  # env episode ended
             step.next_start = self._states(self._root.get(self.state_key))
+        else:  # (cheaper than step_and_maybe_reset, which moves and checks at every step)
+            self._root = following
         return step
 
     def end_episode(self) -> None:

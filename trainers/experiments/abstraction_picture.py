@@ -158,7 +158,8 @@ def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
     written atomically to ``path`` (PNG). Returns the rollouts' :class:`InSkillSuccess`.
 
     Raises:
-        ValueError: the observation is not 2-dimensional, or the agent has no inSkills.
+        ValueError: the observation is not continuous and 2-dimensional, or the agent has no
+            inSkills.
     """
     import matplotlib
 
@@ -166,11 +167,12 @@ def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
-    runs = greedy_rollouts(agent, world, rollouts, member)
-    dims = runs[0][0].observations.shape[1]
+    dims = int(world.state_spec.shape[-1]) if world.state_abstraction is not None else 0
     if dims != 2:
-        raise ValueError(f"the picture needs a 2-dimensional observation, this one has {dims} "
-                         f"(MountainCar-v0's position and velocity are 2)")
+        raise ValueError(f"the picture needs a continuous 2-dimensional observation (such as "
+                         f"MountainCar-v0's position and velocity), this world's is "
+                         f"{f'{dims}-dimensional' if dims else 'discrete'}")
+    runs = greedy_rollouts(agent, world, rollouts, member)
     bounds = _plane_bounds(world, runs)
     xs = np.linspace(bounds[0, 0], bounds[1, 0], resolution)
     ys = np.linspace(bounds[0, 1], bounds[1, 1], resolution)
