@@ -24,6 +24,7 @@ from tactile_rl.trainers.experiments.abstraction_picture import (
     draw_abstraction,
     greedy_rollouts,
     inskill_success,
+    observation_dims,
 )
 
 PLANE = "TactileTestPlane-v0"
@@ -276,6 +277,8 @@ def test_rollouts_and_picture_leave_the_run_as_it_was(tmp_path):
             assert rollout.reached == (int(labels[-1]) == j)  # it stops there
             assert len(rollout.states) == len(rollout.observations) - 1 <= agent.config.tau_z
     cart_pole = build_gym(GymConfig("CartPole-v1"), "", 2, [0], 0)
+    lake = build_gym(GymConfig("FrozenLake-v1"), "", 2, [0], 0)
+    assert [observation_dims(w) for w in (world, cart_pole.world, lake.world)] == [2, 4, 0]
     with pytest.raises(ValueError, match="this world's is 4-dimensional"):
         draw_abstraction(agent_for(cart_pole, k=2), cart_pole.world, path)
     success = inskill_success(agent, world, rollouts=3)

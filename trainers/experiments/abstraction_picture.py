@@ -147,6 +147,12 @@ def _plane_bounds(world: TorchRLWorld, runs: list[list[Rollout]]) -> np.ndarray:
     return bounds
 
 
+def observation_dims(world: TorchRLWorld) -> int:
+    """The length of the world's continuous state observation; 0 for a discrete one. The
+    picture applies where this is 2."""
+    return int(world.state_spec.shape[-1]) if world.state_abstraction is not None else 0
+
+
 def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
                      rollouts: int = 5, member: int = 0, resolution: int = 200,
                      title: str | None = None,
@@ -167,7 +173,7 @@ def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
-    dims = int(world.state_spec.shape[-1]) if world.state_abstraction is not None else 0
+    dims = observation_dims(world)
     if dims != 2:
         raise ValueError(f"the picture needs a continuous 2-dimensional observation (such as "
                          f"MountainCar-v0's position and velocity), this world's is "
