@@ -1,6 +1,7 @@
 """Stepping a gymnasium env the project did not write (``--env gym:FrozenLake-v1``), one torch
-thread: the world's step (TorchRL's ``step_and_maybe_reset`` on B gymnasium envs in lockstep,
-and the world's own work around it) per step at B = 1 and per agent-step at B = 32, against
+thread: the world's step (TorchRL's ``step`` on B gymnasium envs in lockstep, its partial
+``maybe_reset`` when a member's episode ended, and the world's own work) per step at B = 1
+and per agent-step at B = 32, against
 the raw gymnasium step (``env.step`` and a reset when an episode ends) and TorchRL's own
 ``GymEnv.step_and_maybe_reset`` for reference; then whole curious episodes (the agent's
 decisions, the world and the end-of-episode updates) per agent-step.

@@ -188,8 +188,9 @@ pool; Ray is for sweeps too large for it."""),
     Benchmark("foreign_env", "Stepping a foreign env (gymnasium's FrozenLake)",
               "python benchmarks/foreign_env.py", """\
 The world of `--env gym:FrozenLake-v1` at one torch thread: `TorchRLWorld.step` over
-`GymnasiumBatch` (B gymnasium envs in lockstep as one TorchRL env; TorchRL's
-`step_and_maybe_reset` and the world's own work around it), per step at B = 1 and per
+`GymnasiumBatch` (B gymnasium envs in lockstep as one TorchRL env; TorchRL's `step`, its
+partial `maybe_reset` when a member's episode ended, and the world's own work), per step at
+B = 1 and per
 agent-step at B = 32, with uniformly drawn actions. For reference: the raw gymnasium step
 (`env.step`, and a reset at an episode's end) and TorchRL's own `GymEnv.step_and_maybe_reset`.
 Then whole curious episodes (k = 4, tau_e = 100: the decisions, the world and the
