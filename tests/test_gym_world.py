@@ -243,6 +243,8 @@ def test_a_users_module_in_the_current_folder_is_found(tmp_path, monkeypatch):
                                                     r"is continuous"),
     (GymConfig("MountainCar-v0", abstract_states=20), "grid",
      r"^--abstract-states 20: a grid over a 2-dimensional observation .* take 16 or 25"),
+    (GymConfig("MountainCar-v0", abstract_states=501), "",
+     r"^--abstract-states 501: kmeans clusters the last 500 observations, so at most 500"),
     (GymConfig("MountainCar-v0", observation_key="pixels"), "",
      r"^--observation-key pixels: MountainCar-v0 has no observation 'pixels'"),
 ])

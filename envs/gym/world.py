@@ -245,8 +245,12 @@ def build_gym(config: GymConfig, abstractor: str, k: int, seeds: Sequence[int],
             return AutoencoderAbstractor(k, dims, seed=seed)
         return KMeansAbstractor(k, dims, seed=seed, standardize=True)
 
-    state_abstraction = PerAgentAbstractor(
-        [state_member(s + STATE_ABSTRACTION_SEED_SHIFT) for s in abstractor_seeds])
+    state_members = [state_member(s + STATE_ABSTRACTION_SEED_SHIFT) for s in abstractor_seeds]
+    kept = getattr(getattr(state_members[0], "buffer", None), "capacity", n)
+    if n > kept:  # k-means on a buffer of fewer observations than clusters never trains
+        raise ValueError(f"--abstract-states {n}: {kind} clusters the last {kept} observations, "
+                         f"so at most {kept} states")
+    state_abstraction = PerAgentAbstractor(state_members)
     world = TorchRLWorld(env, state_key=key, step_keys=(), state_abstraction=state_abstraction)
     clusters = None if k == 0 else _per_agent([inskill_member(s) for s in abstractor_seeds])
     return GymParts(world=world, abstractor=clusters, sensor_key=key, learn_key=key,
