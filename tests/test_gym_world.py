@@ -177,6 +177,13 @@ def test_env_options_reach_the_env():
     assert build_gym(GymConfig("FrozenLake-v1"), "", 2, [0], 0).n_states == 16
     parts = build_gym(GymConfig("FrozenLake-v1", {"map_name": "8x8"}), "", 2, [0], 0)
     assert parts.n_states == 64 and not parts.continuous
+    assert parts.describe("FrozenLake-v1") == ("FrozenLake-v1: discrete observation, 64 "
+                                               "states; 2 inSkills over equal divisions of "
+                                               "the state index")
+    grid = build_gym(GymConfig("Acrobot-v1"), "grid", 3, [0], 0)
+    assert grid.describe("Acrobot-v1") == ("Acrobot-v1: continuous observation (6 values), "
+                                           "64 abstract states by grid; 3 inSkills over "
+                                           "k-means clusters")
 
 
 def test_terminated_is_the_envs_own_end_not_a_time_limit():

@@ -99,6 +99,18 @@ class GymParts:
     state_abstraction: Abstractor | None
     observation_space: Any
 
+    def describe(self, env_id: str) -> str:
+        """One line for a run's start or summary: what the states are and what the inSkills
+        cluster."""
+        k = 0 if self.abstractor is None else self.abstractor.num_clusters
+        if not self.continuous:
+            return (f"{env_id}: discrete observation, {self.n_states} states; {k} inSkills over "
+                    f"equal divisions of the state index")
+        dims = math.prod(self.observation_space.shape)
+        inskills = "autoencoder" if self.abstractor_kind == "autoencoder" else "k-means"
+        return (f"{env_id}: continuous observation ({dims} values), {self.n_states} abstract "
+                f"states by {self.abstractor_kind}; {k} inSkills over {inskills} clusters")
+
 
 @contextlib.contextmanager
 def _current_folder_importable() -> Iterator[None]:
