@@ -19,7 +19,7 @@ from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.cli import main
 from tactile_rl.trainers.env_registry import ENTRIES, SECTIONS, entry_of
 from tactile_rl.trainers.exploitation import ExploitConfig, exploit, exploitation_spec
-from tactile_rl.trainers.exploration import explore, exploration_spec
+from tactile_rl.trainers.exploration import exploration_spec, explore
 from tactile_rl.trainers.run import EXPLORATION, checkpoint_kind, read_metrics
 from tactile_rl.trainers.run_config import RunConfig
 

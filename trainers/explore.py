@@ -112,6 +112,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def end_of_run_callbacks(config: RunConfig, run_dir: Path) -> list[Callback]:
-    """What a run on a continuous gym env draws and reports at its end (the abstraction
-    picture and the inSkills' success at reaching their clusters)."""
-    return []
+    """What a run on a gym env reports at its end (on a continuous one: the inSkills' success
+    at reaching their clusters, and the abstraction picture)."""
+    if config.family != "gym":
+        return []
+    from tactile_rl.trainers.abstraction_report import AbstractionReport
+
+    return [AbstractionReport()]

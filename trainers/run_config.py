@@ -189,8 +189,8 @@ def gym_section(args: argparse.Namespace, entry: EnvEntry) -> GymConfig:
 
     if entry.name == "gym":
         return gym_config_from_args(args.env[len(GYM_PREFIX):], args)
-    given = [option for option in GYM_OPTIONS
-             if getattr(args, option.lstrip("-").replace("-", "_"), None) not in (None, [], ())]
+    given = [option for option, default in GYM_OPTIONS.items()
+             if getattr(args, option.lstrip("-").replace("-", "_"), default) not in (default, [])]
     if given:
         raise ValueError(f"{', '.join(given)}: gym options, but --env is {args.env} (pass "
                          f"--env gym:<ID>)")

@@ -103,6 +103,6 @@ def gym(config: RunConfig, run_dir: Path | None) -> RunParts:
     from tactile_rl.envs.gym.world import build_gym
 
     parts = build_gym(config.gym, config.abstractor, config.agent.k, config.seeds,
-                      config.seed + ABSTRACTOR_SEED_OFFSET)
+                      ABSTRACTOR_SEED_OFFSET)
     return RunParts(parts.world, parts.abstractor, parts.sensor_key, parts.learn_key)
 

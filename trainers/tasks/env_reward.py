@@ -72,9 +72,14 @@ class EnvReward(Task):
                     f"the skill set was learned on {saved.env} with {learned[0]} states and "
                     f"{learned[1]} primitives; {run_config.env} has {here[0]} states and "
                     f"{here[1]} primitives: the skills cannot act there")
-            abstraction = skills.get("world", {}).get("state_abstraction")
-            if abstraction is not None:  # the states are the skill set's abstraction's
-                world.load_state_abstraction(abstraction)  # type: ignore[attr-defined]
+            abstraction = (skills.get("world") or {}).get("state_abstraction")
+            own = getattr(world, "state_abstraction", None)
+            if own is not None:  # the states are the skill set's abstraction's
+                if abstraction is None:
+                    raise ValueError(f"{run_config.env}'s states come from a state abstraction, "
+                                     f"but the skill set holds none (a released set keeps no "
+                                     f"world state: pass an exploration run's checkpoint)")
+                own.load_state_dict(abstraction)
         agent_config = dataclasses.replace(task_agent_config(config, base, share=False),
                                            ex_skill_goal="termination")
         agent = CuriousAgent(world.n_states, world.n_primitives, agent_config,
