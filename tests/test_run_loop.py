@@ -192,7 +192,7 @@ def test_env_reward_learns_the_envs_own_task_from_scratch():
     greedy = agent.policy[0, ex_skill, :5].numpy()  # the non-terminal states
     np.testing.assert_array_equal(greedy, value_iteration_policy(6, 0.0, 0.9))
     # the exSkill's goal is the env's termination: every terminal step counted once
-    env = done.world.env._env.unwrapped  # type: ignore[attr-defined]
+    env = done.world.env.members[0].unwrapped  # type: ignore[attr-defined]
     assert sum(int(r["goals"]) for r in rows) == env.terminations > 0
     assert sum(r["external_reward"] for r in rows) == pytest.approx(env.terminations)
 

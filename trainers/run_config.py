@@ -39,8 +39,9 @@ class RunConfig:
     """The finger's world (on ``finger-hw``: its surface, channels and spectrum)."""
     hardware: HardwareLink = dataclasses.field(default_factory=HardwareLink)
     """Where the real finger is (``finger-hw``); a resume may change it."""
-    gym: GymConfig = dataclasses.field(default_factory=GymConfig)
-    """The gymnasium env (``gym:<ID>``): its id, constructor options, abstract states."""
+    gym: GymConfig | None = None
+    """The gymnasium env (``gym:<ID>``): its id, constructor options, abstract states (None:
+    the id of ``env`` with no options)."""
     abstractor: str = ""
     """The abstractor (the entry's ``abstractors``); empty: the env's default."""
     agents: int = 1
@@ -64,9 +65,12 @@ class RunConfig:
             raise ValueError(f"--abstractor must be one of "
                              f"{', '.join(a for a in entry.abstractors if a)} for --env "
                              f"{self.env}; got {self.abstractor!r}")
-        if entry.name == "gym" and self.gym.id != self.env[len(GYM_PREFIX):]:
-            object.__setattr__(self, "gym", dataclasses.replace(
-                self.gym, id=self.env[len(GYM_PREFIX):]))
+        if entry.name == "gym":
+            env_id = self.env[len(GYM_PREFIX):]
+            gym = GymConfig(id=env_id) if self.gym is None else self.gym
+            if gym.id != env_id:
+                gym = dataclasses.replace(gym, id=env_id)
+            object.__setattr__(self, "gym", gym)
 
     @property
     def entry(self) -> EnvEntry:
@@ -126,7 +130,7 @@ class RunConfig:
             sections["finger"] = FingerWorldConfig(**finger)
         if "hardware" in values:
             sections["hardware"] = HardwareLink(**values["hardware"])
-        if "gym" in values:
+        if values.get("gym"):
             sections["gym"] = GymConfig(**values["gym"])
         common = {key: value for key, value in values.items() if key not in SECTIONS}
         return cls(**{**common, "agent": AgentConfig(**agent), **sections})
@@ -183,7 +187,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                      abstractor=args.abstractor or "")
 
 
-def gym_section(args: argparse.Namespace, entry: EnvEntry) -> GymConfig:
+def gym_section(args: argparse.Namespace, entry: EnvEntry) -> GymConfig | None:
     """The gym section the options describe; the gym options refused on another env."""
     from tactile_rl.trainers.options.gym import GYM_OPTIONS, gym_config_from_args
 
@@ -194,4 +198,4 @@ def gym_section(args: argparse.Namespace, entry: EnvEntry) -> GymConfig:
     if given:
         raise ValueError(f"{', '.join(given)}: gym options, but --env is {args.env} (pass "
                          f"--env gym:<ID>)")
-    return GymConfig()
+    return None

@@ -102,6 +102,7 @@ def gym(config: RunConfig, run_dir: Path | None) -> RunParts:
     they are, continuous ones through a state abstraction)."""
     from tactile_rl.envs.gym.world import build_gym
 
+    assert config.gym is not None  # RunConfig fills it in for a gym env
     parts = build_gym(config.gym, config.abstractor, config.agent.k, config.seeds,
                       ABSTRACTOR_SEED_OFFSET)
     return RunParts(parts.world, parts.abstractor, parts.sensor_key, parts.learn_key)

@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING, Any
 from tactile_rl.agent import AgentConfig, CuriousAgent, World
 from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.agent.skills import load_skills
-from tactile_rl.envs.gym.config import GymConfig
 from tactile_rl.trainers.run import TASK_WORLD_SEED_OFFSET
 from tactile_rl.trainers.run_config import RunConfig
 from tactile_rl.trainers.tasks.base import Task, task_agent_config
@@ -48,7 +47,7 @@ class EnvReward(Task):
         base = saved.agent if saved is not None else AgentConfig(k=config.inskills)
         same_env = saved is not None and saved.env == env
         gym = config.gym if config.gym is not None else (
-            saved.gym if same_env and saved is not None else GymConfig())
+            saved.gym if same_env and saved is not None else None)
         values: dict[str, Any] = {"env": env, "seed": config.seed + TASK_WORLD_SEED_OFFSET,
                                   "agent": base, "gym": gym}
         if saved is not None and same_env:
