@@ -65,6 +65,7 @@ nav:
       - A tour of the Python API: python-api.md
       - Your own env: gym-study.md
       - Continuous observations: continuous-envs.md
+      - Skills on the env's own task: env-reward.md
       - Released skill sets: pretrained.md
       - Sweeps: sweeps.md
       - Where things live: layout.md

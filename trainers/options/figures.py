@@ -139,7 +139,8 @@ def gym_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
 
-ENV_REWARD_ENVS = ("FrozenLake-v1,map_name=8x8", "CliffWalking-v1", "Taxi-v4")
+ENV_REWARD_ENVS = ("FrozenLake-v1,map_name=8x8", "FrozenLake-v1,map_name=8x8,is_slippery=false",
+                   "CliffWalking-v1", "Taxi-v4")
 """``reproduce env-reward``'s envs: ``ID[,KEY=VALUE...]`` (the options as ``--env-option``)."""
 
 
