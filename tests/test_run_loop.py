@@ -222,3 +222,13 @@ def test_exploit_takes_a_run_folder_and_explores_agent_options(tmp_path, capsys)
     assert saved["agent_options"] == {"tau_e": 7}
     with (tmp_path / "task" / "metrics.csv").open() as handle:
         assert len(list(csv.DictReader(handle))) == 2
+
+
+@pytest.mark.parametrize("env", ["MountainCar-v0", "CartPole-v1"])
+def test_a_continuous_run_ends_with_its_picture_and_the_inskills_success(tmp_path, capsys, env):
+    assert main(["explore", "--env", f"gym:{env}", "--abstract-states", "9", "--episodes", "2",
+                 "--inskills", "2", "--tau-e", "15", "--tau-z", "5", "--quiet",
+                 "--run-dir", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert "of 9 states visited" in out and "reach their own clusters: I1 " in out
+    assert (tmp_path / "run" / "abstraction.png").stat().st_size > 5000

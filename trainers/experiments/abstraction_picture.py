@@ -222,3 +222,56 @@ def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return success_of(runs)
+
+
+def draw_projected_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
+                               rollouts: int = 5, member: int = 0) -> list[InSkillSuccess]:
+    """For an observation of more than 2 values (Acrobot's 6, CartPole's 4): each inSkill's
+    greedy rollouts from the env's start, projected on the two principal components of all
+    the rollouts' observations, every observation coloured by the inSkills' cluster it falls
+    in (a circle where a rollout reached its own cluster, a cross where it did not); written
+    atomically to ``path`` (PNG). Returns the rollouts' :class:`InSkillSuccess`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if observation_dims(world) < 2:
+        raise ValueError("the projected picture needs a continuous observation of 2 or more "
+                         "values")
+    assert agent.abstractor is not None
+    runs = greedy_rollouts(agent, world, rollouts, member)
+    points = np.concatenate([r.observations for rs in runs for r in rs]).astype(np.float64)
+    centre = points.mean(axis=0)
+    scale = points.std(axis=0)
+    scale[scale == 0] = 1.0
+    _, _, axes = np.linalg.svd((points - centre) / scale, full_matrices=False)
+    basis = axes[:2].T  # [D, 2]
+
+    def project(values: np.ndarray) -> np.ndarray:
+        return ((values - centre) / scale) @ basis
+
+    k = agent.config.k
+    colours = plt.get_cmap("tab10")(np.arange(k) % 10)
+    labels = _member(agent.abstractor, member)(torch.from_numpy(points).float()).numpy()
+    flat = project(points)
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    ax.scatter(flat[:, 0], flat[:, 1], c=colours[labels], s=9, alpha=0.5, lw=0)
+    for j, runs_j in enumerate(runs):
+        for n, rollout in enumerate(runs_j):
+            line = project(rollout.observations.astype(np.float64))
+            ax.plot(line[:, 0], line[:, 1], "-", color=colours[j], lw=1.0,
+                    label=f"I{j + 1}" if n == 0 else None)
+            ax.plot(*line[-1], "o" if rollout.reached else "x", color=colours[j], ms=6,
+                    mec="black", mew=0.6)
+    ax.set_xlabel("first principal component (standardised observations)")
+    ax.set_ylabel("second principal component")
+    ax.set_title(f"inSkills' greedy rollouts, observations coloured by the inSkills' cluster "
+                 f"({points.shape[1]} values projected; o: reached its cluster, x: not)",
+                 fontsize=8)
+    ax.legend(loc="upper left", fontsize=8, title="inSkill", title_fontsize=8)
+    fig.tight_layout()
+    with atomic_path(Path(path)) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return success_of(runs)
