@@ -45,15 +45,23 @@ def coverage_episode(rows: list[dict[str, str]], n_states: int) -> int | None:
                 None)
 
 
-def state_count(config: dict[str, Any]) -> int | None:
-    """How many states a run's env has, from its ``config.json`` values, where they say it:
-    the chain walk's ``n_states``, a continuous gym env's abstract states (None elsewhere:
-    a discrete gym env's count is its own, known once it is built)."""
+def state_count(config: dict[str, Any], run_dir: Path | None = None) -> int | None:
+    """How many states a run's env has: from its ``config.json`` values where they say it
+    (the chain walk's ``n_states``, a continuous gym env's abstract states), else from the
+    run's ``last.pt`` (the states its coverage is counted over); None if neither says."""
     if "chain_walk" in config and config.get("env") == "chain-walk":
         return int(config["chain_walk"]["n_states"])
     gym = config.get("gym")
     if isinstance(gym, dict) and gym.get("abstract_states"):
         return int(gym["abstract_states"])
+    if run_dir is not None and (run_dir / "last.pt").is_file():
+        from tactile_rl.trainers.checkpoint import load_checkpoint
+
+        try:
+            covered = load_checkpoint(run_dir / "last.pt").get("covered")
+        except ValueError:  # not a checkpoint (named when the run is resumed)
+            return None
+        return None if covered is None else int(covered.shape[-1])
     return None
 
 
@@ -118,7 +126,8 @@ def summary_figures(run_dir: Path) -> dict[str, Any]:
     figures["episodes_run"] = len(rows)
     if rows and "states_covered" in rows[0]:
         figures["states_covered"] = int(rows[-1]["states_covered"])
-        figures["full_coverage_episode"] = full_coverage_episode(rows, state_count(config))
+        figures["full_coverage_episode"] = full_coverage_episode(rows,
+                                                                 state_count(config, run_dir))
     if "task" in config:  # an exploitation run (ExploitConfig)
         figures.update(task_figures(rows))
     else:
