@@ -184,7 +184,7 @@ def _run(spec: RunSpec, folder: RunFolder | None, checkpoint: dict[str, Any] | N
     with contextlib.ExitStack() as stack:
         for callback in callbacks:
             stack.enter_context(callback.setup(run_dir))
-        stack.callback(lambda: [callback.close(current) for callback in callbacks])
+        stack.callback(_close_all, callbacks, lambda: current)
         if spec.setup_line and not quiet:
             print(spec.setup_line, flush=True)
         agent, world = spec.build(run_dir)
@@ -257,6 +257,12 @@ def _episodes(run: Run, log: MetricsLog | None, quiet: bool, keep: int,
         if folder is None:
             raise
         raise RunInterrupted(int(agent.episode) + 1, folder.path, run.checkpointed) from None
+
+
+def _close_all(callbacks: Sequence[Callback], current: Callable[[], Run | None]) -> None:
+    """Close every callback (the run as far as it got, or None)."""
+    for callback in callbacks:
+        callback.close(current())
 
 
 @contextlib.contextmanager

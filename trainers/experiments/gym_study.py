@@ -69,7 +69,7 @@ def one_run(env_id: str, seed: int, episodes: int, k: int) -> dict[str, Any]:
 
 def _start_state(done: run_loop.Run) -> int:
     """The state the env's episodes start in (its reset's)."""
-    return int(done.world.reset([0]).state[0])
+    return int(done.world.reset(np.zeros(1, dtype=np.int64)).state[0])
 
 
 def run(args: argparse.Namespace) -> int:
