@@ -8,6 +8,7 @@ be read side by side. Each dataclass validates itself on construction and raises
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
@@ -21,6 +22,18 @@ def check_unit_interval(name: str, value: float, *, open_low: bool = False) -> N
     if not (low_ok and value <= 1.0):
         interval = "(0, 1]" if open_low else "[0, 1]"
         raise ValueError(f"{name} must be in {interval}, got {value!r}")
+
+
+def check_positive(name: str, value: float) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite number > 0 (a length, a rate)."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+def check_at_least(name: str, value: int, minimum: int) -> None:
+    """Raise ``ValueError`` unless ``value`` is an integer >= ``minimum`` (a count)."""
+    if int(value) != value or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
 
 
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:

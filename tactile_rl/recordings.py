@@ -12,7 +12,19 @@ Recordings sit in the folder itself or one level down. Their labels (optional) c
 labels file (``recording,label`` lines, the recording named by its path relative to the
 folder, with or without the suffix) or, without one, from the sub-folder names
 (``DIR/tap/r01.csv`` is a ``tap``). All recordings of a folder must have the same number of
-channels; their lengths may differ.
+channels; their lengths may differ (each is cut into windows of its own).
+
+Checked as they are read, each refusal a ``ValueError`` naming the file:
+
+- every value is a finite number: the first NaN or infinity is named by its line (CSV) or
+  its sample (NPZ, 0-based) and channel; nothing is dropped or filled in silently (a gap
+  in a recording is the recording's to mend, a cleaning rule here would hide it);
+- a channel is not empty: :func:`check_channels` refuses a channel used that holds the same
+  value in every sample of a recording (a sensor not connected), naming both;
+- the sampling rate, where a file states it (an NPZ's ``sample_rate_hz``, a CSV comment
+  ``# sample_rate_hz=...``), is the one given (:func:`check_rates`): recordings at mixed
+  rates are refused, not cut into windows of different lengths in time;
+- a labels file names only recordings that exist: the unmatched entries are listed.
 """
 
 from __future__ import annotations
@@ -26,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tactile_rl.atomic import atomic_path
+from tactile_rl.config import check_positive
 
 SUFFIXES = (".csv", ".npz")
 """The recording formats read."""
@@ -41,6 +54,8 @@ class RecordingFile:
     """``[samples, channels]``."""
     label: str | None
     """Its label, or None when the folder has none."""
+    sample_rate_hz: float | None = None
+    """The sampling rate the file states, or None."""
 
 
 def is_number(text: str) -> bool:
@@ -52,14 +67,31 @@ def is_number(text: str) -> bool:
     return True
 
 
+RATE_KEY = "sample_rate_hz"
+"""The name under which a file states its sampling rate (an NPZ array, a CSV comment)."""
+
+
 def read_csv_signal(path: Path) -> tuple[NDArray[np.float64], list[str] | None]:
     """``([samples, channels], header names or None)`` of a CSV recording."""
+    return read_csv_recording(path)[:2]
+
+
+def read_csv_recording(path: Path
+                       ) -> tuple[NDArray[np.float64], list[str] | None, float | None]:
+    """``([samples, channels], header names or None, stated rate or None)`` of a CSV
+    recording; a non-finite value is refused with its line number."""
     rows: list[list[float]] = []
     header = None
+    rate = None
     with path.open(newline="") as handle:
         for line_number, row in enumerate(csv.reader(handle), start=1):
             cells = [cell.strip() for cell in row]
-            if not cells or cells == [""] or cells[0].startswith("#"):
+            if cells and cells[0].startswith("#"):
+                key, equals, value = ",".join(cells).lstrip("#").strip().partition("=")
+                if equals and key.strip() == RATE_KEY:
+                    rate = stated_rate(path, value.strip(), f"line {line_number}")
+                continue
+            if not cells or cells == [""]:
                 continue
             if not rows and header is None and not all(is_number(c) for c in cells):
                 header = cells
@@ -72,15 +104,43 @@ def read_csv_signal(path: Path) -> tuple[NDArray[np.float64], list[str] | None]:
             if len(rows[-1]) != len(rows[0]):
                 raise ValueError(f"{path}: line {line_number} has {len(rows[-1])} columns, "
                                  f"the first sample {len(rows[0])}")
+            bad = next((c for c, v in enumerate(rows[-1]) if not math.isfinite(v)), None)
+            if bad is not None:
+                raise ValueError(f"{path}: line {line_number}, column {bad}: "
+                                 f"{cells[bad]!r} is not a finite number (recordings must "
+                                 f"hold no NaN or infinity)")
     if not rows:
         raise ValueError(f"{path}: holds no samples")
-    return np.asarray(rows, dtype=np.float64), header
+    return np.asarray(rows, dtype=np.float64), header, rate
+
+
+def stated_rate(path: Path, text: str, where: str) -> float:
+    """A sampling rate a file states, checked."""
+    try:
+        rate = float(text)
+    except ValueError:
+        rate = math.nan
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ValueError(f"{path}: {where}: {RATE_KEY} must be a positive number of Hz, got "
+                         f"{text!r}")
+    return rate
 
 
 def read_npz_signal(path: Path) -> NDArray[np.float64]:
     """``[samples, channels]`` of an NPZ recording (its ``signal`` or its only array)."""
-    with np.load(path) as archive:
-        names = list(archive.keys())
+    return read_npz_recording(path)[0]
+
+
+def read_npz_recording(path: Path) -> tuple[NDArray[np.float64], float | None]:
+    """``([samples, channels], stated rate or None)`` of an NPZ recording (its ``signal``,
+    or its only array besides ``sample_rate_hz``); a non-finite value is refused with its
+    sample and channel."""
+    try:
+        archive = np.load(path)
+    except (OSError, ValueError, EOFError) as error:
+        raise ValueError(f"{path}: not a readable .npz archive ({error})") from None
+    with archive:
+        names = [n for n in archive.files if n != RATE_KEY]
         if "signal" in names:
             signal = archive["signal"]
         elif len(names) == 1:
@@ -88,13 +148,24 @@ def read_npz_signal(path: Path) -> NDArray[np.float64]:
         else:
             raise ValueError(f"{path}: an .npz recording needs an array named 'signal' (or "
                              f"exactly one array); it has {', '.join(names) or 'none'}")
-    signal = np.asarray(signal, dtype=np.float64)
+        rate = (stated_rate(path, str(archive[RATE_KEY].item()), RATE_KEY)
+                if RATE_KEY in archive.files else None)
+    try:
+        signal = np.asarray(signal, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: the signal is not numbers (dtype {signal.dtype})") from None
     if signal.ndim == 1:
         signal = signal[:, None]
     if signal.ndim != 2 or signal.shape[0] == 0:
         raise ValueError(f"{path}: the signal must be [samples, channels], got shape "
                          f"{list(signal.shape)}")
-    return signal
+    finite = np.isfinite(signal)
+    if not finite.all():
+        sample, channel = (int(i) for i in np.argwhere(~finite)[0])
+        raise ValueError(f"{path}: sample {sample} (0-based), channel {channel}: "
+                         f"{signal[sample, channel]} is not a finite number (recordings must "
+                         f"hold no NaN or infinity)")
+    return signal, rate
 
 
 def read_labels(path: Path) -> dict[str, str]:
@@ -140,16 +211,22 @@ def read_folder(folder: Path, labels_file: Path | None = None) -> list[Recording
         relative = path.relative_to(folder)
         name = relative.with_suffix("").as_posix()
         if path.suffix.lower() == ".csv":
-            signal, _ = read_csv_signal(path)
+            signal, _, rate = read_csv_recording(path)
         else:
-            signal = read_npz_signal(path)
+            signal, rate = read_npz_recording(path)
         if given is not None:
             if name not in given:
                 raise ValueError(f"--labels {labels_file}: no label for recording {name!r}")
             label: str | None = given[name]
         else:
             label = relative.parts[0] if len(relative.parts) > 1 else None
-        recordings.append(RecordingFile(name, signal, label))
+        recordings.append(RecordingFile(name, signal, label, rate))
+    if given is not None:
+        unmatched = sorted(set(given) - {r.name for r in recordings})
+        if unmatched:
+            shown = ", ".join(unmatched[:10]) + (", ..." if len(unmatched) > 10 else "")
+            raise ValueError(f"--labels {labels_file}: {len(unmatched)} of its entries "
+                             f"name no recording in {folder}: {shown}")
     widths = {r.signal.shape[1] for r in recordings}
     if len(widths) > 1:
         counts = {r.name: r.signal.shape[1] for r in recordings}
@@ -161,6 +238,31 @@ def read_folder(folder: Path, labels_file: Path | None = None) -> list[Recording
         raise ValueError(f"--recordings {folder}: {loose!r} is not in a label sub-folder while "
                          f"others are; move it, or give --labels")
     return recordings
+
+
+def check_rates(recordings: list[RecordingFile], sample_rate_hz: float, option: str) -> None:
+    """Refuse a recording whose file states a sampling rate other than ``sample_rate_hz``
+    (the value of ``option``): windows of one length in samples would be of different
+    lengths in time."""
+    for recording in recordings:
+        rate = recording.sample_rate_hz
+        if rate is not None and not math.isclose(rate, sample_rate_hz, rel_tol=1e-9):
+            raise ValueError(f"{option} {sample_rate_hz:g}: recording {recording.name} states "
+                             f"{RATE_KEY}={rate:g}; recordings at another rate must be "
+                             f"resampled or clustered apart")
+
+
+def check_channels(recordings: list[RecordingFile], channels: list[int]) -> None:
+    """Refuse a recording whose channel among ``channels`` is empty: the same value in every
+    sample (a sensor not connected; its spectrum would be nothing but the floor)."""
+    for recording in recordings:
+        signal = recording.signal
+        for channel in channels:
+            column = signal[:, channel]
+            if signal.shape[0] > 1 and bool(np.all(column == column[0])):
+                raise ValueError(f"--channels: recording {recording.name}'s channel {channel} "
+                                 f"is empty (it holds {column[0]:g} in all {len(column)} "
+                                 f"samples); leave the channel out of --channels")
 
 
 def write_recording(path: Path, signal: NDArray[np.floating], names: list[str] | None = None
@@ -186,9 +288,6 @@ def write_recording(path: Path, signal: NDArray[np.floating], names: list[str] |
 
 def window_samples(window_s: float, sample_rate_hz: float) -> int:
     """Samples per window: ``round(window_s * sample_rate_hz)`` (at least 1), checked."""
-    if not (math.isfinite(window_s) and window_s > 0.0):
-        raise ValueError(f"--window-s must be a positive number of seconds, got {window_s!r}")
-    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0.0):
-        raise ValueError(f"--sample-rate must be a positive number of Hz, got "
-                         f"{sample_rate_hz!r}")
+    check_positive("--window-s", window_s)
+    check_positive("--sample-rate", sample_rate_hz)
     return max(1, round(window_s * sample_rate_hz))

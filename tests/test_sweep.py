@@ -16,13 +16,8 @@ import pytest
 
 from tactile_rl.trainers import cli
 from tactile_rl.trainers.executors import RayExecutor
-from tactile_rl.trainers.sweep import (
-    GridError,
-    command_parser,
-    mean_interval,
-    parse_grid,
-    parse_seeds,
-)
+from tactile_rl.trainers.sweep import mean_interval
+from tactile_rl.trainers.sweep_grid import GridError, command_parser, parse_grid, parse_seeds
 
 TINY = ["--grid", "episodes=2", "--grid", "checkpoint_every=1"]
 """Tiny chain-walk cells (2 episodes, a checkpoint after each)."""
@@ -62,9 +57,12 @@ def test_seeds_and_grid_parse_as_written() -> None:
 
 def test_bad_input_is_one_line_naming_the_option(tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    assert sweep("--grid", "w_qq=0.1", "--sweep-dir", str(tmp_path)) == 2
+    with pytest.raises(SystemExit) as refused:  # refused by the parser
+        sweep("--grid", "w_qq=0.1", "--sweep-dir", str(tmp_path))
+    assert refused.value.code == 2
     assert capsys.readouterr().err.strip() == (
-        "tactile-rl sweep: error: --grid w_qq=0.1: tactile-rl explore has no option --w-qq")
+        "tactile-rl sweep: error: --grid w_qq=0.1: tactile-rl explore has no option --w-qq "
+        "(see tactile-rl sweep --help)")
     assert sweep("--grid", "inskills=0,4", "--sweep-dir", str(tmp_path)) == 2
     assert "--grid inskills=0: --inskills must be >= 1" in capsys.readouterr().err
     assert not (tmp_path / "runs").exists()  # nothing ran

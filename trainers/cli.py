@@ -6,7 +6,17 @@ the subcommands that exist. The options modules import light modules only (the f
 dataclasses and the standard library: :mod:`tactile_rl.trainers.options`), so the parser is
 built without torch, and ``--help`` and argument errors answer at once (:func:`main` builds
 the options of the subcommand named only). The command module of that subcommand (with torch,
-TorchRL, the finger's physics) is imported only once the command line has parsed.
+TorchRL, the finger's physics) is imported only once the command line has parsed, and checked:
+:func:`check_arguments` makes the configs the options set (their own checks) and runs the
+options module's ``check_arguments(args)`` if it has one (the checks that need several
+values, e.g. a sweep's grid), so that a bad value is refused, in one line naming the option,
+before anything loads.
+
+Errors once a command runs are one line too: a ``ValueError`` (the project's refusals, a
+:class:`~tactile_rl.trainers.checkpoint.CheckpointError`, an
+:class:`~tactile_rl.trainers.options.output_folder.OutputFolderError`) exits 2, an
+``OSError`` (a full disk, a folder made read-only mid-run) exits 1 naming the path, Ctrl-C
+exits 130.
 """
 
 from __future__ import annotations
@@ -20,6 +30,9 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 from tactile_rl.trainers.cli_parser import CommandParser
+from tactile_rl.trainers.config_cli import check_configs
+
+EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 2, 1, 130
 
 
 @dataclass(frozen=True)
@@ -81,6 +94,26 @@ def build_parser(commands: Collection[str] | None = None) -> CommandParser:
     return parser
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """The checks after parsing, before anything loads: the configs the options set, then the
+    options module's own ``check_arguments(args)`` (a ``ValueError`` names the option)."""
+    check_configs(args)
+    check = getattr(importlib.import_module(SUBCOMMANDS[args.command].options),
+                    "check_arguments", None)
+    if check is not None:
+        check(args)
+
+
+def os_error_line(error: OSError) -> str:
+    """An ``OSError`` in one line with its path: ``cannot write figures/fig4.json: No space
+    left on device``."""
+    if error.filename is None:
+        return str(error)
+    what = error.strerror or type(error).__name__
+    also = f" -> {error.filename2}" if error.filename2 is not None else ""
+    return f"{error.filename}{also}: {what}"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the parsed command line: the subcommand's ``run(args)``."""
     return int(importlib.import_module(SUBCOMMANDS[args.command].command).run(args))
@@ -100,16 +133,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     quiet_libraries()
     named = [word for word in argv if not word.startswith("-")][:1]  # the subcommand
-    args = build_parser(named).parse_args(argv)  # --help and argument errors exit here
+    parser = build_parser(named)
+    args = parser.parse_args(argv)  # --help and argument errors exit here
+    try:
+        check_arguments(args)
+    except ValueError as error:
+        parser.command_of(argv).error(str(error))
     try:
         return run(args)
     except (ValueError, FileNotFoundError, FileExistsError) as error:  # say what was wrong
         print(f"tactile-rl {args.command}: error: {error}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except OSError as error:  # a full disk, a folder made read-only while it ran
+        print(f"tactile-rl {args.command}: error: {os_error_line(error)}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"tactile-rl {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
-        return 130
-
+        return EXIT_INTERRUPTED
 
 if __name__ == "__main__":
     sys.exit(main())

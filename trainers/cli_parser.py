@@ -85,10 +85,10 @@ class CommandParser(argparse.ArgumentParser):
         words = list(args) if args is not None else None
         parsed, unknown = self.parse_known_args(words, namespace)
         if unknown:
-            self._command_of(words or []).error(f"unrecognized arguments: {' '.join(unknown)}")
+            self.command_of(words or []).error(f"unrecognized arguments: {' '.join(unknown)}")
         return parsed
 
-    def _command_of(self, words: list[str]) -> CommandParser:
+    def command_of(self, words: Sequence[str]) -> CommandParser:
         """The deepest (sub)parser that ``words`` name."""
         node = self
         for word in words:

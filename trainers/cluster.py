@@ -20,7 +20,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from tactile_rl.atomic import atomic_path
+from tactile_rl.atomic import atomic_path, write_text_atomically
+from tactile_rl.trainers.options.output_folder import check_output_folder
+from tactile_rl.trainers.options.values import (
+    integer_at_least,
+    non_negative_number,
+    positive_number,
+)
 
 DEFAULT_OUT = Path("cluster-out")
 MAINS_HZ = 50.0
@@ -30,34 +36,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recordings", type=Path, required=True, metavar="DIR",
                         help="folder of .csv/.npz recordings, [samples, channels] each "
                              "(sub-folders name the labels)")
-    parser.add_argument("--sample-rate", type=float, required=True, metavar="HZ",
+    parser.add_argument("--sample-rate", type=positive_number, required=True, metavar="HZ",
                         help="the recordings' sampling rate (Hz)")
     parser.add_argument("--channels", nargs="+", required=True, metavar="C",
                         help="the channel columns to use (0-based), or 'all'")
-    parser.add_argument("--window-s", type=float, required=True, metavar="S",
+    parser.add_argument("--window-s", type=positive_number, required=True, metavar="S",
                         help="window length (s): round(S x rate) samples per window")
-    parser.add_argument("--k", type=int, required=True, metavar="K", help="clusters")
+    parser.add_argument("--k", type=integer_at_least(1), required=True, metavar="K",
+                        help="clusters")
     parser.add_argument("--labels", type=Path, default=None, metavar="FILE",
                         help="'recording,label' lines (default: the sub-folder names)")
     parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"))
-    parser.add_argument("--band", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+    parser.add_argument("--band", type=non_negative_number, nargs=2, default=None,
+                        metavar=("LOW", "HIGH"),
                         help="keep the bins in [LOW, HIGH] Hz, both ends included (default: "
                              "0 Hz to Nyquist)")
-    parser.add_argument("--bins-per-band", type=int, default=1, metavar="N",
+    parser.add_argument("--bins-per-band", type=integer_at_least(1), default=1, metavar="N",
                         help="average N neighbouring bins into one feature (default 1)")
     parser.add_argument("--amplitude", action="store_true",
                         help="cluster amplitude spectra instead of dB")
     parser.add_argument("--standardize", choices=("on", "off"), default=None,
                         help="z-score the features with the buffer's statistics (default: "
                              "off for kmeans, on for autoencoder)")
-    parser.add_argument("--highpass-hz", type=float, default=0.5,
+    parser.add_argument("--highpass-hz", type=non_negative_number, default=0.5,
                         help="high-pass cut-off (Hz; 0 for none; default 0.5)")
-    parser.add_argument("--notch-hz", type=float, default=None,
+    parser.add_argument("--notch-hz", type=non_negative_number, default=None,
                         help=f"mains notch (Hz; 0 for none; default {MAINS_HZ:g} when below "
                              f"Nyquist, else none)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
                         help=f"folder for the results (default {DEFAULT_OUT})")
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """The checks that need more than one value (run when the command line has parsed)."""
+    if args.band is not None and not args.band[0] < args.band[1]:
+        raise ValueError(f"--band {args.band[0]:g} {args.band[1]:g}: LOW must be below HIGH")
+    if args.channels != ["all"] and not all(c.isdigit() for c in args.channels):
+        raise ValueError(f"--channels must be 0-based column numbers or 'all', got "
+                         f"{' '.join(args.channels)}")
 
 
 def spectrum_options(args: argparse.Namespace, num_channels: int, window_length: int
@@ -100,18 +117,19 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     import torch
 
+    check_output_folder(args.out, "--out")
     from tactile_rl.abstractors import make_abstractor
     from tactile_rl.abstractors.scores import adjusted_rand_index, confusion, purity
-    from tactile_rl.recordings import read_folder, window_samples
+    from tactile_rl.recordings import check_channels, check_rates, read_folder, window_samples
     from tactile_rl.transforms import SpectrumTransform
 
-    if args.k < 1:
-        raise ValueError(f"--k must be >= 1, got {args.k}")
     window_length = window_samples(args.window_s, args.sample_rate)
     start = time.perf_counter()
     recordings = read_folder(args.recordings, args.labels)
+    check_rates(recordings, args.sample_rate, "--sample-rate")
     num_channels = recordings[0].signal.shape[1]
     transform = SpectrumTransform(**spectrum_options(args, num_channels, window_length))
+    check_channels(recordings, list(transform.config.selected))
     print(f"cluster: {len(recordings)} recordings, {num_channels} channels, windows of "
           f"{window_length} samples ({window_length / args.sample_rate:.3f} s at "
           f"{args.sample_rate:g} Hz), {transform.num_features} features "
@@ -145,10 +163,10 @@ def run(args: argparse.Namespace) -> int:
 
     args.out.mkdir(parents=True, exist_ok=True)
     labelled = all(r[3] is not None for r in rows)
-    with (args.out / "assignments.csv").open("w") as handle:
-        handle.write("recording,window,start_s,label,cluster\n")
-        for (name, window, start_s, label), cluster in zip(rows, clusters, strict=True):
-            handle.write(f"{name},{window},{start_s:.6g},{label or ''},{cluster}\n")
+    lines = ["recording,window,start_s,label,cluster"]
+    lines += [f"{name},{window},{start_s:.6g},{label or ''},{cluster}"
+              for (name, window, start_s, label), cluster in zip(rows, clusters, strict=True)]
+    write_text_atomically(args.out / "assignments.csv", "\n".join(lines) + "\n")
     scores: dict[str, Any] = {
         "recordings": str(args.recordings), "n_recordings": len(recordings),
         "n_windows": int(x.shape[0]), "num_features": int(x.shape[1]),
@@ -161,10 +179,10 @@ def run(args: argparse.Namespace) -> int:
         table, label_values, cluster_values = confusion(clusters, truth)
         scores.update(purity=purity(clusters, truth), adjusted_rand_index=adjusted_rand_index(
             clusters, truth), labels=label_values)
-        with (args.out / "confusion.csv").open("w") as handle:
-            handle.write("label," + ",".join(f"cluster {c}" for c in cluster_values) + "\n")
-            for label, counts in zip(label_values, table, strict=True):
-                handle.write(f"{label}," + ",".join(str(int(c)) for c in counts) + "\n")
+        lines = ["label," + ",".join(f"cluster {c}" for c in cluster_values)]
+        lines += [f"{label}," + ",".join(str(int(c)) for c in counts)
+                  for label, counts in zip(label_values, table, strict=True)]
+        write_text_atomically(args.out / "confusion.csv", "\n".join(lines) + "\n")
         width = max(len(str(v)) for v in label_values)
         print("cluster: windows per label (rows) and cluster (columns)")
         print(" " * width + " " + " ".join(f"{c:>5}" for c in cluster_values))
@@ -172,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{label:>{width}} " + " ".join(f"{int(c):>5}" for c in counts))
         print(f"cluster: purity {scores['purity']:.3f}, adjusted Rand index "
               f"{scores['adjusted_rand_index']:.3f}")
-    (args.out / "scores.json").write_text(json.dumps(scores, indent=1) + "\n")
+    write_text_atomically(args.out / "scores.json", json.dumps(scores, indent=1) + "\n")
     plot_cluster_spectra(args.out / "cluster_spectra.png", x.numpy(), clusters, transform,
                          f"{args.recordings.name}: {args.abstractor}, k = {args.k}")
     print(f"cluster: fitted in {fit_s:.2f} s; wrote assignments.csv, scores.json"

@@ -2,7 +2,9 @@
 
 Every field of a config becomes ``--field-name`` (underscores as dashes), typed from its
 default, with the field's docstring as help when available; the dataclass validates the
-values and names a bad field in its ``ValueError``.
+values and names a bad field in its ``ValueError``. :func:`check_configs` makes each config
+given on the command line from its options once the line has parsed, so that a value out of
+its config's range is refused then, by the config's own check, before anything loads.
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
+CONFIGS: dict[str, type] = {}
+"""The config classes whose options were added (:func:`add_config_arguments`), by name (the
+prefix of their options' ``dest``)."""
 
 
 @functools.cache
@@ -48,6 +53,7 @@ def add_config_arguments(parser: argparse.ArgumentParser | Any, cls: type, *,
                          skip: tuple[str, ...] = (), title: str | None = None) -> None:
     """Add one option per scalar field of ``cls`` (nested dataclasses are skipped)."""
     group = parser.add_argument_group(title or cls.__name__)
+    CONFIGS[cls.__name__] = cls
     docs = _field_docs(cls)
     defaults = cls()
     for field in dataclasses.fields(cls):
@@ -79,6 +85,31 @@ def overrides_from_args(args: argparse.Namespace, cls: type) -> dict[str, Any]:
             name = key[len(prefix):]
             values[name] = tuple(value) if isinstance(value, list) else value
     return values
+
+
+def check_configs(args: argparse.Namespace) -> None:
+    """Make every config some of whose options were given, from those options and its
+    defaults: its own checks refuse a bad value now. The ``ValueError`` names the option as
+    typed and its value, e.g. ``--progress bogus: progress must be one of ...``. (A command
+    may set other defaults, e.g. the finger column of Table 1; the configs check each
+    field's own range, which does not depend on them.)"""
+    names = {key.partition(".")[0] for key in vars(args) if "." in key}
+    for name in sorted(names & set(CONFIGS)):
+        cls = CONFIGS[name]
+        given = overrides_from_args(args, cls)
+        if not given:
+            continue
+        try:
+            cls(**given)
+        except (ValueError, TypeError) as error:
+            message = str(error)
+            field = message.split(" ", 1)[0]
+            if field in given:
+                value = given[field]
+                shown = " ".join(map(str, value)) if isinstance(value, tuple) else value
+                raise ValueError(f"--{field.replace('_', '-')} {shown}: {message}") from None
+            flags = ", ".join(f"--{f.replace('_', '-')}" for f in given)
+            raise ValueError(f"{flags}: {message}") from None
 
 
 def parse_bool(text: str) -> bool:

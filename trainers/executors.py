@@ -23,15 +23,29 @@ the per-task overhead of either executor is paid per batch, not per seed.
 
 With ``errors=True`` a unit that raises (or whose worker process dies) is yielded as a
 :class:`Failure` instead of ending the iteration, so a sweep can record it and go on.
+
+Ctrl-C (``SIGINT``, to this process or to its whole process group, as a terminal sends it)
+stops the iteration: no unit starts after it, the units running are interrupted, and
+``imap`` raises ``KeyboardInterrupt`` within :data:`STOP_GRACE_S` seconds (plus a second to
+kill what is left). The local workers ignore ``SIGINT`` themselves (so a terminal's Ctrl-C
+does not reach a unit twice, nor a waiting worker at all, which printed a traceback): this
+process tells each worker once, by ``SIGTERM``, which raises ``KeyboardInterrupt`` in the
+unit it is running (a run checkpoints and ends, as on Ctrl-C) and makes it refuse every unit
+still queued. A worker not done after the grace period is killed. On Ray the running tasks
+are cancelled (a ``KeyboardInterrupt`` in the task), then killed after the grace period. A
+second Ctrl-C while this happens kills the workers and exits at once (status 130).
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import contextlib
 import multiprocessing
+import os
 import signal
 import sys
+import threading
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -41,8 +55,10 @@ from tactile_rl.trainers.options.executor import LOCAL_RAY
 
 Job = TypeVar("Job")
 Result = TypeVar("Result")
-
-
+STOP_GRACE_S = 3.0
+"""How long, after Ctrl-C, the units running have to end by themselves before their
+workers are killed."""
+EXIT_INTERRUPTED = 130
 
 @dataclass(frozen=True)
 class Failure:
@@ -64,16 +80,56 @@ def one_thread() -> None:
     torch.set_num_threads(1)
 
 
+class WorkerState:
+    """A local worker's own state: whether it was told to stop, and whether it is running
+    a unit (its ``SIGTERM`` handler raises ``KeyboardInterrupt`` only into a unit)."""
+
+    stopping = False
+    running = False
+
+
+def _stop_worker(signum: int, frame: Any) -> None:
+    """A local worker's ``SIGTERM``: run no more units; interrupt the one running."""
+    WorkerState.stopping = True
+    if WorkerState.running:
+        raise KeyboardInterrupt
+
+
 def local_worker() -> None:
-    """A local pool worker's set-up: one torch thread, and (on Linux) killed with the process
-    that started it, so that a sweep killed outright leaves no worker finishing a unit behind
-    it (its rerun would find that unit's run folder locked)."""
+    """A local pool worker's set-up: one torch thread; Ctrl-C ignored and ``SIGTERM`` as
+    the stop (see the module doc); and (on Linux) killed with the process that started it,
+    so that a sweep killed outright leaves no worker finishing a unit behind it (its rerun
+    would find that unit's run folder locked)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_worker)
     one_thread()
     if sys.platform.startswith("linux"):
         import ctypes
 
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def _unit_in_worker(function: Callable[[Job], Result], job: Job) -> Result:
+    """``function(job)`` in a local worker, unless the worker was told to stop."""
+    if WorkerState.stopping:
+        raise KeyboardInterrupt  # queued before the stop: not started
+    WorkerState.running = True
+    try:
+        return function(job)
+    finally:
+        WorkerState.running = False
+
+
+def exit_on_second_interrupt(kill: Callable[[], None]) -> None:
+    """From now on, a Ctrl-C calls ``kill`` and exits at once with status 130."""
+    def second(signum: int, frame: Any) -> None:
+        kill()
+        print("interrupted again: stopped at once", file=sys.stderr, flush=True)
+        os._exit(EXIT_INTERRUPTED)
+
+    if threading.current_thread() is threading.main_thread():  # where signals are handled
+        signal.signal(signal.SIGINT, second)
 
 
 class Executor(Protocol):
@@ -125,16 +181,52 @@ class LocalExecutor:
                     yield index, Failure.of(error)
             return
         context = multiprocessing.get_context(start_method())
-        with concurrent.futures.ProcessPoolExecutor(
-                min(self.workers, len(jobs)), mp_context=context,
-                initializer=local_worker) as pool:
-            futures = {pool.submit(function, job): index for index, job in enumerate(jobs)}
-            try:
-                for future in concurrent.futures.as_completed(futures):
-                    yield futures[future], _outcome(future, errors)
-            finally:  # a consumer that stops early (or Ctrl-C) leaves nothing queued
-                for future in futures:
-                    future.cancel()
+        pool = concurrent.futures.ProcessPoolExecutor(
+            min(self.workers, len(jobs)), mp_context=context, initializer=local_worker)
+        futures = {pool.submit(_unit_in_worker, function, job): index
+                   for index, job in enumerate(jobs)}
+        previous = None
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                yield futures[future], _outcome(future, errors)
+        except KeyboardInterrupt:
+            previous = signal.getsignal(signal.SIGINT)
+            stop_pool(pool, list(futures))
+            raise
+        finally:  # a consumer that stops early leaves nothing queued
+            for future in futures:
+                future.cancel()
+            pool.shutdown(wait=True, cancel_futures=True)
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+
+
+def stop_pool(pool: concurrent.futures.ProcessPoolExecutor,
+              futures: list[concurrent.futures.Future[Any]]) -> None:
+    """After Ctrl-C: cancel the queued units, tell every worker to stop (``SIGTERM``: the
+    unit running is interrupted, nothing queued starts), give the units :data:`STOP_GRACE_S`
+    to end, then kill the workers still in one. From here a second Ctrl-C kills the workers
+    and exits at once (the caller restores its handler after the pool's shutdown)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # the pool's worker processes
+
+    def kill() -> None:
+        for process in processes:
+            if process.is_alive():
+                process.kill()
+
+    exit_on_second_interrupt(kill)
+    for future in futures:
+        future.cancel()
+    for process in processes:
+        if process.is_alive():
+            with contextlib.suppress(OSError):
+                os.kill(process.pid, signal.SIGTERM)
+    unfinished = [f for f in futures if not f.done()]
+    concurrent.futures.wait(unfinished, timeout=STOP_GRACE_S)
+    if any(not f.done() for f in unfinished):
+        kill()
+        for process in processes:
+            process.join(1.0)
 
 
 def _outcome(future: concurrent.futures.Future[Any], errors: bool) -> Any:
@@ -194,6 +286,7 @@ class RayExecutor:
         remote = ray.remote(num_cpus=1, max_retries=0)(_one_thread_call)
         shared = ray.put(function)  # sent once, not with every unit
         pending = {remote.remote(shared, job): index for index, job in enumerate(jobs)}
+        previous = None
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
@@ -205,9 +298,18 @@ class RayExecutor:
                         if not errors:
                             raise _cause(error) from None
                         yield index, Failure.of(_cause(error))
+        except KeyboardInterrupt:
+            previous = signal.getsignal(signal.SIGINT)
+            exit_on_second_interrupt(lambda: [ray.cancel(ref, force=True) for ref in pending])
+            for ref in pending:  # a KeyboardInterrupt in each running task, queued ones dropped
+                ray.cancel(ref)
+            ray.wait(list(pending), num_returns=len(pending), timeout=STOP_GRACE_S)
+            raise
         finally:
             for ref in pending:  # a consumer that stops early leaves nothing running
                 ray.cancel(ref, force=True)
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
 
 
 def _cause(error: BaseException) -> BaseException:

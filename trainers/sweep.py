@@ -41,10 +41,8 @@ import contextlib
 import csv
 import importlib
 import io
-import itertools
 import json
 import math
-import re
 import shlex
 import time
 import traceback
@@ -63,85 +61,27 @@ from tactile_rl.trainers.executors import (
     executor_from_args,
 )
 from tactile_rl.trainers.locations import RUNS_ROOT
+from tactile_rl.trainers.options.output_folder import check_output_folder
 from tactile_rl.trainers.options.sweep import COMMANDS
 from tactile_rl.trainers.run import CONFIG_FILE, METRICS_FILE, RunFolder
 from tactile_rl.trainers.run_summary import FIGURES, summary_figures
+from tactile_rl.trainers.sweep_grid import (
+    GridError,
+    combinations,
+    command_parser,
+    parse_grid,
+    parse_seeds,
+)
 
-RESERVED = ("seed", "run_dir", "resume", "quiet", "help")
-"""Options the sweep sets itself for every cell."""
 SWEEP_FILE, SUMMARY = "sweep.json", "summary"
 DONE, FAILED, PENDING = "done", "failed", "pending"
+RUNNING, INTERRUPTED = "running", "interrupted"
+"""A cell being run (or whose sweep was killed outright), and one stopped by Ctrl-C."""
 DEFAULT_FIGURE = {"explore": "coverage_episode", "exploit": "task_success"}
 """The figure plotted unless ``--plot-figure`` names another."""
 
 
-class GridError(ValueError):
-    """A ``--grid`` or ``--seeds`` value that cannot be used (the message names it)."""
-
-
-# ---- the grid ------------------------------------------------------------------------------
-def parse_seeds(text: str) -> list[int]:
-    """``--seeds``: ranges and lists, e.g. ``0-19``, ``0,3,7`` or ``0-4,10-12``."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        match = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
-        if not match:
-            raise GridError(f"--seeds {text}: {part.strip()!r} is not a seed or a range "
-                            f"FIRST-LAST (e.g. 0-19 or 0,3,7)")
-        first = int(match.group(1))
-        last = int(match.group(2)) if match.group(2) is not None else first
-        if last < first:
-            raise GridError(f"--seeds {text}: the range {part.strip()} runs backwards")
-        seeds += range(first, last + 1)
-    duplicates = sorted({s for s in seeds if seeds.count(s) > 1})
-    if duplicates:
-        raise GridError(f"--seeds {text}: seed {duplicates[0]} is given twice")
-    return seeds
-
-
-def parse_grid(items: Sequence[str], parser: CommandParser, command: str
-               ) -> list[tuple[str, list[str]]]:
-    """``--grid KEY=V1,V2,...`` items -> ``[(key, values)]``, each key an option of the
-    command (``parser``'s)."""
-    grid: list[tuple[str, list[str]]] = []
-    for item in items:
-        key, equals, text = item.partition("=")
-        key = key.strip().lstrip("-").replace("-", "_")
-        values = [v.strip() for v in text.split(",")]
-        if not equals or not key or not all(values):
-            raise GridError(f"--grid {item}: expected KEY=V1,V2,... (e.g. inskills=4,7,10)")
-        if key in RESERVED:
-            raise GridError(f"--grid {item}: the sweep sets --{key.replace('_', '-')} itself"
-                            + (" (use --seeds)" if key == "seed" else ""))
-        if parser.option(key) is None:
-            raise GridError(f"--grid {item}: tactile-rl {command} has no option "
-                            f"--{key.replace('_', '-')}")
-        if any(key == k for k, _ in grid):
-            raise GridError(f"--grid {item}: {key} is given twice")
-        if len(set(values)) < len(values):
-            raise GridError(f"--grid {item}: a value is given twice")
-        grid.append((key, values))
-    return grid
-
-
-def option_words(parser: CommandParser, key: str, value: str) -> list[str]:
-    """The command-line words that set option ``key`` to ``value``."""
-    action = parser.option(key)
-    assert action is not None
-    flag = action.option_strings[-1]
-    if action.nargs == 0:  # a flag (store_true)
-        from tactile_rl.trainers.config_cli import parse_bool
-
-        try:
-            return [flag] if parse_bool(value) else []
-        except argparse.ArgumentTypeError:
-            raise GridError(f"--grid {key}={value}: {flag} is a flag: give true or "
-                            f"false") from None
-    if action.nargs in ("+", "*"):
-        return [flag, *value.split()]
-    return [flag, value]
-
-
+# ---- the cells ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Cell:
     """One run of the sweep: its values, seed and where everything goes (picklable)."""
@@ -174,27 +114,14 @@ def cell_name(values: Sequence[tuple[str, str]], seed: int) -> str:
                     for k, v in [*values, ("seed", str(seed))])
 
 
-def command_parser(command: str) -> CommandParser:
-    """The command's own parser, raising :class:`GridError` instead of exiting."""
-    module = importlib.import_module(COMMANDS[command])
-
-    class Parser(CommandParser):
-        def error(self, message: str) -> Any:
-            raise GridError(message)
-
-    parser = Parser(prog=f"tactile-rl {command}")
-    module.add_arguments(parser)
-    return parser
-
-
 def plan(command: str, grid: list[tuple[str, list[str]]], seeds: list[int], sweep_dir: Path,
          parser: CommandParser) -> list[Cell]:
-    """Every cell of the grid times the seeds, each checked as the command would parse it."""
+    """Every cell of the grid times the seeds, each checked as the command would parse it
+    (:func:`~tactile_rl.trainers.sweep_grid.combinations`) and, for explore, by its whole
+    run config."""
     module = importlib.import_module(COMMANDS[command])
     cells = []
-    for combination in itertools.product(*(values for _, values in grid)):
-        values = tuple(zip((key for key, _ in grid), combination, strict=True))
-        words = [w for key, value in values for w in option_words(parser, key, value)]
+    for values, words in combinations(grid, parser):
         for seed in seeds:
             name = cell_name(values, seed)
             cell = Cell(name, command, values, seed,  # absolute: a Ray worker is elsewhere
@@ -233,12 +160,37 @@ def write_status(cell: Cell, state: str, error: str | None, seconds: float) -> d
     return status
 
 
+def mark_running(cell: Cell) -> None:
+    """Record that the cell's attempt has started (its earlier attempts' times kept), so
+    that a sweep stopped by Ctrl-C knows which cells it interrupted."""
+    previous = read_status(cell.status_path) or {}
+    status = {**previous, "cell": cell.name, "state": RUNNING, "error": None,
+              "started": time.time()}
+    cell.status_path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomically(cell.status_path, json.dumps(status, indent=1) + "\n")
+
+
+def mark_interrupted(cell: Cell) -> bool:
+    """Record a cell left running by Ctrl-C as interrupted (its attempt's time counted);
+    False if it was not running."""
+    status = read_status(cell.status_path) or {}
+    if status.get("state") != RUNNING:
+        return False
+    seconds = max(0.0, time.time() - float(status.get("started", time.time())))
+    write_status(cell, INTERRUPTED, "interrupted (Ctrl-C); rerun the sweep to resume it",
+                 seconds)
+    return True
+
+
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Run (or resume) one cell's command in its run folder and record how it ended; never
-    raises for the cell's own errors (they are recorded)."""
-    from tactile_rl.trainers.cli import quiet_libraries
+    raises for the cell's own errors (they are recorded). Ctrl-C (the command's own
+    interrupted exit, or a ``KeyboardInterrupt``) records the cell as interrupted and raises
+    ``KeyboardInterrupt``, so that the sweep stops."""
+    from tactile_rl.trainers.cli import EXIT_INTERRUPTED, quiet_libraries
 
     quiet_libraries()  # as the command line does (a Ray worker has not run it)
+    mark_running(cell)
     folder = RunFolder(cell.run_dir)
     argv = [*cell.argv, "--run-dir", str(cell.run_dir)]
     if folder.last.is_file():
@@ -249,16 +201,20 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     output = io.StringIO()
     start = time.perf_counter()
     error = None
+    interrupted = False
     with contextlib.redirect_stdout(output), contextlib.redirect_stderr(output):
         print(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} tactile-rl {cell.command} "
               f"{shlex.join(argv)}")
         try:
             module = importlib.import_module(COMMANDS[cell.command])
             code = int(module.run(command_parser(cell.command).parse_args(argv)))
-            if code != 0:
+            interrupted = code == EXIT_INTERRUPTED
+            if code != 0 and not interrupted:
                 said = [line for line in output.getvalue().splitlines() if line.strip()]
                 error = (f"tactile-rl {cell.command} exited with status {code}"
                          + (f": {said[-1].strip()}" if len(said) > 1 else ""))
+        except KeyboardInterrupt:
+            interrupted = True
         except (Exception, SystemExit) as raised:
             traceback.print_exc()
             error = Failure.of(raised).error
@@ -266,6 +222,9 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     cell.log_path.parent.mkdir(parents=True, exist_ok=True)
     with cell.log_path.open("a") as log:
         log.write(output.getvalue())
+    if interrupted:
+        mark_interrupted(cell)
+        raise KeyboardInterrupt
     return write_status(cell, FAILED if error else DONE, error, seconds)
 
 
@@ -328,6 +287,7 @@ def write_table(sweep_dir: Path, rows: list[dict[str, Any]], keys: list[str]) ->
     data = {"keys": keys, "figures": list(FIGURES),
             "done": sum(r["state"] == DONE for r in rows),
             "failed": [r["cell"] for r in rows if r["state"] == FAILED],
+            "interrupted": [r["cell"] for r in rows if r["state"] == INTERRUPTED],
             "pending": [r["cell"] for r in rows if r["state"] == PENDING], "runs": rows}
     write_text_atomically(sweep_dir / f"{SUMMARY}.json", json.dumps(data, indent=1) + "\n")
 
@@ -424,6 +384,7 @@ def run(args: argparse.Namespace) -> int:
     elif varied:
         against = varied[0]
     sweep_dir = args.sweep_dir or RUNS_ROOT / "-".join(["sweep", command, *keys])
+    check_output_folder(sweep_dir, "--sweep-dir")
     cells = plan(command, grid, seeds, sweep_dir, parser)
     check_sweep_file(sweep_dir, command, grid, seeds)
     check_shared(executor, sweep_dir)
@@ -433,17 +394,31 @@ def run(args: argparse.Namespace) -> int:
     print(f"sweep: {len(cells)} runs of tactile-rl {command} in {sweep_dir}: "
           f"{len(done)} done, {resumed} to resume from last.pt, {len(todo) - resumed} to "
           f"start; on {executor.describe()}", flush=True)
-    start = time.perf_counter()
-    for count, (index, outcome) in enumerate(executor.imap(run_cell, todo, errors=True), 1):
-        cell = todo[index]
-        if isinstance(outcome, Failure):  # the worker itself failed (died, lost)
-            with cell.log_path.open("a") as log:
-                log.write(outcome.traceback)
-            outcome = write_status(cell, FAILED, outcome.error, 0.0)
-        said = (f"FAILED: {outcome['error']}" if outcome["state"] == FAILED
-                else f"done in {outcome['wall_time_s']:.1f} s")
-        print(f"sweep: {count}/{len(todo)} {cell.name} {said} "
-              f"({time.perf_counter() - start:.0f} s)", flush=True)
+    start, begun = time.perf_counter(), time.time()
+    try:
+        for count, (index, outcome) in enumerate(executor.imap(run_cell, todo, errors=True),
+                                                 1):
+            cell = todo[index]
+            if isinstance(outcome, Failure):  # the worker itself failed (died, lost)
+                with cell.log_path.open("a") as log:
+                    log.write(outcome.traceback)
+                outcome = write_status(cell, FAILED, outcome.error, 0.0)
+            said = (f"FAILED: {outcome['error']}" if outcome["state"] == FAILED
+                    else f"done in {outcome['wall_time_s']:.1f} s")
+            print(f"sweep: {count}/{len(todo)} {cell.name} {said} "
+                  f"({time.perf_counter() - start:.0f} s)", flush=True)
+    except KeyboardInterrupt:  # the executor has stopped its workers
+        for cell in todo:
+            mark_interrupted(cell)
+        rows = table(cells)
+        write_table(sweep_dir, rows, keys)
+        stopped = [c.name for c in todo if (read_status(c.status_path) or {}).get(
+            "state") == INTERRUPTED and c.status_path.stat().st_mtime >= begun]
+        left = sum(r["state"] == PENDING for r in rows)
+        print(f"sweep: interrupted: {len(stopped)} run(s) stopped "
+              f"({', '.join(stopped) or 'none'}), {left} not started; rerun the same command "
+              f"to resume", flush=True)
+        raise
     rows = table(cells)
     write_table(sweep_dir, rows, keys)
     failed = [r["cell"] for r in rows if r["state"] == FAILED]

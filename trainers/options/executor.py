@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import argparse
 
+from tactile_rl.trainers.options.values import integer_at_least
+
 LOCAL_RAY = "local"
 """``--ray`` without an address: start a local Ray instance."""
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser, workers: int = 2) -> None:
     """``--workers N`` and ``--ray [ADDRESS]``, the options that choose the executor."""
-    parser.add_argument("--workers", type=int, default=workers,
+    parser.add_argument("--workers", type=integer_at_least(1), default=workers,
                         help=f"local processes, one torch thread each (default: {workers}; "
                              f"1: run in this process)")
     parser.add_argument("--ray", nargs="?", const=LOCAL_RAY, default=None, metavar="ADDRESS",
