@@ -108,14 +108,19 @@ def test_killed_sweep_reruns_only_the_missing_cells(tmp_path: Path,
     process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                cwd=tmp_path)
     cells = root / "cells"
+
+    def done() -> dict[str, str]:  # a cell's status file is written as it starts, too
+        texts = {p.stem: p.read_text() for p in cells.glob("*.json")}
+        return {name: text for name, text in texts.items() if '"state": "done"' in text}
+
     deadline = time.monotonic() + 240
-    while len(list(cells.glob("*.json"))) < 6:
+    while len(done()) < 6:
         assert process.poll() is None, process.stderr.read() if process.stderr else ""
         assert time.monotonic() < deadline, "the sweep did not get going"
         time.sleep(0.05)
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
-    finished = {p.stem: p.read_text() for p in cells.glob("*.json")}
+    finished = done()
     assert 6 <= len(finished) < 20
     kept = {name: (root / "runs" / name / "last.pt").stat().st_mtime_ns for name in finished}
     assert sweep(*argv[4:]) == 0

@@ -254,6 +254,8 @@ class RayExecutor:
     def __init__(self, address: str = LOCAL_RAY, num_cpus: int | None = None) -> None:
         self.address = address
         self.num_cpus = num_cpus
+        self.started = False
+        """Whether this executor started Ray (and so shuts it down after Ctrl-C)."""
 
     def describe(self) -> str:
         where = "a local Ray instance" if self.address == LOCAL_RAY else f"Ray at {self.address}"
@@ -265,6 +267,7 @@ class RayExecutor:
         except ImportError:
             raise ValueError("--ray needs Ray: pip install 'tactile-rl[ray]'") from None
         if not ray.is_initialized():
+            self.started = True
             kwargs: dict[str, Any] = {"log_to_driver": False, "include_dashboard": False,
                                       "configure_logging": False}
             if self.address == LOCAL_RAY:
@@ -299,11 +302,21 @@ class RayExecutor:
                             raise _cause(error) from None
                         yield index, Failure.of(_cause(error))
         except KeyboardInterrupt:
+            def kill() -> None:
+                with contextlib.suppress(Exception):  # Ray may be shut down already
+                    for ref in list(pending):
+                        ray.cancel(ref, force=True)
+
             previous = signal.getsignal(signal.SIGINT)
-            exit_on_second_interrupt(lambda: [ray.cancel(ref, force=True) for ref in pending])
+            exit_on_second_interrupt(kill)
             for ref in pending:  # a KeyboardInterrupt in each running task, queued ones dropped
                 ray.cancel(ref)
-            ray.wait(list(pending), num_returns=len(pending), timeout=STOP_GRACE_S)
+            if pending:
+                ray.wait(list(pending), num_returns=len(pending), timeout=STOP_GRACE_S)
+            kill()
+            pending.clear()
+            if self.started:  # its processes end with it (else at exit, slower)
+                ray.shutdown()
             raise
         finally:
             for ref in pending:  # a consumer that stops early leaves nothing running
