@@ -76,10 +76,10 @@ def test_truncated_and_corrupted_checkpoints_give_clear_errors(tmp_path):
     (tmp_path / "truncated.pt").write_bytes(data[: len(data) // 2])
     with pytest.raises(CheckpointError, match="truncated or corrupted"):
         load_checkpoint(tmp_path / "truncated.pt")
-    for seed in range(20):  # random bytes, seeded: every one is a damaged file, not a crash
+    for seed in range(20):  # random bytes, seeded: every one is a foreign file, not a crash
         garbage = torch.randint(256, (2048,), generator=torch.Generator().manual_seed(seed))
         (tmp_path / "garbage.pt").write_bytes(bytes(garbage.to(torch.uint8).tolist()))
-        with pytest.raises(CheckpointError, match="truncated or corrupted"):
+        with pytest.raises(CheckpointError, match="is not a tactile-rl checkpoint"):
             load_checkpoint(tmp_path / "garbage.pt")
     with pytest.raises(CheckpointError, match="no checkpoint"):
         load_checkpoint(tmp_path / "missing.pt")

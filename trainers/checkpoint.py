@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import io
 import pickle
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,14 @@ transition-major (``model.r_by_entry`` ``[S, A, S, M]`` and so on); 1 kept them 
 
 
 class CheckpointError(ValueError):
-    """A checkpoint that cannot be used: missing, truncated, corrupted, unsafe or foreign."""
+    """A checkpoint that cannot be used: missing, truncated, corrupted, unsafe or foreign. Its
+    message is one line naming the file (the command line prints it as it is)."""
+
+
+ZIP_MAGIC = b"PK\x03\x04"
+"""How every checkpoint begins: ``torch.save`` writes a zip archive."""
+PERIODIC_PATTERN = re.compile(r"checkpoint-(\d+)\.pt")
+"""A run folder's periodic checkpoints, ``checkpoint-<episode>.pt``."""
 
 
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)
@@ -81,11 +89,62 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any], *,
 
 
 
+def is_intact(path: Path) -> bool:
+    """Whether ``path`` is a whole zip archive whose every record matches its checksum (a
+    checkpoint that was not cut short or damaged; not whether tactile-rl wrote it)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip() is None
+    except (OSError, zipfile.BadZipFile, EOFError, ValueError):
+        return False
+
+
+def newest_intact_periodic(folder: Path, besides: Path | None = None) -> Path | None:
+    """The newest intact ``checkpoint-<episode>.pt`` in ``folder`` (other than
+    ``besides``), or None."""
+    found = []
+    for candidate in folder.glob("checkpoint-*.pt"):
+        match = PERIODIC_PATTERN.fullmatch(candidate.name)
+        if match and candidate != besides:
+            found.append((int(match.group(1)), candidate))
+    return next((c for _, c in sorted(found, reverse=True) if is_intact(c)), None)
+
+
+def damaged(path: Path, detail: str) -> CheckpointError:
+    """The error for a truncated or corrupted checkpoint, naming the newest intact periodic
+    checkpoint beside it to go back to."""
+    fallback = newest_intact_periodic(path.parent, besides=path)
+    if fallback is None:
+        advice = "and no intact periodic checkpoint (checkpoint-<episode>.pt) is beside it"
+    else:
+        advice = (f"the newest intact periodic checkpoint beside it is {fallback} "
+                  f"(copy it to {path} to resume from episode "
+                  f"{PERIODIC_PATTERN.fullmatch(fallback.name).group(1)})")  # type: ignore[union-attr]
+    return CheckpointError(f"{path} is truncated or corrupted and cannot be read ({detail}); "
+                           f"{advice}")
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint written by :func:`save_checkpoint`; clear errors for bad files."""
+    """Load a checkpoint written by :func:`save_checkpoint`.
+
+    Raises:
+        CheckpointError: one line naming the file: no such file; not a tactile-rl checkpoint
+            (another kind of file, e.g. ``notes.txt``); truncated or corrupted (naming the
+            newest intact ``checkpoint-<episode>.pt`` beside it to resume from); holding
+            objects that loading would execute; another format version.
+    """
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
+    with path.open("rb") as handle:
+        head = handle.read(len(ZIP_MAGIC))
+    if not head:
+        raise damaged(path, "it is empty")
+    if not ZIP_MAGIC.startswith(head):
+        raise CheckpointError(f"{path} is not a tactile-rl checkpoint (not a file that "
+                              f"torch.save wrote)")
+    if not is_intact(path):
+        raise damaged(path, "its zip archive is incomplete or fails its checksums")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as error:
@@ -96,12 +155,10 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             raise CheckpointError(
                 f"{path} was refused: it holds objects that loading would have to execute "
                 f"(only tensors and plain values are allowed): {detail}") from None
-        raise CheckpointError(
-            f"{path} is truncated or corrupted and cannot be read: {detail}") from None
+        raise damaged(path, detail) from None
     except Exception as error:
         first_line = (str(error).splitlines() or [type(error).__name__])[0]
-        raise CheckpointError(f"{path} is truncated or corrupted and cannot be read: "
-                              f"{type(error).__name__}: {first_line}") from None
+        raise damaged(path, f"{type(error).__name__}: {first_line}") from None
     if not isinstance(data, dict) or "format_version" not in data:
         raise CheckpointError(f"{path} is not a tactile-rl checkpoint")
     if data["format_version"] != FORMAT_VERSION:
