@@ -38,7 +38,7 @@ def test_a_foreign_file_is_not_a_checkpoint(tmp_path: Path) -> None:
     archive = tmp_path / "other.zip"  # a whole zip archive of something else
     with zipfile.ZipFile(archive, "w") as handle:
         handle.writestr("readme.txt", "hello")
-    with pytest.raises(CheckpointError, match="not a tactile-rl checkpoint|cannot be read"):
+    with pytest.raises(CheckpointError, match=r"is not a tactile-rl checkpoint \(a zip archive"):
         load_checkpoint(archive)
     plain = tmp_path / "plain.pt"  # torch.save's own file, without the format version
     torch.save({"x": torch.zeros(2)}, plain)

@@ -23,16 +23,13 @@ from tactile_rl.envs.hardware.mems_udp import MemsUdpReceiver, MemsWindowError
 from tactile_rl.envs.hardware.motion import SerialMotionController
 from tactile_rl.envs.hardware.transport import SerialTransport, TransportError, UdpTransport
 from tactile_rl.trainers.options.calibrate import add_arguments
+from tactile_rl.trainers.options.output_folder import check_output_file
 
 
 def run(args: argparse.Namespace) -> int:
-    output = Path(args.output)
+    output = check_output_file(Path(args.output), "--output")
     if output.exists() and not args.force:
         raise FileExistsError(f"{output} exists; pass --force to overwrite it")
-    if args.settle_s <= 0 or args.timeout_s <= 0:
-        raise ValueError("--settle-s and --timeout-s must be > 0")
-    if args.mems_check_s < 0:
-        raise ValueError(f"--mems-check-s must be >= 0, got {args.mems_check_s}")
     host, udp_port = parse_host_port(args.udp)
     chids = parse_chid_map(args.chid_map)
     try:

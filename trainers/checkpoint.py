@@ -145,6 +145,10 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
                               f"torch.save wrote)")
     if not is_intact(path):
         raise damaged(path, "its zip archive is incomplete or fails its checksums")
+    with zipfile.ZipFile(path) as archive:
+        if not any(name.rpartition("/")[2] == "data.pkl" for name in archive.namelist()):
+            raise CheckpointError(f"{path} is not a tactile-rl checkpoint (a zip archive, "
+                                  f"but not one that torch.save wrote)")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as error:

@@ -114,6 +114,11 @@ def os_error_line(error: OSError) -> str:
     return f"{error.filename}{also}: {what}"
 
 
+def command_name(args: argparse.Namespace) -> str:
+    """The command as typed: ``sweep``, ``reproduce fig4``."""
+    return " ".join(str(w) for w in (args.command, getattr(args, "figure", None)) if w)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the parsed command line: the subcommand's ``run(args)``."""
     return int(importlib.import_module(SUBCOMMANDS[args.command].command).run(args))
@@ -142,13 +147,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except (ValueError, FileNotFoundError, FileExistsError) as error:  # say what was wrong
-        print(f"tactile-rl {args.command}: error: {error}", file=sys.stderr)
+        print(f"tactile-rl {command_name(args)}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as error:  # a full disk, a folder made read-only while it ran
-        print(f"tactile-rl {args.command}: error: {os_error_line(error)}", file=sys.stderr)
+        print(f"tactile-rl {command_name(args)}: error: {os_error_line(error)}",
+              file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
-        print(f"tactile-rl {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
+        print(f"tactile-rl {command_name(args)}: interrupted (Ctrl-C)", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 if __name__ == "__main__":

@@ -111,13 +111,13 @@ def spectrum_options(args: argparse.Namespace, num_channels: int, window_length:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_folder(args.out, "--out")  # before anything loads
     import json
     import time
 
     import numpy as np
     import torch
 
-    check_output_folder(args.out, "--out")
     from tactile_rl.abstractors import make_abstractor
     from tactile_rl.abstractors.scores import adjusted_rand_index, confusion, purity
     from tactile_rl.recordings import check_channels, check_rates, read_folder, window_samples

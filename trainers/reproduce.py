@@ -2,7 +2,10 @@
 
 Each figure is a module of ``tactile_rl.trainers.experiments`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; it writes a PNG and the JSON of its numbers. Its options are built from
-:mod:`tactile_rl.trainers.options.figures`, and its module is imported only to run it.
+:mod:`tactile_rl.trainers.options.figures`, and its module is imported only to run it: first
+the folders it writes into (``--out``, ``--export-recordings``; ``finger-stages --out`` is
+a file) are checked (:mod:`tactile_rl.trainers.options.output_folder`), so that a figure
+that cannot write its results is refused before it runs, not after.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import argparse
 import importlib
 
 from tactile_rl.trainers.options.figures import FIGURE_ARGUMENTS
+from tactile_rl.trainers.options.output_folder import check_output_file, check_output_folder
 
 FIGURES: dict[str, tuple[str, str]] = {
     "fig3": ("tactile_rl.trainers.experiments.fig3",
@@ -48,6 +52,8 @@ FIGURES: dict[str, tuple[str, str]] = {
                "a drawing of the simulated finger in its three movements (docs/finger.png)"),
 }
 """figure name -> (module, one-line help)."""
+OUT_IS_A_FILE = ("finger-stages",)
+"""The figures whose ``--out`` is a file (the stage-hash record), not a folder."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,6 +64,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         FIGURE_ARGUMENTS[name](figures.add_parser(name, help=help_text, description=help_text))
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse, before the figure runs, an output it could not write (one line, the option and
+    the folder). ``pretrained --check`` only reads ``--out``."""
+    out = getattr(args, "out", None)
+    if out is not None and not getattr(args, "check", False):
+        if args.figure in OUT_IS_A_FILE:
+            check_output_file(out, "--out")
+        else:
+            check_output_folder(out, "--out")
+    export = getattr(args, "export_recordings", None)
+    if export is not None:
+        check_output_folder(export, "--export-recordings")
+
+
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args)
     module = importlib.import_module(FIGURES[args.figure][0])
     return int(module.run(args))

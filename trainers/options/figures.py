@@ -17,11 +17,17 @@ from tactile_rl.trainers.locations import RELEASED_SKILLS, RUNS_ROOT
 from tactile_rl.trainers.options.executor import add_executor_arguments
 from tactile_rl.trainers.options.exploit import RECORDINGS_CACHE, SLIDE_REFERENCES
 from tactile_rl.trainers.options.explore import QUICK_CALIBRATION_REPETITIONS
+from tactile_rl.trainers.options.values import integer_at_least, unit_interval
+
+COUNT = integer_at_least(1)
+"""The type of a count of runs, episodes, repeats, repetitions, inSkills or clusters."""
+SEED = integer_at_least(0)
+"""The type of a seed (and of a count of extra seeds)."""
 
 
 def add_chain_walk_run_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--inskills", type=int, default=4)
-    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--inskills", type=COUNT, default=4)
+    parser.add_argument("--episodes", type=COUNT, default=200)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="20 episodes, for tests")
     parser.add_argument("--run-dir", type=Path, default=None,
@@ -36,8 +42,8 @@ FINGER_RUN_QUICK_EPISODES = 6
 def add_finger_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--surface", default="coarse-textile",
                         help="grating320, grating480, paper, fine-textile, coarse-textile")
-    parser.add_argument("--inskills", type=int, default=5)
-    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--inskills", type=COUNT, default=5)
+    parser.add_argument("--episodes", type=COUNT, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--abstractor", default="kmeans", choices=("kmeans", "autoencoder"))
     parser.add_argument("--quick", action="store_true",
@@ -51,7 +57,7 @@ def add_finger_run_arguments(parser: argparse.ArgumentParser) -> None:
 def add_finger_data_arguments(parser: argparse.ArgumentParser, repetitions: int = 50) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="a tiny budget (4 repetitions) that runs in seconds, for tests")
-    parser.add_argument("--repetitions", type=int, default=repetitions,
+    parser.add_argument("--repetitions", type=COUNT, default=repetitions,
                         help="scripted repetitions of each movement per surface")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("figures"),
@@ -70,10 +76,10 @@ def fig4_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def fig5_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--repeats", type=int, default=500)
+    parser.add_argument("--repeats", type=COUNT, default=500)
     parser.add_argument("--quick", action="store_true",
                         help="3 repeats, 10 pretraining episodes, 5 task episodes (for tests)")
-    parser.add_argument("--task-epsilon", type=float, default=0.1,
+    parser.add_argument("--task-epsilon", type=unit_interval, default=0.1,
                         help="epsilon of every module in the task (the paper: 0.1)")
     parser.add_argument("--epsilon-actions", choices=("all", "primitives"), default="all",
                         help="what an epsilon draw of the task picks from: all of a module's "
@@ -95,12 +101,12 @@ def fig10_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def finger_skills_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--episodes", type=COUNT, default=100)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+    parser.add_argument("--seeds", type=SEED, nargs="+", default=None,
                         help="several seeds, summarised together (default: --seed alone)")
     parser.add_argument("--surfaces", nargs="+", default=list(SURFACES))
-    parser.add_argument("--calibration-repetitions", type=int, default=20)
+    parser.add_argument("--calibration-repetitions", type=COUNT, default=20)
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
                         help="the inSkills' progress form (docs/design.md#progress); "
                              "default: the finger's")
@@ -111,9 +117,9 @@ def finger_skills_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def chain_walk_study_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seeds", type=int, default=20)
-    parser.add_argument("--extra-seeds", type=int, default=5, help="seeds for k = 7 and 10")
-    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seeds", type=COUNT, default=20)
+    parser.add_argument("--extra-seeds", type=SEED, default=5, help="seeds for k = 7 and 10")
+    parser.add_argument("--episodes", type=COUNT, default=200)
     parser.add_argument("--progress", default=ModelConfig().progress, choices=PROGRESS_FORMS,
                         help="the pinned reading's progress form (docs/design.md#progress; "
                              "default max); "
@@ -132,9 +138,9 @@ cliff walk (deterministic; stepping into the cliff returns to the start)."""
 
 def gym_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--envs", nargs="+", default=list(GYM_ENVS), metavar="ID")
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--inskills", type=int, default=4)
+    parser.add_argument("--seeds", nargs="+", type=SEED, default=[0, 1, 2])
+    parser.add_argument("--episodes", type=COUNT, default=200)
+    parser.add_argument("--inskills", type=COUNT, default=4)
     parser.add_argument("--quick", action="store_true", help="one env, one seed, 5 episodes")
     parser.add_argument("--out", type=Path, default=Path("figures"))
 
@@ -165,7 +171,7 @@ def fig11_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", default="all", choices=FIG11_PROTOCOLS,
                         help="all windows, as the paper (default), or as many free and tap "
                              "windows as slides of one surface")
-    parser.add_argument("--k", type=int, nargs="+", default=list(FIG11_KS),
+    parser.add_argument("--k", type=COUNT, nargs="+", default=list(FIG11_KS),
                         help=f"cluster counts whose accuracy is reported (default: {FIG11_KS}); "
                              f"the confusion matrix is at k = {FIG11_K}")
 
@@ -221,12 +227,12 @@ def fig12_arguments(parser: argparse.ArgumentParser) -> None:
                              "ones, made by `tactile-rl reproduce pretrained`)")
     parser.add_argument("--surfaces", nargs="+", default=None,
                         help="a subset of the five surfaces (default: all)")
-    parser.add_argument("--repeats", type=int, default=10,
+    parser.add_argument("--repeats", type=COUNT, default=10,
                         help=f"repeats per agent and surface (per-surface claims need "
                              f">= {FIG12_MIN_REPEATS_PER_SURFACE})")
-    parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--episodes", type=COUNT, default=30)
     parser.add_argument("--seed", type=int, default=12_000, help="task seed of repeat 0")
-    parser.add_argument("--task-epsilon", type=float, default=0.1,
+    parser.add_argument("--task-epsilon", type=unit_interval, default=0.1,
                         help="epsilon of every module in the task (the paper keeps it on)")
     parser.add_argument("--slide-references", default="primitive", choices=SLIDE_REFERENCES,
                         help="slide references from the finger's own primitives (default) or "

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from tactile_rl.config import check_at_least, check_positive
+from tactile_rl.config import check_at_least, check_positive, check_unit_interval
 
 
 def integer_at_least(minimum: int) -> Callable[[str], int]:
@@ -50,3 +50,16 @@ def non_negative_number(text: str) -> float:
     except (ValueError, argparse.ArgumentTypeError):
         raise argparse.ArgumentTypeError(f"must be 0 or a positive number, got "
                                          f"{text!r}") from None
+
+
+def unit_interval(text: str) -> float:
+    """The type of a probability in [0, 1] (an epsilon)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    try:
+        check_unit_interval("", value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).strip()) from None
+    return value
