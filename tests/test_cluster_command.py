@@ -110,10 +110,10 @@ def test_cluster_on_a_one_channel_sensor_with_a_labels_file(tmp_path):
 @pytest.mark.parametrize(("extra", "message"), [
     (["--channels", "3"], r"--channels \[3\]: the recordings have 1 channel"),
     (["--channels", "all", "--notch-hz", "1500"], "--notch-hz 1500 is at or above Nyquist"),
-    (["--channels", "all", "--k", "0"], "--k must be >= 1"),
     (["--channels", "all", "--window-s", "2.0"], "fewer than one window"),
 ])
 def test_cluster_bad_input_is_a_one_line_error(tmp_path, capsys, extra, message):
+    """(The refusals of the parser, e.g. ``--k 0``, are rows of tests/test_bad_input.py.)"""
     folder = tmp_path / "sensor"
     synthetic_sensor(folder, seconds=0.5)
     args = ["cluster", "--recordings", str(folder), "--sample-rate", "2200", "--window-s",

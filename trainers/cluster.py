@@ -116,20 +116,28 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     import numpy as np
-    import torch
 
-    from tactile_rl.abstractors import make_abstractor
-    from tactile_rl.abstractors.scores import adjusted_rand_index, confusion, purity
     from tactile_rl.recordings import check_channels, check_rates, read_folder, window_samples
-    from tactile_rl.transforms import SpectrumTransform
 
     window_length = window_samples(args.window_s, args.sample_rate)
     start = time.perf_counter()
-    recordings = read_folder(args.recordings, args.labels)
+    recordings = read_folder(args.recordings, args.labels)  # every value checked
     check_rates(recordings, args.sample_rate, "--sample-rate")
     num_channels = recordings[0].signal.shape[1]
-    transform = SpectrumTransform(**spectrum_options(args, num_channels, window_length))
-    check_channels(recordings, list(transform.config.selected))
+    options = spectrum_options(args, num_channels, window_length)
+    check_channels(recordings, list(options["channels"] or range(num_channels)))
+    for recording in recordings:
+        if recording.signal.shape[0] < window_length:
+            raise ValueError(f"--recordings: {recording.name} has {recording.signal.shape[0]} "
+                             f"samples, fewer than one window of {window_length}")
+
+    import torch  # the recordings are sound: now the libraries
+
+    from tactile_rl.abstractors import make_abstractor
+    from tactile_rl.abstractors.scores import adjusted_rand_index, confusion, purity
+    from tactile_rl.transforms import SpectrumTransform
+
+    transform = SpectrumTransform(**options)
     print(f"cluster: {len(recordings)} recordings, {num_channels} channels, windows of "
           f"{window_length} samples ({window_length / args.sample_rate:.3f} s at "
           f"{args.sample_rate:g} Hz), {transform.num_features} features "
@@ -138,9 +146,6 @@ def run(args: argparse.Namespace) -> int:
           f"{transform.config.frequencies_hz()[-1]:.1f} Hz)", flush=True)
     features, rows = [], []
     for recording in recordings:
-        if recording.signal.shape[0] < window_length:
-            raise ValueError(f"--recordings: {recording.name} has {recording.signal.shape[0]} "
-                             f"samples, fewer than one window of {window_length}")
         spectra = transform.recording_spectra(torch.from_numpy(recording.signal.T.copy()))
         features.append(spectra.to(torch.float64))
         rows += [(recording.name, w, w * window_length / args.sample_rate, recording.label)
