@@ -135,6 +135,64 @@ def test_killed_sweep_reruns_only_the_missing_cells(tmp_path: Path,
     assert all(r["episodes_run"] == 2 for r in summary["runs"])
 
 
+LONG = ["--grid", "episodes=1500", "--grid", "checkpoint_every=50", "--seeds", "0-3",
+        "--workers", "2"]
+"""4 cells of a few seconds each (about 2 s unloaded), on 2 local processes."""
+
+
+def states(cells: Path) -> dict[str, str]:
+    """Each cell's recorded state (a status file is replaced atomically, read whole)."""
+    return {p.stem: json.loads(p.read_text())["state"] for p in cells.glob("*.json")}
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_sweep_at_once_and_a_rerun_completes_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """SIGINT to the sweep's process group (a terminal's Ctrl-C) while 2 of 4 long cells run:
+    exit 130 within 5 s, no traceback, no third cell started, the 2 recorded as interrupted;
+    the rerun resumes them and gives the same table and run folders as a sweep never
+    interrupted."""
+    whole = tmp_path / "whole"
+    assert sweep(*LONG, "--sweep-dir", str(whole)) == 0
+    capsys.readouterr()
+    root = tmp_path / "cut"
+    argv = [sys.executable, "-m", "tactile_rl.trainers.cli", "sweep", *LONG, "--sweep-dir",
+            str(root)]
+    process = subprocess.Popen(  # Ctrl-C restored: a background shell starts it ignored
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    cells = root / "cells"
+    deadline = time.monotonic() + 120
+    while True:  # both first cells running, past their first checkpoint
+        running = [n for n, state in states(cells).items() if state == "running"]
+        if len(running) == 2 and all((root / "runs" / n / "last.pt").is_file()
+                                     for n in running):
+            break
+        assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+        time.sleep(0.02)
+    signalled = time.monotonic()
+    os.killpg(process.pid, signal.SIGINT)
+    out, err = process.communicate(timeout=30)
+    took = time.monotonic() - signalled
+    assert process.returncode == 130, (out, err)
+    assert took < 5.0, f"the sweep took {took:.1f} s to stop"
+    assert "Traceback" not in out + err
+    assert err.strip() == "tactile-rl sweep: interrupted (Ctrl-C)"
+    assert states(cells) == dict.fromkeys(running, "interrupted")  # no other cell started
+    assert sorted(p.stem for p in (root / "logs").glob("*.log")) == sorted(running)
+    summary = json.loads((root / "summary.json").read_text())
+    assert sorted(summary["interrupted"]) == sorted(running) and not summary["failed"]
+    assert "2 run(s) stopped" in out and "2 not started" in out
+    assert sweep(*LONG, "--sweep-dir", str(root)) == 0  # the rerun, in this process
+    assert "0 done, 2 to resume from last.pt, 2 to start" in capsys.readouterr().out
+    def rows(path: Path) -> list[dict[str, str]]:  # the interrupted cells took 2 attempts
+        return [{k: v for k, v in row.items() if k != "attempts"} for row in figures(path)]
+
+    assert rows(root / "summary.csv") == rows(whole / "summary.csv")
+    assert folder_files(root / "runs") == folder_files(whole / "runs")
+
+
 @pytest.fixture(scope="module")
 def ray_instance():
     """One local Ray instance of 2 CPUs for this module's Ray tests (start-up takes seconds)."""

@@ -185,48 +185,81 @@ class LocalExecutor:
             min(self.workers, len(jobs)), mp_context=context, initializer=local_worker)
         futures = {pool.submit(_unit_in_worker, function, job): index
                    for index, job in enumerate(jobs)}
-        previous = None
+        stop = PoolStop(pool)  # once the workers have started
+        previous = stop.catch_ctrl_c()
         try:
             for future in concurrent.futures.as_completed(futures):
                 yield futures[future], _outcome(future, errors)
-        except KeyboardInterrupt:
-            previous = signal.getsignal(signal.SIGINT)
-            stop_pool(pool, list(futures))
-            raise
-        finally:  # a consumer that stops early leaves nothing queued
-            for future in futures:
-                future.cancel()
-            pool.shutdown(wait=True, cancel_futures=True)
+        finally:  # done, Ctrl-C wherever it landed, or a consumer that stopped early
+            stop.finish(list(futures))
             if previous is not None:
                 signal.signal(signal.SIGINT, previous)
 
 
-def stop_pool(pool: concurrent.futures.ProcessPoolExecutor,
-              futures: list[concurrent.futures.Future[Any]]) -> None:
-    """After Ctrl-C: cancel the queued units, tell every worker to stop (``SIGTERM``: the
-    unit running is interrupted, nothing queued starts), give the units :data:`STOP_GRACE_S`
-    to end, then kill the workers still in one. From here a second Ctrl-C kills the workers
-    and exits at once (the caller restores its handler after the pool's shutdown)."""
-    processes = list(getattr(pool, "_processes", {}).values())  # the pool's worker processes
+class PoolStop:
+    """How a local pool is stopped: no unit starts after the stop, the units running are
+    interrupted (``SIGTERM`` to their workers: ``KeyboardInterrupt`` in the unit) and given
+    :data:`STOP_GRACE_S` to end, then their workers are killed. The pool's own shutdown
+    cancels the units queued (this never cancels a future itself: the pool's manager thread
+    of Python 3.11 fails on a cancelled future when a worker is killed).
 
-    def kill() -> None:
-        for process in processes:
+    Ctrl-C while the pool runs (:meth:`catch_ctrl_c`) tells the workers at once, wherever
+    the ``KeyboardInterrupt`` then lands in this process; a second Ctrl-C kills them and exits.
+    """
+
+    def __init__(self, pool: concurrent.futures.ProcessPoolExecutor) -> None:
+        self.pool = pool
+        self.told = False
+        self.workers = list((getattr(pool, "_processes", None) or {}).values())
+        """The pool's worker processes (forked when the first unit was submitted; the pool
+        forgets them when it shuts down)."""
+
+    def processes(self) -> list[Any]:
+        return [*self.workers, *(p for p in (getattr(self.pool, "_processes", None) or {})
+                                 .values() if p not in self.workers)]
+
+    def tell(self) -> None:
+        """``SIGTERM`` to every worker, once."""
+        if self.told:
+            return
+        self.told = True
+        self.pool.shutdown(wait=False, cancel_futures=True)  # nothing queued starts
+        for process in self.processes():
+            if process.is_alive():
+                with contextlib.suppress(OSError):
+                    os.kill(process.pid, signal.SIGTERM)
+
+    def kill(self) -> None:
+        for process in self.processes():
             if process.is_alive():
                 process.kill()
 
-    exit_on_second_interrupt(kill)
-    for future in futures:
-        future.cancel()
-    for process in processes:
-        if process.is_alive():
-            with contextlib.suppress(OSError):
-                os.kill(process.pid, signal.SIGTERM)
-    unfinished = [f for f in futures if not f.done()]
-    concurrent.futures.wait(unfinished, timeout=STOP_GRACE_S)
-    if any(not f.done() for f in unfinished):
-        kill()
-        for process in processes:
-            process.join(1.0)
+    def on_ctrl_c(self, signum: int, frame: Any) -> None:
+        self.tell()
+        exit_on_second_interrupt(self.kill)
+        raise KeyboardInterrupt
+
+    def catch_ctrl_c(self) -> Any:
+        """Handle Ctrl-C with :meth:`on_ctrl_c` (in the main thread, where signals are
+        handled); the handler it replaces, to restore, or None."""
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        previous = signal.getsignal(signal.SIGINT)
+        signal.signal(signal.SIGINT, self.on_ctrl_c)
+        return previous
+
+    def finish(self, futures: list[concurrent.futures.Future[Any]]) -> None:
+        """Stop the pool (at once if nothing is left to run) and wait for its shutdown."""
+        unfinished = [f for f in futures if not f.done()]
+        if unfinished or self.told:
+            self.tell()
+            concurrent.futures.wait(unfinished, timeout=STOP_GRACE_S)
+            workers = self.processes()
+            for process in workers:  # the pool sends each idle worker its end
+                process.join(max(0.1, STOP_GRACE_S / 3))
+            if any(process.is_alive() for process in workers):
+                self.kill()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _outcome(future: concurrent.futures.Future[Any], errors: bool) -> Any:

@@ -93,13 +93,20 @@ def run_units(function: Callable[[Job], Any], jobs: Sequence[tuple[str, Job]],
             results[key] = stored
         else:
             todo.append((key, job))
-    for count, (index, result) in enumerate(
-            executor.imap(function, [job for _, job in todo]), 1):
-        key = todo[index][0]
-        result = json.loads(json.dumps(result))
+    try:
+        for count, (index, result) in enumerate(
+                executor.imap(function, [job for _, job in todo]), 1):
+            key = todo[index][0]
+            result = json.loads(json.dumps(result))
+            if store is not None:
+                store.save(key, result)
+            results[key] = result
+            if progress is not None:
+                progress(key, result, count, len(todo))
+    except KeyboardInterrupt:  # the executor has stopped the units running
         if store is not None:
-            store.save(key, result)
-        results[key] = result
-        if progress is not None:
-            progress(key, result, count, len(todo))
+            print(f"interrupted: {len(results)} of {len(jobs)} units are finished and kept in "
+                  f"{store.folder}; the {len(jobs) - len(results)} others run again with "
+                  f"--resume", flush=True)
+        raise
     return {key: results[key] for key, _ in jobs}
