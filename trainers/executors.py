@@ -46,6 +46,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -253,7 +254,9 @@ class PoolStop:
         unfinished = [f for f in futures if not f.done()]
         if unfinished or self.told:
             self.tell()
-            concurrent.futures.wait(unfinished, timeout=STOP_GRACE_S)
+            deadline = time.monotonic() + STOP_GRACE_S  # polled: wait() is not woken by a
+            while time.monotonic() < deadline and not all(f.done() for f in unfinished):
+                time.sleep(0.02)  # future the pool cancels, only by one that ends
             workers = self.processes()
             for process in workers:  # the pool sends each idle worker its end
                 process.join(max(0.1, STOP_GRACE_S / 3))
