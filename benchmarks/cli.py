@@ -1,4 +1,5 @@
-"""How fast the command line answers: ``--help`` and argument errors, target < 0.3 s each.
+"""How fast the command line answers: ``--help`` and argument errors, target < 0.3 s each;
+values the parser refuses (a count of 0, a sweep's grid, a config's range), < 0.5 s each.
 
 Each command runs as a user runs it (``tactile-rl ...`` in a fresh process, from a folder
 outside the checkout, with an empty cache folder: nothing is cached, the parser is built from
@@ -6,7 +7,7 @@ the light options modules every time). Every form is timed ``--repeats`` times a
 reported, beside ``python -c pass`` (the interpreter's own start-up).
 
 Run: ``python benchmarks/cli.py [--repeats 3] [--json PATH | --no-json]``; it exits 1 if any
-median is 0.3 s or more. The figures also go to ``benchmarks/results/cli.json``.
+median misses its target. The figures also go to ``benchmarks/results/cli.json``.
 """
 
 from __future__ import annotations
@@ -29,6 +30,19 @@ FORMS = [["--help"], ["explore", "--help"], ["exploit", "--help"], ["demo", "--h
          ["reproduce", "fig12", "--help"], ["explore", "--inskills", "x"],
          ["exploit", "--task", "nothing"], ["explore", "--no-such-option"],
          ["reproduce", "fig5", "--bogus"], ["no-such-command"]]
+REFUSALS = [["cluster", "--recordings", ".", "--sample-rate", "100", "--channels", "all",
+             "--window-s", "0.5", "--k", "0"],
+            ["cluster", "--recordings", ".", "--sample-rate", "100", "--channels", "all",
+             "--window-s", "0", "--k", "2"],
+            ["sweep", "--seeds", "5-1"], ["sweep", "--grid", "progress=bogus"],
+            ["sweep", "--grid", "w_q=2"], ["sweep", "--workers", "0"],
+            ["explore", "--gamma", "1.5"], ["reproduce", "fig5", "--repeats", "0"],
+            ["reproduce", "chain-walk-study", "--progress", "bogus"],
+            ["reproduce", "fig12", "--task-epsilon", "2"],
+            ["calibrate", "--serial", "x", "--output", "c.json", "--settle-s", "0"]]
+"""Values refused by the parser (the configs' own checks, a sweep's grid), before torch
+loads: target < 0.5 s each (issue 27; tests/test_bad_input.py checks what they say)."""
+REFUSAL_LIMIT_S = 0.5
 LIMIT_S = 0.3
 
 
@@ -52,13 +66,16 @@ def main() -> int:
         print(f"python -c pass: {baseline:.2f} s")
         record.add("python -c pass", baseline, "s")
         slow = 0
-        for form in FORMS:
-            median = statistics.median(timed([str(TACTILE_RL), *form], env, tmp)
-                                       for _ in range(args.repeats))
-            slow += median >= LIMIT_S
-            print(f"tactile-rl {' '.join(form):<32} {median:.2f} s")
-            record.add(f"tactile-rl {' '.join(form)}", median, "s", ("<", LIMIT_S))
-    print(f"{len(FORMS) - slow} of {len(FORMS)} forms under {LIMIT_S:.1f} s")
+        for forms, limit in ((FORMS, LIMIT_S), (REFUSALS, REFUSAL_LIMIT_S)):
+            for form in forms:
+                median = statistics.median(timed([str(TACTILE_RL), *form], env, tmp)
+                                           for _ in range(args.repeats))
+                slow += median >= limit
+                print(f"tactile-rl {' '.join(form):<32} {median:.2f} s")
+                record.add(f"tactile-rl {' '.join(form)}", median, "s", ("<", limit))
+    print(f"{len(FORMS) + len(REFUSALS) - slow} of {len(FORMS) + len(REFUSALS)} forms under "
+          f"their targets ({LIMIT_S:.1f} s for --help and argument errors, "
+          f"{REFUSAL_LIMIT_S:.1f} s for refused values)")
     record.write()
     return 1 if slow else 0
 

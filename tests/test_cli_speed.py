@@ -121,3 +121,18 @@ def test_the_license_is_an_spdx_string():
     assert re.search(r'^license = "MIT"', text, re.M)  # a table is deprecated by setuptools
     assert not re.search(r"^license = \{", text, re.M)
     assert re.search(r'^requires = \["setuptools>=77"', text, re.M)  # SPDX strings from 77
+
+
+@pytest.mark.parametrize("argv", [
+    ["cluster", "--recordings", ".", "--sample-rate", "100", "--channels", "all",
+     "--window-s", "0", "--k", "2"],
+    ["sweep", "--seeds", "5-1"], ["sweep", "--grid", "progress=max,bogus"],
+    ["sweep", "--command", "exploit", "--grid", "episodes=x"],
+    ["explore", "--gamma", "1.5"], ["reproduce", "fig11", "--k", "0"],
+    ["calibrate", "--serial", "x", "--output", "c.json", "--udp", "nohost"]],
+    ids=lambda argv: "-".join(argv[:3]))
+def test_refused_values_import_nothing_heavy(argv, tmp_path):
+    """Values the configs or the sweep's grid refuse are refused by the parser (their
+    messages: tests/test_bad_input.py; their timing: benchmarks/cli.py)."""
+    done = python(CHECK, *argv, cache=tmp_path / "cache", cwd=tmp_path)
+    assert "HEAVY [] EXIT 2" in done.stderr, done.stderr

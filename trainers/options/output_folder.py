@@ -43,10 +43,10 @@ def check_writable(folder: Path, option: str, path: Path) -> None:
     try:
         handle, probe = tempfile.mkstemp(prefix=PROBE_PREFIX, dir=folder)
     except OSError as error:
-        reason = {errno.EACCES: "permission denied", errno.EPERM: "permission denied",
-                  errno.EROFS: "read-only file system",
-                  errno.ENOSPC: "no space left on the device"}.get(
-                      error.errno, error.strerror or str(error))
+        reasons = {errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+                   errno.EROFS: "read-only file system",
+                   errno.ENOSPC: "no space left on the device"}
+        reason = reasons.get(error.errno or 0, error.strerror or str(error))
         where = "" if folder == path else f" (its folder {folder} is not writable)"
         raise OutputFolderError(f"{option} {path}: cannot write there{where}: "
                                 f"{reason}") from None

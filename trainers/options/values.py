@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from typing import Any
 
 from tactile_rl.config import check_at_least, check_positive, check_unit_interval
 
@@ -62,4 +63,25 @@ def unit_interval(text: str) -> float:
         check_unit_interval("", value)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error).strip()) from None
+    return value
+
+
+def config_field(cls: type, field: str, convert: Callable[[str], Any]) -> Callable[[str], Any]:
+    """The type of an option that sets ``field`` of the config ``cls`` without being one of
+    its generated options (e.g. ``exploit --ex-skill-epsilon``): ``convert(text)``, checked
+    by making ``cls(field=value)``, so the config's own check refuses a bad value when the
+    command line is parsed. For a field whose check does not depend on other fields."""
+    def value(text: str) -> Any:
+        try:
+            converted = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {getattr(convert, '__name__', 'a value')}"
+                                             f", got {text!r}") from None
+        try:
+            cls(**{field: converted})
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+        return converted
+
+    value.__name__ = field
     return value
