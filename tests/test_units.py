@@ -81,3 +81,50 @@ def test_the_pool_spawns_instead_of_forking_in_a_process_that_started_ray(monkey
     assert start_method() == ("fork" if linux else "spawn")
     fake_ray.is_initialized = lambda: True  # type: ignore[attr-defined]
     assert start_method() == "spawn"
+
+
+def slow_unit(job: tuple[str, int]) -> int:
+    """A unit that marks its start, then runs for 30 s unless interrupted."""
+    import time
+
+    folder, n = job
+    (Path(folder) / f"started-{n}").touch()
+    end = time.monotonic() + 30
+    while time.monotonic() < end:
+        sum(range(1000))
+    return n
+
+
+def test_ctrl_c_stops_the_pool_and_keeps_the_finished_units(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]
+                                                            ) -> None:
+    """Ctrl-C while 2 of 4 units run on 2 workers: the KeyboardInterrupt comes within
+    seconds, no third unit starts, the workers are gone, and the unit finished before is
+    kept for --resume."""
+    import os
+    import signal
+    import threading
+    import time
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals are handled in the main thread only")
+    store = UnitStore(tmp_path / "u", {}, resume=False)
+    store.save("done", 0)
+    jobs = [(f"u{n}", (str(tmp_path), n)) for n in range(4)]
+
+    def interrupt_when_both_run() -> None:
+        while len(list(tmp_path.glob("started-*"))) < 2:
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_when_both_run, daemon=True).start()
+    executor = LocalExecutor(2)
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        run_units(slow_unit, [("done", (str(tmp_path), 9)), *jobs], executor, store)
+    assert time.monotonic() - start < 10  # the units were stopped (3 s grace), not run out
+    time.sleep(0.5)
+    assert sorted(p.name for p in tmp_path.glob("started-*")) == ["started-0", "started-1"]
+    assert "interrupted: 1 of 5 units are finished and kept in" in capsys.readouterr().out
+    assert store.has("done") and not store.has("u0")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
