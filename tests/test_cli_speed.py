@@ -29,6 +29,18 @@ except SystemExit as done:
     print("HEAVY", heavy, "EXIT", done.code, file=sys.stderr)
 """
 
+RETURNED = f"""
+import sys
+from tactile_rl.trainers.cli import main
+try:
+    code = main(sys.argv[1:])
+except SystemExit as done:
+    code = done.code
+heavy = sorted(m for m in {HEAVY!r} if m in sys.modules)
+print("HEAVY", heavy, "EXIT", code, file=sys.stderr)
+"""
+"""As :data:`CHECK`, for a refusal that ``main`` returns (2) rather than exits with."""
+
 
 def plain_environment() -> dict[str, str]:
     """The environment without what ``cli.main`` sets (an earlier in-process test ran it)."""
@@ -132,7 +144,8 @@ def test_the_license_is_an_spdx_string():
     ["calibrate", "--serial", "x", "--output", "c.json", "--udp", "nohost"]],
     ids=lambda argv: "-".join(argv[:3]))
 def test_refused_values_import_nothing_heavy(argv, tmp_path):
-    """Values the configs or the sweep's grid refuse are refused by the parser (their
-    messages: tests/test_bad_input.py; their timing: benchmarks/cli.py)."""
-    done = python(CHECK, *argv, cache=tmp_path / "cache", cwd=tmp_path)
+    """Values the configs or the sweep's grid refuse are refused once the line has parsed,
+    before anything loads (their messages: tests/test_bad_input.py; their timing:
+    benchmarks/cli.py)."""
+    done = python(RETURNED, *argv, cache=tmp_path / "cache", cwd=tmp_path)
     assert "HEAVY [] EXIT 2" in done.stderr, done.stderr

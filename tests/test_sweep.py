@@ -57,9 +57,7 @@ def test_seeds_and_grid_parse_as_written() -> None:
 
 def test_bad_input_is_one_line_naming_the_option(tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as refused:  # refused by the parser
-        sweep("--grid", "w_qq=0.1", "--sweep-dir", str(tmp_path))
-    assert refused.value.code == 2
+    assert sweep("--grid", "w_qq=0.1", "--sweep-dir", str(tmp_path)) == 2  # before torch
     assert capsys.readouterr().err.strip() == (
         "tactile-rl sweep: error: --grid w_qq=0.1: tactile-rl explore has no option --w-qq "
         "(see tactile-rl sweep --help)")

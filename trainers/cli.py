@@ -142,8 +142,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)  # --help and argument errors exit here
     try:
         check_arguments(args)
-    except ValueError as error:
-        parser.command_of(argv).error(str(error))
+    except ValueError as error:  # as the parser says it, but returned
+        command = parser.command_of(argv)
+        print(f"{command.prog}: error: {error} (see {command.prog} --help)", file=sys.stderr)
+        return EXIT_USAGE
     try:
         return run(args)
     except (ValueError, FileNotFoundError, FileExistsError) as error:  # say what was wrong
