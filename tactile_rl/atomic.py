@@ -3,7 +3,8 @@
 The new content goes to a temporary file beside the target (the same folder, so the same file
 system), is flushed to disk, and is then moved over the target with ``os.replace``, which is
 atomic. If anything fails before the move (an error, Ctrl-C, a full disk), the temporary file
-is removed and the target is left as it was.
+is removed and the target is left as it was; an ``OSError`` names the target (``figures/
+fig4.json: No space left on device``), not the temporary file.
 
 :func:`atomic_path` serves writers that want a file name or handle (``numpy``, ``savefig``);
 :func:`write_bytes_atomically` and :func:`write_text_atomically` write what is in memory.
@@ -32,6 +33,10 @@ def atomic_path(path: Path) -> Iterator[Path]:
         with tmp.open("rb") as handle:  # the bytes reach the disk before the name does
             os.fsync(handle.fileno())
         os.replace(tmp, path)
+    except OSError as error:  # a full disk: name the file meant, not the temporary one
+        if error.filename not in (None, str(tmp)):
+            raise
+        raise OSError(error.errno, error.strerror or str(error), str(path)) from error
     finally:
         tmp.unlink(missing_ok=True)  # a failed write leaves nothing behind
 

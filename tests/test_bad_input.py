@@ -12,8 +12,9 @@ fresh process, in a folder of its own (the row's files made there first), and ch
 
 Adding a row: ``Case(name, argv, status, says, ...)``. In ``argv`` and ``says``, ``{tmp}``
 is the row's folder (the cwd of the command) and ``{ro}`` a folder in it that the command
-cannot write (``read_only=True``; see :func:`read_only_runner`); ``files`` makes what the
-row needs in ``{tmp}`` before it runs (a function of the folder). The timing of the
+cannot write (``read_only=True``; see :func:`read_only_runner`) or that fills up
+(``full=True``: a 16 kB tmpfs); ``files`` makes what the row needs in ``{tmp}`` before it
+runs (a function of the folder). The timing of the
 parser-level refusals is measured in ``benchmarks/cli.py``, not here.
 """
 
@@ -52,6 +53,8 @@ class Case:
     """Every file and folder under the row's folder is as it was."""
     read_only: bool = False
     """``{ro}`` is a folder the command cannot write."""
+    full: bool = False
+    """``{ro}`` is a folder on a file system of 16 kB (a disk that fills while it runs)."""
 
 
 # ---- the rows' input files -------------------------------------------------------------------
@@ -176,6 +179,9 @@ CASES = [
     Case("calibrate --output in a read-only folder",
          ("calibrate", "--serial", "loop://", "--output", "{ro}/calibration.json"), 2,
          ("--output {ro}/calibration.json: cannot write there",), read_only=True),
+    Case("cluster: the disk fills while it writes", (*CLUSTER[:-1], "{ro}/out"), 1,
+         ("tactile-rl cluster: error: {ro}/out/", "No space left on device"), recordings,
+         full=True),
     # checkpoints
     Case("exploit --skills notes.txt", ("exploit", "--skills", "{tmp}/notes.txt"), 2,
          ("{tmp}/notes.txt is not a tactile-rl checkpoint",), notes, unchanged=False),
@@ -269,9 +275,17 @@ def read_only_runner() -> tuple[str, ...] | str:
             'mount --bind "$0" "$0" && mount -o remount,bind,ro "$0" "$0" && exec "$@"')
 
 
+FULL_DISK = ("unshare", "-m", "sh", "-c", 'mount -t tmpfs -o size=16k tmpfs "$0" && exec "$@"')
+"""A command whose ``{ro}`` is a tmpfs of 16 kB, in a mount namespace of its own."""
+
+
 def command(case: Case, tmp: Path, ro: Path) -> list[str]:
     argv = [sys.executable, "-m", "tactile_rl.trainers.cli",
             *(word.format(tmp=tmp, ro=ro) for word in case.argv)]
+    if case.full:
+        if isinstance(read_only_runner(), str):
+            pytest.skip(f"no way to fill a disk: {read_only_runner()}")
+        return [*FULL_DISK, str(ro), *argv]
     if not case.read_only:
         return argv
     runner = read_only_runner()
@@ -280,15 +294,18 @@ def command(case: Case, tmp: Path, ro: Path) -> list[str]:
     return [*runner, str(ro), *argv]  # the folder is the script's $0, the command its $@
 
 
-def run_case(case: Case, tmp: Path) -> tuple[int, str, str]:
-    """Run the row in ``tmp`` and check it; returns (status, stdout, stderr)."""
+def run_case(case: Case, root: Path) -> tuple[int, str, str]:
+    """Run the row in a folder under ``root`` and check it; returns (status, stdout,
+    stderr). The user's cache (matplotlib's fonts) goes to another folder under ``root``."""
+    tmp = root / "case"
+    tmp.mkdir()
     ro = tmp / "readonly"
-    if case.read_only:
+    if case.read_only or case.full:
         ro.mkdir()
     if case.files is not None:
         case.files(tmp)
     before = snapshot(tmp)
-    env = {**os.environ, "XDG_CACHE_HOME": str(tmp / ".user-cache")}
+    env = {**os.environ, "XDG_CACHE_HOME": str(root / "user-cache")}
     done = subprocess.run(command(case, tmp, ro), capture_output=True, text=True, cwd=tmp,
                           env=env, timeout=120, check=False)
     said = [line for line in done.stderr.splitlines() if line.strip()]
