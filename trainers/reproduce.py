@@ -3,8 +3,8 @@
 Each figure is a module of ``tactile_rl.trainers.experiments`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; it writes a PNG and the JSON of its numbers. Its options are built from
 :mod:`tactile_rl.trainers.options.figures`, and its module is imported only to run it: first
-the folders it writes into (``--out``, ``--export-recordings``; ``finger-stages --out`` is
-a file) are checked (:mod:`tactile_rl.trainers.options.output_folder`), so that a figure
+the folders it writes into (``--out``, ``--export-recordings``, a ``--run-dir`` it is to make;
+``finger-stages --out`` is a file) are checked (:mod:`tactile_rl.trainers.options.output_folder`), so that a figure
 that cannot write its results is refused before it runs, not after.
 """
 
@@ -76,6 +76,9 @@ def check_outputs(args: argparse.Namespace) -> None:
     export = getattr(args, "export_recordings", None)
     if export is not None:
         check_output_folder(export, "--export-recordings")
+    run_dir = getattr(args, "run_dir", None)  # fig3, fig4, fig9, fig10: made if absent
+    if run_dir is not None and not run_dir.is_dir():
+        check_output_folder(run_dir, "--run-dir")
 
 
 def run(args: argparse.Namespace) -> int:
