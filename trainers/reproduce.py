@@ -4,8 +4,9 @@ Each figure is a module of ``tactile_rl.trainers.experiments`` with ``add_argume
 ``run(args) -> int``; it writes a PNG and the JSON of its numbers. Its options are built from
 :mod:`tactile_rl.trainers.options.figures`, and its module is imported only to run it: first
 the folders it writes into (``--out``, ``--export-recordings``, a ``--run-dir`` it is to make;
-``finger-stages --out`` is a file) are checked (:mod:`tactile_rl.trainers.options.output_folder`), so that a figure
-that cannot write its results is refused before it runs, not after.
+``finger-stages --out`` is a file) are checked
+(:mod:`tactile_rl.trainers.options.output_folder`), so that a figure that cannot write its
+results is refused before it runs, not after.
 """
 
 from __future__ import annotations
