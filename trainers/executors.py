@@ -23,15 +23,30 @@ the per-task overhead of either executor is paid per batch, not per seed.
 
 With ``errors=True`` a unit that raises (or whose worker process dies) is yielded as a
 :class:`Failure` instead of ending the iteration, so a sweep can record it and go on.
+
+Ctrl-C (``SIGINT``, to this process or to its whole process group, as a terminal sends it)
+stops the iteration: no unit starts after it, the units running are interrupted, and
+``imap`` raises ``KeyboardInterrupt`` within :data:`STOP_GRACE_S` seconds (plus a second to
+kill what is left). The local workers ignore ``SIGINT`` themselves (so a terminal's Ctrl-C
+does not reach a unit twice, nor a waiting worker at all, which printed a traceback): this
+process tells each worker once, by ``SIGTERM``, which raises ``KeyboardInterrupt`` in the
+unit it is running (a run checkpoints and ends, as on Ctrl-C) and makes it refuse every unit
+still queued. A worker not done after the grace period is killed. On Ray the running tasks
+are cancelled (a ``KeyboardInterrupt`` in the task), then killed after the grace period. A
+second Ctrl-C while this happens kills the workers and exits at once (status 130).
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import contextlib
 import multiprocessing
+import os
 import signal
 import sys
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -41,8 +56,10 @@ from tactile_rl.trainers.options.executor import LOCAL_RAY
 
 Job = TypeVar("Job")
 Result = TypeVar("Result")
-
-
+STOP_GRACE_S = 3.0
+"""How long, after Ctrl-C, the units running have to end by themselves before their
+workers are killed."""
+EXIT_INTERRUPTED = 130
 
 @dataclass(frozen=True)
 class Failure:
@@ -64,16 +81,56 @@ def one_thread() -> None:
     torch.set_num_threads(1)
 
 
+class WorkerState:
+    """A local worker's own state: whether it was told to stop, and whether it is running
+    a unit (its ``SIGTERM`` handler raises ``KeyboardInterrupt`` only into a unit)."""
+
+    stopping = False
+    running = False
+
+
+def _stop_worker(signum: int, frame: Any) -> None:
+    """A local worker's ``SIGTERM``: run no more units; interrupt the one running."""
+    WorkerState.stopping = True
+    if WorkerState.running:
+        raise KeyboardInterrupt
+
+
 def local_worker() -> None:
-    """A local pool worker's set-up: one torch thread, and (on Linux) killed with the process
-    that started it, so that a sweep killed outright leaves no worker finishing a unit behind
-    it (its rerun would find that unit's run folder locked)."""
+    """A local pool worker's set-up: one torch thread; Ctrl-C ignored and ``SIGTERM`` as
+    the stop (see the module doc); and (on Linux) killed with the process that started it,
+    so that a sweep killed outright leaves no worker finishing a unit behind it (its rerun
+    would find that unit's run folder locked)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_worker)
     one_thread()
     if sys.platform.startswith("linux"):
         import ctypes
 
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def _unit_in_worker(function: Callable[[Job], Result], job: Job) -> Result:
+    """``function(job)`` in a local worker, unless the worker was told to stop."""
+    if WorkerState.stopping:
+        raise KeyboardInterrupt  # queued before the stop: not started
+    WorkerState.running = True
+    try:
+        return function(job)
+    finally:
+        WorkerState.running = False
+
+
+def exit_on_second_interrupt(kill: Callable[[], None]) -> None:
+    """From now on, a Ctrl-C calls ``kill`` and exits at once with status 130."""
+    def second(signum: int, frame: Any) -> None:
+        kill()
+        print("interrupted again: stopped at once", file=sys.stderr, flush=True)
+        os._exit(EXIT_INTERRUPTED)
+
+    if threading.current_thread() is threading.main_thread():  # where signals are handled
+        signal.signal(signal.SIGINT, second)
 
 
 class Executor(Protocol):
@@ -125,16 +182,87 @@ class LocalExecutor:
                     yield index, Failure.of(error)
             return
         context = multiprocessing.get_context(start_method())
-        with concurrent.futures.ProcessPoolExecutor(
-                min(self.workers, len(jobs)), mp_context=context,
-                initializer=local_worker) as pool:
-            futures = {pool.submit(function, job): index for index, job in enumerate(jobs)}
-            try:
-                for future in concurrent.futures.as_completed(futures):
-                    yield futures[future], _outcome(future, errors)
-            finally:  # a consumer that stops early (or Ctrl-C) leaves nothing queued
-                for future in futures:
-                    future.cancel()
+        pool = concurrent.futures.ProcessPoolExecutor(
+            min(self.workers, len(jobs)), mp_context=context, initializer=local_worker)
+        futures = {pool.submit(_unit_in_worker, function, job): index
+                   for index, job in enumerate(jobs)}
+        stop = PoolStop(pool)  # once the workers have started
+        previous = stop.catch_ctrl_c()
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                yield futures[future], _outcome(future, errors)
+        finally:  # done, Ctrl-C wherever it landed, or a consumer that stopped early
+            stop.finish(list(futures))
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+
+
+class PoolStop:
+    """How a local pool is stopped: no unit starts after the stop, the units running are
+    interrupted (``SIGTERM`` to their workers: ``KeyboardInterrupt`` in the unit) and given
+    :data:`STOP_GRACE_S` to end, then their workers are killed. The pool's own shutdown
+    cancels the units queued (this never cancels a future itself: the pool's manager thread
+    of Python 3.11 fails on a cancelled future when a worker is killed).
+
+    Ctrl-C while the pool runs (:meth:`catch_ctrl_c`) tells the workers at once, wherever
+    the ``KeyboardInterrupt`` then lands in this process; a second Ctrl-C kills them and exits.
+    """
+
+    def __init__(self, pool: concurrent.futures.ProcessPoolExecutor) -> None:
+        self.pool = pool
+        self.told = False
+        self.workers = list((getattr(pool, "_processes", None) or {}).values())
+        """The pool's worker processes (forked when the first unit was submitted; the pool
+        forgets them when it shuts down)."""
+
+    def processes(self) -> list[Any]:
+        return [*self.workers, *(p for p in (getattr(self.pool, "_processes", None) or {})
+                                 .values() if p not in self.workers)]
+
+    def tell(self) -> None:
+        """``SIGTERM`` to every worker, once."""
+        if self.told:
+            return
+        self.told = True
+        self.pool.shutdown(wait=False, cancel_futures=True)  # nothing queued starts
+        for process in self.processes():
+            if process.is_alive():
+                with contextlib.suppress(OSError):
+                    os.kill(process.pid, signal.SIGTERM)
+
+    def kill(self) -> None:
+        for process in self.processes():
+            if process.is_alive():
+                process.kill()
+
+    def on_ctrl_c(self, signum: int, frame: Any) -> None:
+        self.tell()
+        exit_on_second_interrupt(self.kill)
+        raise KeyboardInterrupt
+
+    def catch_ctrl_c(self) -> Any:
+        """Handle Ctrl-C with :meth:`on_ctrl_c` (in the main thread, where signals are
+        handled); the handler it replaces, to restore, or None."""
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        previous = signal.getsignal(signal.SIGINT)
+        signal.signal(signal.SIGINT, self.on_ctrl_c)
+        return previous
+
+    def finish(self, futures: list[concurrent.futures.Future[Any]]) -> None:
+        """Stop the pool (at once if nothing is left to run) and wait for its shutdown."""
+        unfinished = [f for f in futures if not f.done()]
+        if unfinished or self.told:
+            self.tell()
+            deadline = time.monotonic() + STOP_GRACE_S  # polled: wait() is not woken by a
+            while time.monotonic() < deadline and not all(f.done() for f in unfinished):
+                time.sleep(0.02)  # future the pool cancels, only by one that ends
+            workers = self.processes()
+            for process in workers:  # the pool sends each idle worker its end
+                process.join(max(0.1, STOP_GRACE_S / 3))
+            if any(process.is_alive() for process in workers):
+                self.kill()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _outcome(future: concurrent.futures.Future[Any], errors: bool) -> Any:
@@ -162,6 +290,8 @@ class RayExecutor:
     def __init__(self, address: str = LOCAL_RAY, num_cpus: int | None = None) -> None:
         self.address = address
         self.num_cpus = num_cpus
+        self.started = False
+        """Whether this executor started Ray (and so shuts it down after Ctrl-C)."""
 
     def describe(self) -> str:
         where = "a local Ray instance" if self.address == LOCAL_RAY else f"Ray at {self.address}"
@@ -173,6 +303,7 @@ class RayExecutor:
         except ImportError:
             raise ValueError("--ray needs Ray: pip install 'tactile-rl[ray]'") from None
         if not ray.is_initialized():
+            self.started = True
             kwargs: dict[str, Any] = {"log_to_driver": False, "include_dashboard": False,
                                       "configure_logging": False}
             if self.address == LOCAL_RAY:
@@ -194,6 +325,7 @@ class RayExecutor:
         remote = ray.remote(num_cpus=1, max_retries=0)(_one_thread_call)
         shared = ray.put(function)  # sent once, not with every unit
         pending = {remote.remote(shared, job): index for index, job in enumerate(jobs)}
+        previous = None
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
@@ -205,9 +337,28 @@ class RayExecutor:
                         if not errors:
                             raise _cause(error) from None
                         yield index, Failure.of(_cause(error))
+        except KeyboardInterrupt:
+            def kill() -> None:
+                with contextlib.suppress(Exception):  # Ray may be shut down already
+                    for ref in list(pending):
+                        ray.cancel(ref, force=True)
+
+            previous = signal.getsignal(signal.SIGINT)
+            exit_on_second_interrupt(kill)
+            for ref in pending:  # a KeyboardInterrupt in each running task, queued ones dropped
+                ray.cancel(ref)
+            if pending:
+                ray.wait(list(pending), num_returns=len(pending), timeout=STOP_GRACE_S)
+            kill()
+            pending.clear()
+            if self.started:  # its processes end with it (else at exit, slower)
+                ray.shutdown()
+            raise
         finally:
             for ref in pending:  # a consumer that stops early leaves nothing running
                 ray.cancel(ref, force=True)
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
 
 
 def _cause(error: BaseException) -> BaseException:
