@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import math
 import os
 import shutil
@@ -127,8 +128,44 @@ def truncated_run(root: Path) -> None:
     last.write_bytes(last.read_bytes()[:300])
 
 
+def a_read_only_run(root: Path) -> None:
+    """A chain-walk run of one episode in the folder that becomes read-only."""
+    from tactile_rl.trainers.cli import main
+
+    assert main(["explore", "--episodes", "1", "--quiet", "--run-dir",
+                 str(root / "readonly" / "run")]) == 0
+
+
+def a_folder_of_the_users(root: Path) -> None:
+    (root / "mine").mkdir()
+    (root / "mine" / "notes.txt").write_text("not a run\n")
+
+
 # ---- the rows ----------------------------------------------------------------------------------
 CASES = [
+    # run folders (explore, exploit): refused before any work, nothing left behind
+    Case("explore --run-dir in a read-only folder", ("explore", "--quick", "--run-dir",
+                                                     "{ro}/run"), 2,
+         ("--run-dir {ro}/run", "cannot write there"), read_only=True),
+    Case("explore --resume of a run in a read-only folder",
+         ("explore", "--episodes", "2", "--run-dir", "{ro}/run", "--resume"), 2,
+         ("--run-dir {ro}/run", "cannot write there"), a_read_only_run, read_only=True),
+    Case("exploit --run-dir in a read-only folder", ("exploit", "--run-dir", "{ro}/task"), 2,
+         ("--run-dir {ro}/task", "cannot write there"), read_only=True),
+    Case("explore --resume on a folder of the user's (no .lock left behind)",
+         ("explore", "--run-dir", "{tmp}/mine", "--resume"), 2,
+         ("--run-dir {tmp}/mine holds no last.pt to resume",), a_folder_of_the_users),
+    Case("explore --episodes 0", ("explore", "--episodes", "0"), 2,
+         ("--episodes must be >= 1, got 0",)),
+    Case("explore --seeds 5-1", ("explore", "--seeds", "5-1"), 2, ("--seeds", "'5-1'")),
+    Case("explore --env gym:Pendulum-v1 (continuous actions)",
+         ("explore", "--env", "gym:Pendulum-v1"), 2,
+         ("--env gym:Pendulum-v1", "only Discrete actions")),
+    Case("exploit --task env-reward without an env", ("exploit", "--task", "env-reward"), 2,
+         ("--task env-reward needs --env",)),
+    Case("exploit --env on a task with its own env",
+         ("exploit", "--task", "chain-goal", "--env", "gym:FrozenLake-v1"), 2,
+         ("--env is for --task env-reward",)),
     # recordings (tactile-rl cluster): refused, naming the file and the line
     Case("cluster: one NaN sample", CLUSTER, 2,
          ("{tmp}/recs/slide/r2.csv", "line 12, column 1", "'nan' is not a finite number"),
@@ -188,6 +225,10 @@ CASES = [
     Case("cluster: the disk fills while it writes", (*CLUSTER[:-1], "{ro}/out"), 1,
          ("tactile-rl cluster: error: {ro}/out/", "No space left on device"), recordings,
          full=True),
+    Case("explore: the disk fills at its first checkpoint",
+         ("explore", "--episodes", "3", "--checkpoint-every", "1", "--quiet",
+          "--run-dir", "{ro}/run"), 1,
+         ("{ro}/run/", "No space left on device", "nothing was checkpointed yet"), full=True),
     # checkpoints
     Case("exploit --skills notes.txt", ("exploit", "--skills", "{tmp}/notes.txt"), 2,
          ("{tmp}/notes.txt is not a tactile-rl checkpoint",), notes, unchanged=False),
@@ -342,3 +383,17 @@ def test_the_rows_are_checked_against_a_good_input(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "out" / "scores.json").is_file()
     assert "purity 1.000" in done.stdout
+
+
+def test_exploit_takes_the_run_folder_users_type(tmp_path: Path) -> None:
+    """``exploit --skills RUN_DIR``: the folder's last.pt (the row the table says works)."""
+    def cli(*words: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "tactile_rl.trainers.cli", *words],
+                              capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                              check=False)
+
+    assert cli("explore", "--quick", "--quiet", "--run-dir", "run").returncode == 0
+    done = cli("exploit", "--skills", "run", "--episodes", "2", "--quiet", "--run-dir", "task")
+    assert done.returncode == 0, done.stderr
+    assert "2 task episodes" in done.stdout
+    assert json.loads((tmp_path / "task" / "config.json").read_text())["skills"] == "run/last.pt"

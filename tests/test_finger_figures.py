@@ -25,10 +25,12 @@ def test_quick_figure_writes_png_and_json(module, tmp_path, recordings_cache):
     assert payload["repetitions"] == 4 and len(payload["channels"]) == 3
 
 
-def test_negative_repetitions_is_a_clear_error(tmp_path):
-    with pytest.raises(ValueError, match="--repetitions"):
+def test_negative_repetitions_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:  # refused by the parser, before the figure runs
         run_as_script(fig7.add_arguments, fig7.run, None,
                       ["--repetitions", "0", "--out", str(tmp_path), "--no-cache"])
+    assert stop.value.code == 2
+    assert "--repetitions: must be an integer >= 1, got 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("protocol, free_tap", [("all", 20), ("balanced", 5)])

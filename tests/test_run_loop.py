@@ -232,3 +232,35 @@ def test_a_continuous_run_ends_with_its_picture_and_the_inskills_success(tmp_pat
     out = capsys.readouterr().out
     assert "of 9 states visited" in out and "reach their own clusters: I1 " in out
     assert (tmp_path / "run" / "abstraction.png").stat().st_size > 5000
+
+
+class NanAfter(Corridor):
+    """A corridor with a continuous observation that turns NaN at its fourth step."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.observation_space = spaces.Box(-1.0, 10.0, shape=(2,), dtype=np.float32)
+        self.steps = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(2, dtype=np.float32), {}
+
+    def step(self, action):
+        position, reward, done, truncated, info = super().step(action)
+        self.steps += 1
+        value = np.nan if self.steps >= 4 else float(position)
+        return np.array([value, 0.0], dtype=np.float32), reward, done, truncated, info
+
+
+gymnasium.register(id="TestNanAfter-v0", entry_point=NanAfter)
+
+
+def test_an_env_observation_that_is_not_finite_stops_the_run_naming_step_and_key(tmp_path,
+                                                                                 capsys):
+    assert main(["explore", "--env", "gym:TestNanAfter-v0", "--abstract-states", "4",
+                 "--episodes", "2", "--inskills", "2", "--quiet",
+                 "--run-dir", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "observation 'observation' is not finite" in err[0]
+    assert "after its step 4 in member(s) 0" in err[0]

@@ -177,16 +177,24 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
     writes its PID there. A worker process forked while the lock is held does not hold it
     (``filelock`` closes the inherited descriptor in the child), so the lock ends with the
     ``with`` block, not with the workers. A folder this call made is removed again if the block
-    fails before writing anything into it (a refused or failed command leaves no empty run
-    folder behind).
+    fails before writing anything into it, and in a folder of the user's the lock file it made
+    is removed (a refused or failed command leaves no run folder and no ``.lock`` behind). A
+    folder that cannot be written is refused before anything is made.
 
     Raises:
         RunLockedError: another process holds it (its PID is named).
         RunFolderError: ``path`` exists and is not a folder.
     """
+    from tactile_rl.trainers.options.output_folder import OutputFolderError, check_output_folder
+
     if path.exists() and not path.is_dir():
         raise RunFolderError(f"{option} {path} is a file, not a folder: choose a folder")
+    try:  # a read-only place is refused before anything is made or locked
+        check_output_folder(path, option)
+    except OutputFolderError as error:
+        raise RunFolderError(str(error)) from None
     made = not path.exists()
+    made_parents = [parent for parent in path.parents if not parent.exists()]  # deepest first
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -194,19 +202,26 @@ def run_lock(path: Path, option: str = "--run-dir") -> Iterator[None]:
                              f"{error.strerror or error}") from None
     from filelock import FileLock, Timeout  # here: the command line's options need no lock
 
-    lock = FileLock(path / LOCK_FILE, timeout=0, thread_local=False, preserve_lock_file=True,
+    lock_file = path / LOCK_FILE
+    had_lock = lock_file.exists()
+    lock = FileLock(lock_file, timeout=0, thread_local=False, preserve_lock_file=True,
                     on_acquired=_write_pid)
     try:
         lock.acquire()
     except Timeout:
         raise RunLockedError(f"{option} {path} is in use by another run (PID "
-                             f"{_holder(path / LOCK_FILE)}): wait for it to end, or choose "
+                             f"{_holder(lock_file)}): wait for it to end, or choose "
                              f"another {option}") from None
     try:
         yield
     except BaseException:
         if made:
             _remove_if_only_lock(path)
+            for parent in made_parents:  # e.g. ./runs, made for this run
+                with contextlib.suppress(OSError):
+                    parent.rmdir()  # only if empty
+        elif not had_lock and not RunFolder(path).holds_run():
+            lock_file.unlink(missing_ok=True)  # a refused command leaves the folder as it was
         raise
     finally:
         lock.release()

@@ -257,6 +257,14 @@ def _episodes(run: Run, log: MetricsLog | None, quiet: bool, keep: int,
         if folder is None:
             raise
         raise RunInterrupted(int(agent.episode) + 1, folder.path, run.checkpointed) from None
+    except OSError as error:  # a full disk, a folder made read-only while the run went on
+        if folder is None or error.filename is None:
+            raise
+        kept = ("nothing was checkpointed yet" if run.checkpointed is None else
+                f"the last good checkpoint is {folder.last} (episode {run.checkpointed}): "
+                f"resume from it with --resume")
+        raise OSError(error.errno, f"{error.strerror or error}; {kept}",
+                      error.filename) from error
 
 
 def _close_all(callbacks: Sequence[Callback], current: Callable[[], Run | None]) -> None:

@@ -132,6 +132,7 @@ class TorchRLWorld:
         self.reward_key = env.reward_key
         self.terminated_key = "terminated" if "terminated" in env.full_done_spec else None
         self._root: TensorDictBase | None = None
+        self.steps = 0  # steps taken, for messages
         self._episode: list[Tensor] = []  # the state observations the abstraction learns from
 
     # --------------------------------------------------------------- helpers
@@ -147,18 +148,35 @@ class TorchRLWorld:
         # NumPy reshapes and casts for a few hundred ns, where a torch op costs microseconds
         return value.numpy().reshape(self.batch_size).astype(np.int64)
 
+    def _check_finite(self, key: str, value: Tensor, valid: np.ndarray | None) -> None:
+        """Refuse an observation that is not finite (a NaN from the env would silently
+        poison the abstractor and the model), in the members whose observation is usable."""
+        if not value.is_floating_point():
+            return
+        values = value.detach().numpy().reshape(self.batch_size, -1)
+        finite = np.isfinite(values).all(axis=1)
+        bad = ~finite if valid is None else ~finite & valid
+        if bad.any():
+            raise ValueError(f"the env's observation {key!r} is not finite (NaN or inf) after "
+                             f"its step {self.steps} in member(s) "
+                             f"{', '.join(map(str, np.flatnonzero(bad)))}: the run stops here "
+                             f"(its last checkpoint is kept)")
+
     def _outcome(self, td: TensorDictBase, rows: np.ndarray | None = None) -> WorldStep:
-        state = self._states(td.get(self.state_key))
-        observation = {"state": torch.from_numpy(state)}
-        for key in self.observation_keys:
-            observation[str(key)] = self._rows(td.get(key))
-        value = td.get(self.reward_key, None)
-        reward = (np.zeros(self.batch_size) if value is None
-                  else value.numpy().reshape(self.batch_size).astype(np.float64))
         valid = None
         if self.valid_key is not None:
             flags = td.get(self.valid_key).numpy().reshape(self.batch_size)
             valid = None if flags.all() else flags.copy()
+        raw = td.get(self.state_key)
+        self._check_finite(str(self.state_key), raw, valid)
+        state = self._states(raw)
+        observation = {"state": torch.from_numpy(state)}
+        for key in self.observation_keys:
+            observation[str(key)] = self._rows(td.get(key))
+            self._check_finite(str(key), observation[str(key)], valid)
+        value = td.get(self.reward_key, None)
+        reward = (np.zeros(self.batch_size) if value is None
+                  else value.numpy().reshape(self.batch_size).astype(np.float64))
         if rows is not None:
             return WorldStep(state[rows], {k: v[rows] for k, v in observation.items()},
                              reward[rows], None if valid is None else valid[rows])
@@ -195,6 +213,7 @@ class TorchRLWorld:
                    else self._root.select(*self.step_keys))
         request.set(self.action_key, value)
         out = self.env.step(request)
+        self.steps += 1
         following = out.get("next")
         step = self._outcome(following)
         if self.terminated_key is not None:

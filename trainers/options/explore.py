@@ -74,3 +74,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          title="finger (--env finger-sim; with finger-hw all but "
                                f"{', '.join(FingerWorldConfig.SIMULATION_FIELDS)})")
     add_config_arguments(parser, HardwareLink, title="real finger (--env finger-hw)")
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """The whole run checked once the line has parsed, before torch loads: its configuration
+    (:func:`tactile_rl.trainers.run_config.config_from_args`) and its run folder."""
+    from tactile_rl.trainers.locations import RUNS_ROOT
+    from tactile_rl.trainers.options.output_folder import check_output_folder
+    from tactile_rl.trainers.run_config import config_from_args
+
+    config = config_from_args(args)
+    check_output_folder(args.run_dir or RUNS_ROOT / config.default_name(), "--run-dir")

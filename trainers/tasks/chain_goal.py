@@ -10,6 +10,7 @@ from tactile_rl.abstractors import EqualDivision
 from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult
 from tactile_rl.agent.skills import load_skills
 from tactile_rl.envs.chain_walk import ChainWalk, ChainWalkConfig
+from tactile_rl.trainers.options.exploit import TASK_EPISODES, TASK_SHARES_REWARD
 from tactile_rl.trainers.run import TASK_WORLD_SEED_OFFSET
 from tactile_rl.trainers.tasks.base import Task, task_agent_config
 
@@ -19,7 +20,9 @@ if TYPE_CHECKING:
 
 
 class ChainGoal(Task):
-    name, env, episodes = "chain-goal", "chain-walk", 40
+    name, env = "chain-goal", "chain-walk"
+    episodes = TASK_EPISODES[name]
+    share_external_reward = TASK_SHARES_REWARD[name]
     fields = ("first_goal_step",)
 
     def build(self, config: ExploitConfig, skills: dict[str, Any] | None,

@@ -22,6 +22,7 @@ from tactile_rl.envs.finger_task import (
     scripted_recordings,
 )
 from tactile_rl.envs.finger_world_config import FingerWorldConfig
+from tactile_rl.trainers.options.exploit import TASK_EPISODES, TASK_SHARES_REWARD
 from tactile_rl.trainers.run import ABSTRACTOR_SEED_OFFSET, TASK_WORLD_SEED_OFFSET
 from tactile_rl.trainers.tasks.base import Task, task_agent_config
 
@@ -31,8 +32,9 @@ if TYPE_CHECKING:
 
 
 class ClassifySurface(Task):
-    name, env, episodes = "classify-surface", "finger-sim", 30
-    share_external_reward = True
+    name, env = "classify-surface", "finger-sim"
+    episodes = TASK_EPISODES[name]
+    share_external_reward = TASK_SHARES_REWARD[name]
     fields = ("first_goal_step", "ex_skill_calls", "class_counts")
     """``class_counts``: the steps nearest each reference class (``CLASSES`` order);
     ``ex_skill_calls``: the modules the exSkill called."""

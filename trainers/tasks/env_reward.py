@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from tactile_rl.agent import AgentConfig, CuriousAgent, World
 from tactile_rl.agent.layout import ModuleLayout
 from tactile_rl.agent.skills import load_skills
+from tactile_rl.trainers.options.exploit import TASK_EPISODES, TASK_SHARES_REWARD
 from tactile_rl.trainers.run import TASK_WORLD_SEED_OFFSET
 from tactile_rl.trainers.run_config import RunConfig
 from tactile_rl.trainers.tasks.base import Task, task_agent_config
@@ -34,7 +35,9 @@ def skill_set_shape(skills: dict[str, Any], k: int) -> tuple[int, int]:
 
 
 class EnvReward(Task):
-    name, env, episodes = "env-reward", None, 30
+    name, env = "env-reward", None
+    episodes = TASK_EPISODES[name]
+    share_external_reward = TASK_SHARES_REWARD[name]
 
     def task_run(self, config: ExploitConfig, skills: dict[str, Any] | None) -> RunConfig:
         """The env the task runs on, as a run configuration (its world seeded apart from the
