@@ -110,3 +110,21 @@ def test_a_wheel_installs_one_top_level_package_and_runs_from_a_users_folder(tmp
         env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
     assert done.returncode == 0, done.stderr
     assert (project / "runs" / "goal" / "last.pt").is_file()
+
+
+def test_every_package_folder_is_in_pyproject_packages():
+    """A new subpackage missing from pyproject's explicit ``packages`` installs nowhere in a
+    wheel (the editable install hides it): every folder with an ``__init__.py`` is listed."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = set()
+    for folder, name in (("tactile_rl", "tactile_rl"), ("envs", "tactile_rl.envs"),
+                         ("trainers", "tactile_rl.trainers")):
+        for init in (root / folder).rglob("__init__.py"):
+            parts = init.parent.relative_to(root / folder).parts
+            found.add(".".join((name, *parts)))
+    assert found - listed == set()
+    assert "tactile_rl.trainers.tasks" in found  # the walk sees the subpackages
