@@ -229,3 +229,11 @@ def test_ray_executor_returns_each_unit_and_its_error(ray_instance) -> None:
     outcomes = dict(executor.imap(int, ["1", "x"], errors=True))
     assert outcomes[0] == 1
     assert "ValueError: invalid literal for int()" in outcomes[1].error  # type: ignore[union-attr]
+
+
+def test_a_sweep_of_another_env_plots_full_coverage_by_default():
+    from tactile_rl.trainers.sweep import default_figure
+
+    assert default_figure("explore", [("inskills", ["4", "7"])]) == "coverage_episode"
+    assert default_figure("explore", [("env", ["gym:FrozenLake-v1"])]) == "full_coverage_episode"
+    assert default_figure("exploit", [("env", ["gym:FrozenLake-v1"])]) == "task_success"

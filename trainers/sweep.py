@@ -78,7 +78,17 @@ DONE, FAILED, PENDING = "done", "failed", "pending"
 RUNNING, INTERRUPTED = "running", "interrupted"
 """A cell being run (or whose sweep was killed outright), and one stopped by Ctrl-C."""
 DEFAULT_FIGURE = {"explore": "coverage_episode", "exploit": "task_success"}
-"""The figure plotted unless ``--plot-figure`` names another."""
+"""The figure plotted unless ``--plot-figure`` names another (an exploration sweep of another
+env than the chain walk plots ``full_coverage_episode``)."""
+
+
+def default_figure(command: str, grid: list[tuple[str, list[str]]]) -> str:
+    """The figure a sweep plots by default: the chain's coverage for the chain walk, the
+    first episode of full coverage for another env."""
+    envs = [value for key, values in grid if key == "env" for value in values]
+    if command == "explore" and envs and any(env != "chain-walk" for env in envs):
+        return "full_coverage_episode"
+    return DEFAULT_FIGURE[command]
 
 
 # ---- the cells ------------------------------------------------------------------------------
@@ -374,7 +384,7 @@ def run(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     keys = [key for key, _ in grid]
     varied = [key for key, values in grid if len(values) > 1]
-    figure = args.plot_figure or DEFAULT_FIGURE[command]
+    figure = args.plot_figure or default_figure(command, grid)
     against = args.plot_against
     if against is not None:
         against = against.lstrip("-").replace("-", "_")
