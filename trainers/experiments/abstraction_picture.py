@@ -216,11 +216,7 @@ def draw_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: str | Path,
     ax.set_title(title or f"inSkills' clusters (colours), {world.n_states} abstract states "
                           f"(lines), greedy rollouts (o: reached its cluster, x: not)",
                  fontsize=9)
-    ax.legend(loc="upper left", fontsize=8, title="inSkill", title_fontsize=8)
-    fig.tight_layout()
-    with atomic_path(Path(path)) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    _save(fig, ax, path)
     return success_of(runs)
 
 
@@ -269,9 +265,16 @@ def draw_projected_abstraction(agent: CuriousAgent, world: TorchRLWorld, path: s
     ax.set_title(f"inSkills' greedy rollouts, observations coloured by the inSkills' cluster "
                  f"({points.shape[1]} values projected; o: reached its cluster, x: not)",
                  fontsize=8)
+    _save(fig, ax, path)
+    return success_of(runs)
+
+
+def _save(fig: Any, ax: Any, path: str | Path) -> None:
+    """The inSkills' legend, then the figure written atomically to ``path`` (PNG)."""
+    import matplotlib.pyplot as plt
+
     ax.legend(loc="upper left", fontsize=8, title="inSkill", title_fontsize=8)
     fig.tight_layout()
     with atomic_path(Path(path)) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    return success_of(runs)
