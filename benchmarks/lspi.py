@@ -95,12 +95,12 @@ def bench_agent_solver(agents: int, repeats: int) -> tuple[float, float]:
     S, A, T = 36, layout.n_actions, layout.n_tracked
     gen = torch.Generator().manual_seed(2)
     model = AugmentedMarkovModel(S, A, T, config.model, batch_shape=(agents,))
+    dense = {name: model.dense(name) for name in ("p", "d", "counts", "r", "z")}
     for b in range(agents):
         p, d, r, z = random_sparse_model(S, A, T, 3, gen)
-        model.p[b], model.d[b] = p, d
-        model.counts[b] = (p > 0).double() * torch.randint(1, 5, (S, A, S), generator=gen)
-        model.r_by_entry[b] = r.permute(1, 2, 3, 0)
-        model.z_by_entry[b] = z.permute(1, 2, 3, 0)
+        dense["p"][b], dense["d"][b], dense["r"][b], dense["z"][b] = p, d, r, z
+        dense["counts"][b] = (p > 0).double() * torch.randint(1, 5, (S, A, S), generator=gen)
+    model.load_dense(**dense)
     progress = torch.rand(agents, config.k, generator=gen, dtype=torch.float64) * 0.2
     result = solve_modules(model, layout, config, progress)
     cold = median_ms(lambda: solve_modules(model, layout, config, progress), repeats)

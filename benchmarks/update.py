@@ -58,7 +58,7 @@ def measure(episodes: int, warmup: int, surface: str, abstractor: str,
         setattr(owner, method, _timed(parts[part], getattr(owner, method)))
     total: list[float] = []
     for _ in range(episodes):
-        tried = (agent.model.counts.sum(dim=-1) > 0).numpy().copy()
+        tried = agent.model.recorded()
         record = agent.runner.run(world, agent.layout.progressor, agent.q.numpy(), tried,
                                   agent.config.epsilon, agent.streams, agent.abstractor,
                                   agent.sensor_key, agent.learn_key)

@@ -5,11 +5,15 @@ duration d and, for each tracked module j, a short-term reward r_j, a terminatio
 probability z_j and a long-term reward q_j. An action is a primitive or a module call; both are
 columns of the same action axis.
 
-All state lives in float64 buffers so that ``state_dict`` saves it. Every buffer may carry
-leading agent dimensions (``batch_shape``): N independent agents share one module and are
-updated together. The updates run as compiled loops (:mod:`tactile_rl.kernels`) on NumPy
-views of the buffers (the buffers are CPU tensors, so the views write through), one agent at
-a time and, as Eq. 1 requires, sequential in time.
+Only the transitions the agent has observed are stored, in the compact layout of
+:mod:`tactile_rl.kernels.sparse_rows` (every quantity of an entry together, rows by (s, a)
+with room to grow): memory is O(entries + S * A), not O(S^2 * A) (docs/design.md#sparse-model).
+The dense arrays ``counts``, ``p``, ``d``, ``r``, ``z``, ``q``, ``dq`` are made on request, as
+copies (:meth:`AugmentedMarkovModel.load_dense` writes dense values back); ``state_dict``
+holds them, so checkpoints keep their format. The model may carry leading agent dimensions
+(``batch_shape``): N independent agents share one module and are updated together. The
+updates run as compiled loops (:mod:`tactile_rl.kernels`), one agent at a time and, as Eq. 1
+requires, sequential in time.
 """
 
 from __future__ import annotations
@@ -19,18 +23,28 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from tactile_rl.config import ModelConfig
 from tactile_rl.kernels import long_term_reward as kernel
+from tactile_rl.kernels import sparse_rows
 from tactile_rl.kernels.samples import apply_samples
-from tactile_rl.numpy_views import BufferViews
 
 SAMPLE_KEYS = ("state", "action", "next_state", "duration", "reward", "termination")
 """Keys every sample batch must carry; ``failure`` and ``valid`` are optional."""
+SHARED_QUANTITIES = ("counts", "p", "d")
+"""The dense quantities of one value per (s, a, s'), ``[*B, S, A, S]``, in
+``state_dict`` order."""
+MODULE_QUANTITIES = ("r", "z", "q", "dq")
+"""The per-module quantities, saved transition-major as ``<name>_by_entry``
+``[*B, S, A, S, M]``."""
+STATE_KEYS = (*SHARED_QUANTITIES, *(f"{name}_by_entry" for name in MODULE_QUANTITIES))
+"""The model's ``state_dict`` keys."""
+FIRST_POOL = 64
+"""Entries an agent's pool holds at the start."""
 
 
-class AugmentedMarkovModel(BufferViews):
+class AugmentedMarkovModel(nn.Module):
     """Counts, p, d and per-module r, z, q with the paper's forgetting updates.
 
     Args:
@@ -48,17 +62,6 @@ class AugmentedMarkovModel(BufferViews):
         >>> model.p[0, 1].tolist(), model.r[0, 0, 1, 1].item()
         ([0.0, 1.0, 0.0], 0.2)
     """
-
-    counts: Tensor  # [*B, S, A, S] raw transition counts c, never forgotten
-    p: Tensor  # [*B, S, A, S] transition probabilities; 0 outside the support
-    d: Tensor  # [*B, S, A, S] durations in primitive steps
-    # Per module, stored transition-major, [*B, S, A, S, M], so that one transition's values
-    # for every module are neighbours in memory (the updates and the solver read them per
-    # supported transition); the properties r, z, q, dq give them module-first.
-    r_by_entry: Tensor  # short-term rewards r_j
-    z_by_entry: Tensor  # termination probabilities z_j
-    q_by_entry: Tensor  # long-term rewards q_j
-    dq_by_entry: Tensor  # the last episode's change of q_j
 
     def __init__(
         self,
@@ -81,35 +84,93 @@ class AugmentedMarkovModel(BufferViews):
         self.n_modules = int(n_modules)
         self.config = config if config is not None else ModelConfig()
         self.batch_shape = torch.Size(batch_shape)
-        sas = (*self.batch_shape, self.n_states, self.n_actions, self.n_states)
-        sasm = (*self.batch_shape, self.n_states, self.n_actions, self.n_states, self.n_modules)
-        f64 = torch.float64
-        self.register_buffer("counts", torch.zeros(sas, dtype=f64))
-        self.register_buffer("p", torch.zeros(sas, dtype=f64))
-        self.register_buffer("d", torch.zeros(sas, dtype=f64))
-        for name in ("r", "z", "q", "dq"):
-            self.register_buffer(f"{name}_by_entry", torch.zeros(sasm, dtype=f64))
+        self._clear()
 
-    # ------------------------------------------------------------------ views
+    def _clear(self, pool: int = FIRST_POOL) -> None:
+        """No entries; every agent's pool holds ``pool``."""
+        n, SA = self.batch_shape.numel(), self.n_states * self.n_actions
+        rows = np.zeros((n, SA), dtype=np.int64)
+        self.rows: tuple[np.ndarray, ...] = (rows, rows.copy(), rows.copy(),
+                                             np.zeros(n, dtype=np.int64))
+        self.successor = np.zeros((n, pool), dtype=np.int64)
+        self.values = np.zeros((n, pool, sparse_rows.width(self.n_modules)))
+
+    @property
+    def layout(self) -> tuple[np.ndarray, ...]:
+        """The compact layout ``(row_start, row_len, row_cap, used, successor, values)`` that
+        the kernels take (:mod:`tactile_rl.kernels.sparse_rows`)."""
+        return (*self.rows, self.successor, self.values)
+
+    @property
+    def dense_size(self) -> int:
+        """How many values one dense quantity would hold, ``B * S * A * S``."""
+        return self.batch_shape.numel() * self.n_states * self.n_actions * self.n_states
+
+    def entries(self) -> Tensor:
+        """``[*B]``: each agent's stored entries (every (s, a, s') it has observed)."""
+        return torch.from_numpy(sparse_rows.count_entries(self.layout)).reshape(
+            self.batch_shape)
+
+    # ------------------------------------------------------------ dense views
+    def _column(self, column: int) -> np.ndarray:
+        """Column ``column`` of every entry as a dense ``[n, S, A, S]`` array."""
+        S, A = self.n_states, self.n_actions
+        out = np.empty((self.batch_shape.numel(), S, A, S))
+        sparse_rows.to_dense(self.layout, column, out)
+        return out
+
+    def dense(self, name: str) -> Tensor:
+        """Quantity ``name`` as a new dense tensor: ``counts``, ``p``, ``d``
+        ``[*B, S, A, S]``; ``r``, ``z``, ``q``, ``dq`` ``[*B, M, S, A, S]``; their
+        ``<name>_by_entry`` forms ``[*B, S, A, S, M]``."""
+        S, A, M = self.n_states, self.n_actions, self.n_modules
+        if name in SHARED_QUANTITIES:
+            column = (sparse_rows.COUNT, sparse_rows.P, sparse_rows.D)[
+                SHARED_QUANTITIES.index(name)]
+            return torch.from_numpy(self._column(column)).reshape(*self.batch_shape, S, A, S)
+        base = name.removesuffix("_by_entry")
+        if base not in MODULE_QUANTITIES:
+            raise KeyError(f"the model has no quantity {name!r}")
+        first = sparse_rows.columns(M)[MODULE_QUANTITIES.index(base)]
+        by_module = np.stack([self._column(first + j) for j in range(M)], axis=1) if M else \
+            np.zeros((self.batch_shape.numel(), 0, S, A, S))
+        tensor = torch.from_numpy(by_module).reshape(*self.batch_shape, M, S, A, S)
+        return tensor.movedim(-4, -1).contiguous() if name != base else tensor
+
+    @property
+    def counts(self) -> Tensor:
+        """[*B, S, A, S] raw transition counts c, never forgotten (a dense copy)."""
+        return self.dense("counts")
+
+    @property
+    def p(self) -> Tensor:
+        """[*B, S, A, S] transition probabilities; 0 outside the support (a dense copy)."""
+        return self.dense("p")
+
+    @property
+    def d(self) -> Tensor:
+        """[*B, S, A, S] durations in primitive steps (a dense copy)."""
+        return self.dense("d")
+
     @property
     def r(self) -> Tensor:
-        """[*B, M, S, A, S] short-term rewards r_j (a view: writes go to the model)."""
-        return self.r_by_entry.movedim(-1, -4)
+        """[*B, M, S, A, S] short-term rewards r_j (a dense copy)."""
+        return self.dense("r")
 
     @property
     def z(self) -> Tensor:
-        """[*B, M, S, A, S] termination probabilities z_j (a view)."""
-        return self.z_by_entry.movedim(-1, -4)
+        """[*B, M, S, A, S] termination probabilities z_j (a dense copy)."""
+        return self.dense("z")
 
     @property
     def q(self) -> Tensor:
-        """[*B, M, S, A, S] long-term rewards q_j (a view)."""
-        return self.q_by_entry.movedim(-1, -4)
+        """[*B, M, S, A, S] long-term rewards q_j (a dense copy)."""
+        return self.dense("q")
 
     @property
     def dq(self) -> Tensor:
-        """[*B, M, S, A, S] the last episode's change of q_j (a view)."""
-        return self.dq_by_entry.movedim(-1, -4)
+        """[*B, M, S, A, S] the last episode's change of q_j (a dense copy)."""
+        return self.dense("dq")
 
     @property
     def support(self) -> Tensor:
@@ -119,16 +180,94 @@ class AugmentedMarkovModel(BufferViews):
     @property
     def tried(self) -> Tensor:
         """Bool [*B, S, A]: state-action pairs with at least one supported successor."""
-        return self.support.any(dim=-1)
+        supported = sparse_rows.rows_with(self.layout, self.n_states, sparse_rows.P)
+        return torch.from_numpy(supported).reshape(*self.batch_shape, self.n_states,
+                                                   self.n_actions)
 
-    def arrivals(self, actions: Sequence[int] | slice | None = None) -> Tensor:
-        """[*B, S']: how many recorded transitions through ``actions`` led to each s'.
+    def recorded(self) -> np.ndarray:
+        """Bool ``[n, S, A]`` (agents flattened): the (s, a) with at least one recorded
+        transition (c > 0, pruned or not)."""
+        return sparse_rows.rows_with(self.layout, self.n_states, sparse_rows.COUNT)
 
-        ``None`` counts every action; the explorer passes the primitives, so that a module
-        call does not count the states it reaches twice.
-        """
-        counts = self.counts if actions is None else self.counts[..., actions, :]
-        return counts.sum(dim=(-3, -2))
+    def arrivals(self, primitives: int | None = None) -> Tensor:
+        """[*B, S']: how many recorded transitions through the first ``primitives`` actions
+        led to each s' (``None``: every action). The explorer counts the primitives, so that a
+        module call does not count the states it reaches twice."""
+        out = np.empty((self.batch_shape.numel(), self.n_states))
+        sparse_rows.arrivals(self.layout, self.n_states,
+                             self.n_actions if primitives is None else int(primitives), out)
+        return torch.from_numpy(out).reshape(*self.batch_shape, self.n_states)
+
+    def load_dense(self, **quantities: Tensor | np.ndarray) -> None:
+        """Set quantities from dense arrays (the names and shapes of :meth:`dense`); the
+        others keep their values. The entries become every (s, a, s') where any quantity is
+        non-zero."""
+        n, S, A, M = self.batch_shape.numel(), self.n_states, self.n_actions, self.n_modules
+        shared: dict[str, np.ndarray] = {}
+        per_module: dict[str, np.ndarray] = {}  # [n, S, A, S, M]
+        for name in (*SHARED_QUANTITIES, *MODULE_QUANTITIES):
+            given = quantities.pop(name, None)
+            by_entry = quantities.pop(f"{name}_by_entry", None)
+            if given is not None and by_entry is not None:
+                raise ValueError(f"give {name!r} or {name + '_by_entry'!r}, not both")
+            if name in SHARED_QUANTITIES:
+                value = self.dense(name) if given is None else given
+                shared[name] = _dense_array(value, (*self.batch_shape, S, A, S), name
+                                            ).reshape(n, S, A, S)
+            else:
+                if by_entry is not None:
+                    value = _dense_array(by_entry, (*self.batch_shape, S, A, S, M),
+                                         f"{name}_by_entry")
+                elif given is not None:
+                    value = np.moveaxis(_dense_array(given, (*self.batch_shape, M, S, A, S),
+                                                     name), -4, -1)
+                else:
+                    value = self.dense(f"{name}_by_entry").numpy()
+                per_module[name] = value.reshape(n, S, A, S, M)
+        if quantities:
+            raise KeyError(f"the model has no quantity {', '.join(map(repr, quantities))}")
+        stored = np.zeros((n, S, A, S), dtype=np.bool_)
+        for value in shared.values():
+            stored |= value != 0
+        for value in per_module.values():
+            stored |= (value != 0).any(axis=-1)
+        per_agent = stored.reshape(n, -1).sum(axis=1)
+        self._clear(pool=max(FIRST_POOL, int(per_agent.max(initial=0))))
+        row_start, row_len, row_cap, used = self.rows
+        columns = (sparse_rows.COUNT, sparse_rows.P, sparse_rows.D)
+        for b in range(n):
+            s, a, s2 = np.nonzero(stored[b])  # in (s, a, s') order
+            sa = s * A + a
+            lengths = np.bincount(sa, minlength=S * A)
+            row_len[b] = row_cap[b] = lengths
+            row_start[b] = np.cumsum(lengths) - lengths
+            used[b] = len(sa)
+            self.successor[b, :len(sa)] = s2
+            for name, column in zip(SHARED_QUANTITIES, columns, strict=True):
+                self.values[b, :len(sa), column] = shared[name][b, s, a, s2]
+            for name, first in zip(MODULE_QUANTITIES, sparse_rows.columns(M), strict=True):
+                self.values[b, :len(sa), first:first + M] = per_module[name][b, s, a, s2]
+
+    # ------------------------------------------------------------- state dict
+    def _save_to_state_dict(self, destination: dict[str, Any], prefix: str,
+                            keep_vars: bool) -> None:
+        for key in STATE_KEYS:
+            destination[prefix + key] = self.dense(key)
+
+    def _load_from_state_dict(self, state_dict: Mapping[str, Any], prefix: str,
+                              local_metadata: Any, strict: bool, missing_keys: list[str],
+                              unexpected_keys: list[str], error_msgs: list[str]) -> None:
+        given = {key: state_dict[prefix + key] for key in STATE_KEYS if prefix + key in state_dict}
+        missing_keys.extend(prefix + key for key in STATE_KEYS if key not in given)
+        if strict:
+            for key in state_dict:
+                if key.startswith(prefix) and key[len(prefix):] not in STATE_KEYS \
+                        and "." not in key[len(prefix):]:
+                    unexpected_keys.append(key)
+        try:
+            self.load_dense(**given)
+        except (ValueError, KeyError) as error:
+            error_msgs.append(str(error))
 
     # ----------------------------------------------------------------- updates
     def update_episode(self, samples: Mapping[str, Tensor]) -> Tensor:
@@ -213,44 +352,30 @@ class AugmentedMarkovModel(BufferViews):
         valid: np.ndarray,  # [agents, N] bool
     ) -> None:
         cfg = self.config
-        counts, p, d, r, z, dq = self.numpy_entries("counts", "p", "d", "r", "z", "dq")
-        apply_samples(counts, p, d, r, z, dq, state, action, next_state, duration, reward,
-                      termination, failure, valid, float(cfg.w_p), float(cfg.w_d),
-                      float(cfg.w_r), float(cfg.w_z), float(cfg.w_f), float(cfg.w_o))
+        weights = (float(cfg.w_p), float(cfg.w_d), float(cfg.w_r), float(cfg.w_z),
+                   float(cfg.w_f), float(cfg.w_o))
+        samples = (state, action, next_state, duration, reward, termination, failure, valid)
+        resume = np.zeros(self.batch_shape.numel(), dtype=np.int64)
+        while not apply_samples(self.layout, samples, weights, self.n_actions, resume):
+            self._grow(2 * state.shape[1])
 
-    def numpy_entries(self, *names: str) -> Any:
-        """NumPy views of buffers ``names`` as ``[agents, S, A, S]`` (``counts``, ``p``,
-        ``d``) or ``[agents, S, A, S, M]`` (``r``, ``z``, ``q``, ``dq``): one array for one
-        name, else a tuple."""
-        key = "entries:" + ",".join(names)
-        return self.numpy_view(key, lambda: self._entry_views(names))
-
-    def _entry_views(self, names: tuple[str, ...]) -> Any:
-        agents = self.batch_shape.numel()
-        shape = (agents, self.n_states, self.n_actions, self.n_states)
-        views = tuple(getattr(self, name).numpy().reshape(shape) if name in ("counts", "p", "d")
-                      else getattr(self, f"{name}_by_entry").numpy().reshape(*shape,
-                                                                           self.n_modules)
-                      for name in names)
-        return views[0] if len(views) == 1 else views
-
-    def _flat(self, name: str) -> np.ndarray:
-        """A NumPy view of buffer ``name`` as ``[agents, S * A * S]`` (``p``) or
-        ``[agents, S * A * S, M]`` (the per-module buffers, ``r``, ``z``, ``q``, ``dq``)."""
-        def make() -> np.ndarray:
-            entries = self.numpy_entries(name)
-            size = self.n_states * self.n_actions * self.n_states
-            return entries.reshape(entries.shape[0], size, *entries.shape[4:])
-        return self.numpy_view(f"flat:{name}", make)
+    def _grow(self, new_rows: int) -> None:
+        """Repack every agent's pool into one with room for ``new_rows`` more rows to double
+        (at least twice the room its rows take now)."""
+        room = int(sparse_rows.live_room(self.layout))
+        size = max(2 * room, room + 2 * new_rows * sparse_rows.FIRST_ROOM, FIRST_POOL)
+        n = self.batch_shape.numel()
+        successor = np.zeros((n, size), dtype=np.int64)
+        values = np.zeros((n, size, self.values.shape[2]))
+        sparse_rows.repack(self.layout, successor, values)
+        self.successor, self.values = successor, values
 
     def _update_long_term_reward(self) -> np.ndarray:
         """q_j <- (1 - w_q) q_j + w_q r_j on the support; dq_j = q_new - q_old there and 0
         elsewhere (pruning clears it); returns the progress (the config's form). One
         compiled pass over the supported entries."""
-        p = self._flat("p")
-        out = np.empty((p.shape[0], self.n_modules))
-        kernel.update_long_term_reward(p, self._flat("r"), self._flat("q"), self._flat("dq"),
-                                       float(self.config.w_q), self.n_states,
+        out = np.empty((self.batch_shape.numel(), self.n_modules))
+        kernel.update_long_term_reward(self.layout, float(self.config.w_q), self.n_states,
                                        self._form_code(self.config.progress), out)
         return out
 
@@ -270,9 +395,8 @@ class AugmentedMarkovModel(BufferViews):
         ``mean``: the sum divided by the number of supported (s, a);
         ``per-state``: max over s of :meth:`state_progress`.
         """
-        p = self._flat("p")
-        out = np.empty((p.shape[0], self.n_modules))
-        kernel.progress(p, self._flat("dq"), self.n_states,
+        out = np.empty((self.batch_shape.numel(), self.n_modules))
+        kernel.progress(self.layout, self.n_states,
                         self._form_code(form or self.config.progress), out)
         return torch.from_numpy(out).reshape(*self.batch_shape, self.n_modules)
 
@@ -280,7 +404,15 @@ class AugmentedMarkovModel(BufferViews):
         """Each tracked module's progress per state from the last q update, ``[*B, S, M]``:
         r_j(s) = sum over a, s' of |p(s'|s,a) dq_j(s,a,s')| (the ``per-state`` form; under it
         the progressor's reward for calling inSkill j in state s)."""
-        p = self._flat("p")
-        out = np.empty((p.shape[0], self.n_states, self.n_modules))
-        kernel.state_progress(p, self._flat("dq"), self.n_states, out)
+        out = np.empty((self.batch_shape.numel(), self.n_states, self.n_modules))
+        kernel.state_progress(self.layout, out)
         return torch.from_numpy(out).reshape(*self.batch_shape, self.n_states, self.n_modules)
+
+
+def _dense_array(value: Tensor | np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """``value`` as a float64 NumPy array of ``shape``, or a clear error naming ``name``."""
+    array = (value.detach().cpu().numpy() if isinstance(value, Tensor)
+             else np.asarray(value)).astype(np.float64, copy=False)
+    if array.shape != shape:
+        raise ValueError(f"{name} has shape {array.shape}, the model's is {shape}")
+    return array

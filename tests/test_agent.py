@@ -229,9 +229,11 @@ def test_progressor_reward_is_a_per_step_rate_on_a_hand_made_model():
     agent = CuriousAgent(3, 2, config, EqualDivision(2))
     layout, model = agent.layout, agent.model
     call = layout.inskill_action(0)
-    model.p[0, 0, call, 2] = 1.0
-    model.d[0, 0, call, 2] = 4.0
-    model.dq[0, 0, 0, call, 2] = 0.05  # progress of I1 = |1.0 * 0.05|
+    p, d, dq = model.p, model.d, model.dq
+    p[0, 0, call, 2] = 1.0
+    d[0, 0, call, 2] = 4.0
+    dq[0, 0, 0, call, 2] = 0.05  # progress of I1 = |1.0 * 0.05|
+    model.load_dense(p=p, d=d, dq=dq)
     q = agent.solve().q[0, layout.progressor]
     # The rate over the call's 4 steps; state 2 has no support, so V(2) = 0.
     expected = 0.05 * (1 - 0.9**4) / (1 - 0.9)
@@ -242,15 +244,18 @@ def test_progressor_hands_over_to_the_explorer_below_r_x():
     config = AgentConfig(k=3, r_x=0.1)
     agent = CuriousAgent(4, 2, config, EqualDivision(3))
     layout, model = agent.layout, agent.model
+    p, d, dq = model.p, model.d, model.dq
     for m in [*range(3), layout.explorer]:
         action = layout.action_of_module(m)
-        model.p[0, 0, action, 1] = 1.0
-        model.d[0, 0, action, 1] = 5.0
+        p[0, 0, action, 1] = 1.0
+        d[0, 0, action, 1] = 5.0
     for j, progress in enumerate([0.04, 0.09, 0.02]):
-        model.dq[0, j, 0, layout.inskill_action(j), 1] = progress
+        dq[0, j, 0, layout.inskill_action(j), 1] = progress
+    model.load_dense(p=p, d=d, dq=dq)
     greedy = agent.solve().policy[0, layout.progressor, 0]
     assert int(greedy) == layout.explorer_action
-    model.dq[0, 1, 0, layout.inskill_action(1), 1] = 0.3  # one inSkill still changing
+    dq[0, 1, 0, layout.inskill_action(1), 1] = 0.3  # one inSkill still changing
+    model.load_dense(dq=dq)
     assert int(agent.solve().policy[0, layout.progressor, 0]) == layout.inskill_action(1)
 
 

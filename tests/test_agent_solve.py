@@ -118,8 +118,8 @@ def test_a_batch_of_models_solves_as_each_model_alone():
     layout = agents[0].layout
     batch = AugmentedMarkovModel(20, layout.n_actions, layout.n_tracked, config.model,
                                  batch_shape=(3,))
-    for name, _ in batch.named_buffers():
-        getattr(batch, name).copy_(torch.cat([getattr(a.model, name) for a in agents]))
+    saved = [a.model.state_dict() for a in agents]
+    batch.load_state_dict({key: torch.cat([state[key] for state in saved]) for key in saved[0]})
     start = torch.cat([a.policy for a in agents])
     together = solve_modules(batch, layout, config, batch.progress()[:, :3], start_policy=start)
     for i, agent in enumerate(agents):
@@ -134,12 +134,17 @@ def test_a_non_finite_model_is_an_error_not_a_silent_solution():
     config = AgentConfig(k=4)
     agent = trained_agent(config, seed=1, episodes=3, task_episodes=0)
     s, a, s_next = torch.nonzero(agent.model.p[0] > 0)[0].tolist()
-    agent.model.z[0, 0, s, a, s_next] = float("nan")  # a continuation term
+    z = agent.model.z
+    z[0, 0, s, a, s_next] = float("nan")  # a continuation term
+    agent.model.load_dense(z=z)
     with pytest.raises(FloatingPointError, match="non-finite"):
         agent.solve()
-    agent.model.z[0, 0, s, a, s_next] = 0.0
+    z[0, 0, s, a, s_next] = 0.0
+    agent.model.load_dense(z=z)
     agent.solve()  # finite again
-    agent.model.r[0, 0, s, a, s_next] = float("inf")  # a reward term
+    r = agent.model.r
+    r[0, 0, s, a, s_next] = float("inf")  # a reward term
+    agent.model.load_dense(r=r)
     with pytest.raises(FloatingPointError, match="non-finite"):
         agent.solve()
 

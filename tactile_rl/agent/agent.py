@@ -27,7 +27,6 @@ from tactile_rl.agent.problems import ModuleProblems
 from tactile_rl.agent.solve import solve_modules
 from tactile_rl.agent.streams import UniformStreams
 from tactile_rl.agent.world import World
-from tactile_rl.kernels.samples import tried_actions
 from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.numpy_views import BufferViews
@@ -128,16 +127,16 @@ class CuriousAgent(BufferViews):
     def run_episode(self, world: World, mode: str = CURIOUS) -> EpisodeResult:
         """One episode of every agent (from a reset of every world member, started by the
         progressor, or by exSkill 0 in task mode), then the end-of-episode updates."""
-        one_thread_for_small_work(self.model.counts.numel())  # 1.6x faster at B = 1 (measured)
+        one_thread_for_small_work(self.model.dense_size)  # 1.6x faster at B = 1 (measured)
         top, epsilon = top_module(self.layout, self.config, mode)
-        tried = tried_actions(self.model.numpy_entries("counts"))  # [B, S, A]
+        tried = self.model.recorded()  # [B, S, A]
         record = self.runner.run(world, top, self._view("q"), tried, epsilon, self.streams,
                                  self.abstractor, self.sensor_key, self.learn_key)
         return self.end_episode(record)
 
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
         """Model, then abstractor, then LSPI for every module of every agent (3.1.1)."""
-        one_thread_for_small_work(self.model.counts.numel())
+        one_thread_for_small_work(self.model.dense_size)
         k = self.config.k
         progress = self.model.update_arrays(*record.sample_arrays())[:, :k]  # [B, k]
         if self.abstractor is not None and record.learn is not None:
@@ -179,9 +178,11 @@ class CuriousAgent(BufferViews):
         if progress is None:
             progress = self.model.progress()[:, : self.config.k]
         start = None if primitives_only else self._view("policy")
+        values = None if start is None else np.take_along_axis(
+            self._view("q"), start[..., None], axis=-1)[..., 0]  # V of the last solve
         return solve_modules(self.model, self.layout, self.config, progress,
                              start_policy=start, primitives_only=primitives_only,
-                             problems=self.problems)
+                             problems=self.problems, start_values=values)
 
     # ---------------------------------------------------------- state dict
     def get_extra_state(self) -> dict[str, Any]:

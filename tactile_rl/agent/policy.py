@@ -80,7 +80,7 @@ class CuriousPolicy(nn.Module):
         if not self.started:
             self._streams_at_start = agent.streams.state_dict()
             top, epsilon = top_module(agent.layout, agent.config, CURIOUS)
-            tried = (agent.model.counts.sum(dim=-1) > 0).numpy().copy()
+            tried = agent.model.recorded()
             runner.begin(top, agent.q.numpy(), tried, epsilon, agent.streams, agent.abstractor,
                          step.state, agent.sensor_key, agent.learn_key)
             self.started = True

@@ -82,17 +82,14 @@ def _problems(layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
     return ModuleProblems._build(layout, config)
 
 
-def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:
+def novelty(model: AugmentedMarkovModel, n_primitives: int) -> np.ndarray:
     """The explorer's reward for arriving in each s': exp(-c(s')), c = how many recorded
     primitive transitions led to s' (module calls do not count a state twice).
 
-    Args:
-        counts: ``[n, S, A, S]`` the model's raw counts.
-
     Returns:
-        ``[n, S]``.
+        ``[n, S]`` (the model's agents flattened).
     """
-    return module_solver.novelty(np.ascontiguousarray(counts), n_primitives)
+    return module_solver.novelty(model.layout, model.n_states, n_primitives)
 
 
 def inskill_call_gains(model: AugmentedMarkovModel, progress: Tensor | np.ndarray,

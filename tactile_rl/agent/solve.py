@@ -28,7 +28,7 @@ from tactile_rl.agent.problems import (
     novelty,
     per_call_rewards,
 )
-from tactile_rl.kernels.module_solver import solve_agents
+from tactile_rl.kernels.module_solver import DIRECT_STATES, solve_agents
 from tactile_rl.lspi import LspiResult
 from tactile_rl.lspi.common import IMPROVEMENT_TIE_TOLERANCE
 from tactile_rl.markov_model import AugmentedMarkovModel
@@ -39,7 +39,9 @@ log = logging.getLogger(__name__)
 def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
                   progress: Tensor | np.ndarray, start_policy: Tensor | np.ndarray | None = None,
                   primitives_only: bool = False,
-                  problems: ModuleProblems | None = None) -> LspiResult:
+                  problems: ModuleProblems | None = None,
+                  start_values: Tensor | np.ndarray | None = None,
+                  direct_states: int | None = None) -> LspiResult:
     """Exact tabular LSPI (policy iteration) for every module of every agent at once.
 
     Args:
@@ -50,6 +52,11 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
             default greedy on the one-step reward.
         primitives_only: every module that may use primitives uses nothing else.
         problems: ``ModuleProblems.of(layout, config)``, if the caller holds it already.
+        start_values: ``[*B, M, S]`` V to start an iterative evaluation from (the previous
+            solve's, a warm start); default the start policy's one-step reward.
+        direct_states: the largest |S| evaluated by the exact LU solve (default
+            :data:`tactile_rl.kernels.module_solver.DIRECT_STATES`); above, Gauss-Seidel to
+            within 1e-11 (docs/design.md#sparse-solver).
 
     Returns:
         ``q`` ``[*B, M, S, A]``, ``policy`` ``[*B, M, S]`` and per (agent, module)
@@ -72,14 +79,19 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     if problems is None:
         problems = ModuleProblems.of(layout, config)
     gains = inskill_call_gains(model, np.asarray(progress), k)  # [n, S, k]
-    p, d, r, z, counts = model.numpy_entries("p", "d", "r", "z", "counts")
-    solve_agents(p, d, r, z, novelty(counts, layout.n_primitives),
-                 per_call_rewards(layout, config, gains),
-                 problems.reward_source, problems.termination_source, problems.rate,
-                 problems.optimistic, allowed_actions(layout, primitives_only), start,
-                 use_start, layout.n_primitives, float(config.gamma),
-                 int(config.max_policy_iterations), IMPROVEMENT_TIE_TOLERANCE,
-                 q, policy, iterations, converged)
+    use_values = start_values is not None
+    values = (np.zeros((n, M, S)) if start_values is None
+              else np.ascontiguousarray(np.asarray(start_values), dtype=np.float64).reshape(
+                  n, M, S))
+    problem = (problems.reward_source, problems.termination_source, problems.rate,
+               problems.optimistic)
+    solve_agents(model.layout, S, novelty(model, layout.n_primitives),
+                 per_call_rewards(layout, config, gains), problem,
+                 allowed_actions(layout, primitives_only), (use_start, start, use_values, values),
+                 (layout.n_primitives, float(config.gamma), int(config.max_policy_iterations),
+                  IMPROVEMENT_TIE_TOLERANCE, DIRECT_STATES if direct_states is None
+                  else int(direct_states)),
+                 (q, policy, iterations, converged))
     if not converged.all():
         log.info("policy iteration hit its cap of %d steps in %d of %d problems",
                  config.max_policy_iterations, int((~converged).sum()), converged.size)

@@ -1,4 +1,5 @@
-"""Every module's LSPI fast path (exact tabular policy iteration), one agent at a time.
+"""Every module's LSPI fast path (tabular policy iteration), one agent at a time, on the
+model's compact layout (:mod:`tactile_rl.kernels.sparse_rows`).
 
 For each agent the supported transitions (p > 0) are listed once per (s, a) row; every
 module's terms of Eqs. 8-9 are kept on them:
@@ -7,8 +8,12 @@ module's terms of Eqs. 8-9 are kept on them:
   progressor's per-step rate ``sum_{t<d} gamma^t``),
 * ``T(s, a, s') = p gamma^d (1 - z(s, a, s'))`` (Eq. 8),
 
-and each module's policy iteration evaluates ``(I - T_pi) V = R_pi`` by an LU solve of |S|
-unknowns and improves greedily, keeping the current action on ties. The kernel knows nothing
+and each module's policy iteration evaluates ``(I - T_pi) V = R_pi`` and improves greedily,
+keeping the current action on ties. The evaluation is exact (an LU solve of |S| unknowns,
+O(S^2) per step) for at most :data:`DIRECT_STATES` states, and otherwise Gauss-Seidel sweeps
+over the states whose policy row has successors, warm-started, until the sweep's change
+bounds the error of V below :data:`SWEEP_ERROR` (O(entries) per sweep; the crossover was
+measured, docs/design.md#sparse-solver). The kernel knows nothing
 of module kinds: each module's reward and termination sources, rate and optimism come in as
 arrays, defined once in :mod:`tactile_rl.agent.problems`.
 """
@@ -17,6 +22,18 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from tactile_rl.kernels import sparse_rows
+from tactile_rl.kernels.cache_guard import drop_stale_caches
+from tactile_rl.kernels.sparse_rows import D, P
+
+DIRECT_STATES = 150
+"""Up to this many states, policy evaluation is the exact LU solve; above, Gauss-Seidel."""
+SWEEP_ERROR = 1e-11
+"""Gauss-Seidel stops when the bound on V's error, ``gamma / (1 - gamma)`` times the last
+sweep's largest change, is below this."""
+MAX_SWEEPS = 1_000_000
+"""A cap on Gauss-Seidel sweeps per evaluation (reached only by a non-contracting system)."""
 
 
 @njit(cache=True)
@@ -86,109 +103,168 @@ def _finite(R: np.ndarray, continuation: np.ndarray, E: int) -> bool:  # pragma:
 
 
 @njit(cache=True)
-def novelty(counts: np.ndarray, n_primitives: int) -> np.ndarray:  # pragma: no cover
-    """exp(-c(s')) per agent and s', c = recorded primitive transitions into s' (``counts``
-    ``[n, S, A, S]``); returns ``[n, S]``."""
-    n, S = counts.shape[0], counts.shape[1]
-    out = np.empty((n, S))
-    for b in range(n):
-        for s2 in range(S):
-            arrivals = 0.0
-            for s in range(S):
-                for a in range(n_primitives):
-                    arrivals += counts[b, s, a, s2]
-            out[b, s2] = np.exp(-arrivals)
+def novelty(model, n_states, n_primitives):  # pragma: no cover - compiled
+    """exp(-c(s')) per agent and s', c = recorded primitive transitions into s'; returns
+    ``[n, S]``."""
+    out = np.empty((model[0].shape[0], n_states))
+    sparse_rows.arrivals(model, n_states, n_primitives, out)
+    for b in range(out.shape[0]):
+        for s2 in range(n_states):
+            out[b, s2] = np.exp(-out[b, s2])
     return out
 
 
 @njit(cache=True)
-def solve_agents(
-    p: np.ndarray,  # [n, S, A, S]
-    d: np.ndarray,  # [n, S, A, S]
-    r: np.ndarray,  # [n, S, A, S, T] tracked rewards
-    z: np.ndarray,  # [n, S, A, S, T] tracked terminations
-    novelty: np.ndarray,  # [n, S] reward for arriving in s' (REWARD_FROM_NOVELTY)
-    per_call: np.ndarray,  # [n, S, A] reward per state and action (REWARD_PER_CALL)
-    reward_source: np.ndarray,  # [M] tracked column, or -1 novelty, -2 per call
-    termination_source: np.ndarray,  # [M] tracked column, or -1 (NEVER_TERMINATES)
-    rate: np.ndarray,  # [M] bool, reward paid per primitive step
-    optimistic: np.ndarray,  # [M] bool, an untried primitive is worth 1 and terminates
-    allowed: np.ndarray,  # [M, A] bool, each module's action set
-    start_policy: np.ndarray,  # [n, M, S] int64 (read when use_start)
-    use_start: bool,
-    n_primitives: int,
-    gamma: float,
-    max_iterations: int,
-    tie: float,
-    q_out: np.ndarray,  # [n, M, S, A]
-    policy_out: np.ndarray,  # [n, M, S] int64
-    iterations_out: np.ndarray,  # [n, M] int64
-    converged_out: np.ndarray,  # [n, M] bool
-) -> None:  # pragma: no cover - compiled
-    """Solve every module of every agent; results go into the ``*_out`` arrays.
-
-    The initial policy is ``start_policy`` or greedy on the one-step reward.
-    """
-    n, S, A, _ = p.shape
-    M = allowed.shape[0]
-    P = n_primitives
-    SA = S * A
-    entry_next = np.empty(SA * S, dtype=np.int64)
-    row_start = np.empty(SA + 1, dtype=np.int64)
-    continuation = np.empty((M, SA * S))  # module-major: each module's loops read a row
-    R = np.empty((SA, M))
-    system = np.empty((S, S + 1))  # [I - T_pi | R_pi]
-    V = np.empty(S)
-    Q = np.empty(SA)
-    policy = np.empty(S, dtype=np.int64)
+def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma, R,
+           continuation, entry_next, row_start):  # pragma: no cover - compiled
+    """Agent b's terms of Eqs. 8-9 for every module: ``R`` ``[SA, M]``, ``continuation``
+    ``[M, E]`` and ``entry_next`` ``[E]`` on its supported entries, listed by row
+    (``row_start`` ``[SA + 1]``); returns E."""
+    starts, lengths, _, _, successor, values = model
+    reward_source, termination_source, rate, optimistic = problems
+    SA = starts.shape[1]
+    A = SA // n_states
+    M = R.shape[1]
+    r0, z0 = 3, 3 + (values.shape[2] - 3) // 4
     log_gamma = np.log(gamma) if gamma > 0.0 else 0.0
     inverse_gamma = 1.0 / gamma if gamma > 0.0 else 0.0
     inverse_rest = 1.0 / (1.0 - gamma)  # gamma < 1 (AgentConfig checks it)
+    R[:, :] = 0.0
+    E = 0
+    for sa in range(SA):
+        s, a = sa // A, sa % A
+        row_start[sa] = E
+        first = starts[b, sa]
+        for e in range(first, first + lengths[b, sa]):
+            pv = values[b, e, P]
+            if pv <= 0.0:
+                continue
+            s2 = successor[b, e]
+            dv = values[b, e, D]
+            if dv == 1.0:  # a primitive step: exact, and the commonest case
+                discount, delayed = gamma, 1.0
+            elif gamma > 0.0:  # one exp instead of two powers
+                discount = np.exp(dv * log_gamma)
+                delayed = discount * inverse_gamma
+            else:
+                discount, delayed = gamma**dv, gamma ** (dv - 1.0)
+            step = pv * discount  # Eq. 8 without termination
+            # Eq. 9: gamma^(d - 1), paid at the end; a rate: sum_{t<d} gamma^t.
+            rate_scale = (1.0 - discount) * inverse_rest
+            arrival, call = novelty[b, s2], per_call[b, s, a]
+            for m in range(M):
+                source = reward_source[m]
+                if source >= 0:
+                    reward = values[b, e, r0 + source]
+                elif source == -1:  # REWARD_FROM_NOVELTY
+                    reward = arrival
+                else:  # REWARD_PER_CALL
+                    reward = call
+                scale = rate_scale if rate[m] else delayed
+                R[sa, m] += pv * scale * reward
+                ending = termination_source[m]
+                continuation[m, E] = step * (1.0 - values[b, e, z0 + ending]) \
+                    if ending >= 0 else step  # NEVER_TERMINATES
+            entry_next[E] = s2
+            E += 1
+        if a < n_primitives and row_start[sa] == E:
+            for m in range(M):
+                if optimistic[m]:
+                    R[sa, m] = 1.0  # an untried primitive: a step to a new state
+    row_start[SA] = E
+    return E
+
+
+@njit(cache=True)
+def _evaluate_direct(R, m, kept_on, entry_next, row_start, policy, A, system,
+                     V):  # pragma: no cover - compiled
+    """V of ``policy`` for module m: the exact LU solve of ``(I - T_pi) V = R_pi``."""
+    S = V.shape[0]
+    system[:, :] = 0.0
+    for s in range(S):
+        system[s, s] = 1.0
+        sa = s * A + policy[s]
+        system[s, S] = R[sa, m]
+        for e in range(row_start[sa], row_start[sa + 1]):
+            system[s, entry_next[e]] -= kept_on[e]
+    _solve_system(system, V)
+
+
+@njit(cache=True)
+def _evaluate_sweeps(R, m, kept_on, entry_next, row_start, policy, A, gamma, active,
+                     V):  # pragma: no cover - compiled
+    """V of ``policy`` for module m by Gauss-Seidel from the V given: states without
+    successors under the policy take their reward; the others are swept until
+    ``gamma / (1 - gamma)`` times the largest change is below :data:`SWEEP_ERROR`."""
+    S = V.shape[0]
+    n_active = 0
+    for s in range(S):
+        sa = s * A + policy[s]
+        if row_start[sa] == row_start[sa + 1]:
+            V[s] = R[sa, m]
+        else:
+            active[n_active] = s
+            n_active += 1
+    bound = SWEEP_ERROR * (1.0 - gamma) / gamma if gamma > 0.0 else np.inf
+    for _ in range(MAX_SWEEPS):
+        change = 0.0
+        for i in range(n_active):
+            s = active[i]
+            sa = s * A + policy[s]
+            value = R[sa, m]
+            for e in range(row_start[sa], row_start[sa + 1]):
+                value += kept_on[e] * V[entry_next[e]]
+            change = max(change, abs(value - V[s]))
+            V[s] = value
+        if change <= bound:
+            break
+    if not np.all(np.isfinite(V)):
+        raise FloatingPointError("policy evaluation met non-finite values: the model's "
+                                 "rewards or terminations hold non-finite values")
+
+
+@njit(cache=True)
+def solve_agents(model, n_states, novelty, per_call, problems, allowed, start, settings,
+                 out):  # pragma: no cover - compiled
+    """Solve every module of every agent; results go into ``out``.
+
+    Args:
+        model: the compact layout (:mod:`tactile_rl.kernels.sparse_rows`).
+        novelty: ``[n, S]`` the reward for arriving in s' (REWARD_FROM_NOVELTY).
+        per_call: ``[n, S, A]`` the reward per state and action (REWARD_PER_CALL).
+        problems: ``(reward_source, termination_source, rate, optimistic)``, each ``[M]``
+            (:class:`tactile_rl.agent.problems.ModuleProblems`).
+        allowed: ``[M, A]`` bool, each module's action set.
+        start: ``(use_start, start_policy [n, M, S], use_values, start_values [n, M, S])``:
+            the initial policy (else greedy on the one-step reward) and the V that
+            Gauss-Seidel starts from (else the policy's one-step reward).
+        settings: ``(n_primitives, gamma, max_iterations, tie, direct_states)``.
+        out: ``(q [n, M, S, A], policy [n, M, S], iterations [n, M], converged [n, M])``.
+    """
+    use_start, start_policy, use_values, start_values = start
+    n_primitives, gamma, max_iterations, tie, direct_states = settings
+    q_out, policy_out, iterations_out, converged_out = out
+    S = n_states
+    n, SA = model[0].shape
+    A = SA // S
+    M = allowed.shape[0]
+    most = 0
+    entries = sparse_rows.count_entries(model)
     for b in range(n):
-        # The supported entries, row by row, and each module's terms on them.
-        R[:, :] = 0.0
-        E = 0
-        for s in range(S):
-            for a in range(A):
-                sa = s * A + a
-                row_start[sa] = E
-                p_sa, d_sa, r_sa, z_sa = p[b, s, a], d[b, s, a], r[b, s, a], z[b, s, a]
-                for s2 in range(S):
-                    pv = p_sa[s2]
-                    if pv <= 0.0:
-                        continue
-                    dv = d_sa[s2]
-                    if dv == 1.0:  # a primitive step: exact, and the commonest case
-                        discount, delayed = gamma, 1.0
-                    elif gamma > 0.0:  # one exp instead of two powers
-                        discount = np.exp(dv * log_gamma)
-                        delayed = discount * inverse_gamma
-                    else:
-                        discount, delayed = gamma**dv, gamma ** (dv - 1.0)
-                    step = pv * discount  # Eq. 8 without termination
-                    # Eq. 9: gamma^(d - 1), paid at the end; a rate: sum_{t<d} gamma^t.
-                    rate_scale = (1.0 - discount) * inverse_rest
-                    arrival, call = novelty[b, s2], per_call[b, s, a]
-                    for m in range(M):
-                        source = reward_source[m]
-                        if source >= 0:
-                            reward = r_sa[s2, source]
-                        elif source == -1:  # REWARD_FROM_NOVELTY
-                            reward = arrival
-                        else:  # REWARD_PER_CALL
-                            reward = call
-                        scale = rate_scale if rate[m] else delayed
-                        R[sa, m] += pv * scale * reward
-                        ending = termination_source[m]
-                        continuation[m, E] = step * (1.0 - z_sa[s2, ending]) \
-                            if ending >= 0 else step  # NEVER_TERMINATES
-                    entry_next[E] = s2
-                    E += 1
-                if a < P and row_start[sa] == E:
-                    for m in range(M):
-                        if optimistic[m]:
-                            R[sa, m] = 1.0  # an untried primitive: a step to a new state
-        row_start[SA] = E
+        most = max(most, entries[b])
+    entry_next = np.empty(most, dtype=np.int64)
+    row_start = np.empty(SA + 1, dtype=np.int64)
+    continuation = np.empty((M, most))  # module-major: each module's loops read a row
+    R = np.empty((SA, M))
+    direct = direct_states >= S
+    system = np.empty((S if direct else 0, S + 1))  # [I - T_pi | R_pi]
+    active = np.empty(S, dtype=np.int64)
+    V = np.empty(S)
+    Q = np.empty(SA)
+    policy = np.empty(S, dtype=np.int64)
+    for b in range(n):
+        E = _terms(model, b, S, novelty, per_call, problems, n_primitives, gamma, R,
+                   continuation, entry_next, row_start)
         if not _finite(R, continuation, E):
             raise FloatingPointError("the module terms are not finite: the model's rewards, "
                                      "terminations or the progress hold non-finite values")
@@ -204,19 +280,18 @@ def solve_agents(
                         if allowed[m, a] and R[s * A + a, m] > best:
                             best, choice = R[s * A + a, m], a
                     policy[s] = choice
+                V[s] = start_values[b, m, s] if use_values else R[s * A + policy[s], m]
             for sa in range(SA):
                 Q[sa] = R[sa, m]
             done = False
             count = 0
             while count < max_iterations:
-                system[:, :] = 0.0
-                for s in range(S):
-                    system[s, s] = 1.0
-                    sa = s * A + policy[s]
-                    system[s, S] = R[sa, m]
-                    for e in range(row_start[sa], row_start[sa + 1]):
-                        system[s, entry_next[e]] -= kept_on[e]
-                _solve_system(system, V)
+                if direct:
+                    _evaluate_direct(R, m, kept_on, entry_next, row_start, policy, A, system,
+                                     V)
+                else:
+                    _evaluate_sweeps(R, m, kept_on, entry_next, row_start, policy, A, gamma,
+                                     active, V)
                 for sa in range(SA):
                     value = R[sa, m]
                     for e in range(row_start[sa], row_start[sa + 1]):
@@ -243,3 +318,6 @@ def solve_agents(
                     q_out[b, m, s, a] = Q[s * A + a]
             iterations_out[b, m] = count
             converged_out[b, m] = done
+
+
+drop_stale_caches(__file__, [sparse_rows.__file__], [novelty, _terms, solve_agents])

@@ -40,7 +40,7 @@ def reward_regions(agent: CuriousAgent) -> list[list[float]]:
     arrivals = support.sum(dim=(0, 1)).clamp(min=1)
     regions = [((model.r[0, j] * support).sum(dim=(0, 1)) / arrivals).tolist()
                for j in range(k)]
-    regions.append(novelty(model.counts.numpy(), agent.layout.n_primitives)[0].tolist())
+    regions.append(novelty(model, agent.layout.n_primitives)[0].tolist())
     return regions
 
 
