@@ -313,10 +313,13 @@ def main() -> None:
             record.add(f"{states} states: largest Q difference", row["largest_q_difference"],
                        "", ("<=", 1e-9))
     if args.taxi:
+        import tactile_rl
+
         tree = base_tree(args.base_rev)
+        current = Path(next(iter(tactile_rl.__path__))).parent  # the tree this run imports
         here, base = [], []
         for _ in range(3):
-            here.append(taxi_ms(ROOT, args.taxi_episodes))
+            here.append(taxi_ms(current, args.taxi_episodes))
             base.append(taxi_ms(tree, args.taxi_episodes))
         now, before = statistics.median(here), statistics.median(base)
         print(f"Taxi-v4: {now:.1f} ms per episode, {before:.1f} at {args.base_rev}: "
