@@ -11,7 +11,6 @@ from tactile_rl.lspi import (
     model_terms,
     policy_iteration,
     samples_from_model,
-    tabular,
     tabular_features,
 )
 
@@ -149,20 +148,18 @@ def test_policy_iteration_starts_from_a_given_policy_and_stops():
     assert int(capped.iterations) == 1 and not bool(capped.converged)
 
 
-@pytest.mark.parametrize("dense", [True, False])
-def test_terms_match_the_definition_in_both_representations(dense):
+def test_terms_match_the_definition():
     gen = torch.Generator().manual_seed(9)
     S, A, gamma = 5, 3, 0.9
     p, d, r, z = random_model(gen, S, A, durations=True, terminations=True, untried=0.2)
-    terms = model_terms(p, d, r[None], z[None], gamma=gamma, rate=[True], dense=dense)
-    assert (terms.T is not None) == dense
+    terms = model_terms(p, d, r[None], z[None], gamma=gamma, rate=[True])
     T = p * gamma**d * (1 - z)
     scale = (1 - gamma**d) / (1 - gamma)
     torch.testing.assert_close(terms.dense_T()[0], T, rtol=0, atol=1e-15)
     torch.testing.assert_close(terms.R_sa[0], (p * scale * r).sum(-1), rtol=0, atol=1e-15)
 
 
-def test_dense_and_sparse_policy_iteration_agree_on_batched_modules(monkeypatch):
+def test_exact_and_iterative_evaluation_agree_on_batched_modules():
     gen = torch.Generator().manual_seed(12)
     S, A, M, gamma = 9, 6, 4, 0.95
     p, d, _, _ = random_model(gen, S, A, durations=True, untried=0.2)
@@ -172,11 +169,11 @@ def test_dense_and_sparse_policy_iteration_agree_on_batched_modules(monkeypatch)
     allowed[..., 0] = True
     kwargs = dict(gamma=gamma, rate=[False, False, True, False],
                   optimistic=[False, True, False, False], primitive=torch.arange(A) < 4)
-    dense = policy_iteration(model_terms(p, d, r, z, dense=True, **kwargs), allowed)
-    monkeypatch.setattr(tabular, "DENSE_LIMIT", 0)  # evaluate from the entry list
-    sparse = policy_iteration(model_terms(p, d, r, z, dense=False, **kwargs), allowed)
-    torch.testing.assert_close(dense.q, sparse.q, rtol=0, atol=1e-12)
-    assert torch.equal(dense.policy, sparse.policy)
+    terms = model_terms(p, d, r, z, **kwargs)
+    exact = policy_iteration(terms, allowed, direct_states=S)  # the LU solve
+    sweeps = policy_iteration(terms, allowed, direct_states=0)  # Gauss-Seidel
+    torch.testing.assert_close(exact.q, sweeps.q, rtol=0, atol=1e-9)
+    assert torch.equal(exact.policy, sweeps.policy)
 
 
 def test_bad_sample_arrays_are_named():

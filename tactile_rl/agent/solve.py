@@ -87,7 +87,9 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
                problems.optimistic)
     solve_agents(model.layout, S, novelty(model, layout.n_primitives),
                  per_call_rewards(layout, config, gains), problem,
-                 allowed_actions(layout, primitives_only), (use_start, start, use_values, values),
+                 np.broadcast_to(allowed_actions(layout, primitives_only)[None, :, None, :],
+                                 (n, M, S, A)),
+                 (use_start, start, use_values, values),
                  (layout.n_primitives, float(config.gamma), int(config.max_policy_iterations),
                   IMPROVEMENT_TIE_TOLERANCE, DIRECT_STATES if direct_states is None
                   else int(direct_states)),

@@ -89,11 +89,11 @@ def _solve_system(system: np.ndarray, x: np.ndarray) -> None:  # pragma: no cove
 
 @njit(cache=True)
 def _finite(R: np.ndarray, continuation: np.ndarray, E: int) -> bool:  # pragma: no cover
-    """Whether every term is finite: ``R`` ``[SA, M]`` and the first ``E`` entries of each
+    """Whether every term is finite: ``R`` ``[M, SA]`` and the first ``E`` entries of each
     module's ``continuation`` (without the temporaries of ``np.isfinite``)."""
-    for sa in range(R.shape[0]):
-        for m in range(R.shape[1]):
-            if not np.isfinite(R[sa, m]):
+    for m in range(R.shape[0]):
+        for sa in range(R.shape[1]):
+            if not np.isfinite(R[m, sa]):
                 return False
     for m in range(continuation.shape[0]):
         for e in range(E):
@@ -117,14 +117,14 @@ def novelty(model, n_states, n_primitives):  # pragma: no cover - compiled
 @njit(cache=True)
 def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma, R,
            continuation, entry_next, row_start):  # pragma: no cover - compiled
-    """Agent b's terms of Eqs. 8-9 for every module: ``R`` ``[SA, M]``, ``continuation``
+    """Agent b's terms of Eqs. 8-9 for every module: ``R`` ``[M, SA]``, ``continuation``
     ``[M, E]`` and ``entry_next`` ``[E]`` on its supported entries, listed by row
     (``row_start`` ``[SA + 1]``); returns E."""
     starts, lengths, _, _, successor, values = model
     reward_source, termination_source, rate, optimistic = problems
     SA = starts.shape[1]
     A = SA // n_states
-    M = R.shape[1]
+    M = R.shape[0]
     r0, z0 = 3, 3 + (values.shape[2] - 3) // 4
     log_gamma = np.log(gamma) if gamma > 0.0 else 0.0
     inverse_gamma = 1.0 / gamma if gamma > 0.0 else 0.0
@@ -161,7 +161,7 @@ def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma,
                 else:  # REWARD_PER_CALL
                     reward = call
                 scale = rate_scale if rate[m] else delayed
-                R[sa, m] += pv * scale * reward
+                R[m, sa] += pv * scale * reward
                 ending = termination_source[m]
                 continuation[m, E] = step * (1.0 - values[b, e, z0 + ending]) \
                     if ending >= 0 else step  # NEVER_TERMINATES
@@ -170,48 +170,49 @@ def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma,
         if a < n_primitives and row_start[sa] == E:
             for m in range(M):
                 if optimistic[m]:
-                    R[sa, m] = 1.0  # an untried primitive: a step to a new state
+                    R[m, sa] = 1.0  # an untried primitive: a step to a new state
     row_start[SA] = E
     return E
 
 
 @njit(cache=True)
-def _evaluate_direct(R, m, kept_on, entry_next, row_start, policy, A, system,
+def _evaluate_direct(R, kept_on, entry_next, row_start, policy, A, system,
                      V):  # pragma: no cover - compiled
-    """V of ``policy`` for module m: the exact LU solve of ``(I - T_pi) V = R_pi``."""
+    """V of ``policy``: the exact LU solve of ``(I - T_pi) V = R_pi`` (``R`` ``[SA]``)."""
     S = V.shape[0]
     system[:, :] = 0.0
     for s in range(S):
         system[s, s] = 1.0
         sa = s * A + policy[s]
-        system[s, S] = R[sa, m]
+        system[s, S] = R[sa]
         for e in range(row_start[sa], row_start[sa + 1]):
             system[s, entry_next[e]] -= kept_on[e]
     _solve_system(system, V)
 
 
 @njit(cache=True)
-def _evaluate_sweeps(R, m, kept_on, entry_next, row_start, policy, A, gamma, active,
+def _evaluate_sweeps(R, kept_on, entry_next, row_start, policy, A, contraction, active,
                      V):  # pragma: no cover - compiled
-    """V of ``policy`` for module m by Gauss-Seidel from the V given: states without
-    successors under the policy take their reward; the others are swept until
-    ``gamma / (1 - gamma)`` times the largest change is below :data:`SWEEP_ERROR`."""
+    """V of ``policy`` by Gauss-Seidel from the V given: states without successors under the
+    policy take their reward; the others are swept until ``c / (1 - c)`` times the largest
+    change is below :data:`SWEEP_ERROR` (``c = contraction < 1``, a bound on the rows' sums
+    of T)."""
     S = V.shape[0]
     n_active = 0
     for s in range(S):
         sa = s * A + policy[s]
         if row_start[sa] == row_start[sa + 1]:
-            V[s] = R[sa, m]
+            V[s] = R[sa]
         else:
             active[n_active] = s
             n_active += 1
-    bound = SWEEP_ERROR * (1.0 - gamma) / gamma if gamma > 0.0 else np.inf
+    bound = SWEEP_ERROR * (1.0 - contraction) / contraction if contraction > 0.0 else np.inf
     for _ in range(MAX_SWEEPS):
         change = 0.0
         for i in range(n_active):
             s = active[i]
             sa = s * A + policy[s]
-            value = R[sa, m]
+            value = R[sa]
             for e in range(row_start[sa], row_start[sa + 1]):
                 value += kept_on[e] * V[entry_next[e]]
             change = max(change, abs(value - V[s]))
@@ -221,6 +222,70 @@ def _evaluate_sweeps(R, m, kept_on, entry_next, row_start, policy, A, gamma, act
     if not np.all(np.isfinite(V)):
         raise FloatingPointError("policy evaluation met non-finite values: the model's "
                                  "rewards or terminations hold non-finite values")
+
+
+@njit(cache=True)
+def policy_iteration(R, kept_on, entry_next, row_start, allowed, policy, V, settings, scratch,
+                     q_out):  # pragma: no cover - compiled
+    """One problem's policy iteration (docs/design.md#sparse-solver); returns
+    ``(iterations, converged)``.
+
+    Args:
+        R: ``[SA]`` the one-step rewards; ``kept_on``, ``entry_next``: the continuation T and
+            successor of each entry, listed by row from ``row_start`` ``[SA + 1]``.
+        allowed: ``[S, A]`` bool, the action set.
+        policy: ``[S]`` the start policy, improved in place.
+        V: ``[S]`` where Gauss-Seidel starts; the last evaluation's V on return.
+        settings: ``(max_iterations, tie, direct, contraction)``: with ``direct`` the exact
+            LU solve, else Gauss-Seidel (``contraction < 1`` bounds T's row sums).
+        scratch: ``(system [S, S + 1] (direct), active [S])``.
+        q_out: ``[S, A]`` the Q-values of the last evaluation.
+    """
+    max_iterations, tie, direct, contraction = settings
+    system, active = scratch
+    S, A = allowed.shape
+    for s in range(S):
+        for a in range(A):
+            q_out[s, a] = R[s * A + a]
+    count = 0
+    while count < max_iterations:
+        if direct:
+            _evaluate_direct(R, kept_on, entry_next, row_start, policy, A, system, V)
+        else:
+            _evaluate_sweeps(R, kept_on, entry_next, row_start, policy, A, contraction,
+                             active, V)
+        for sa in range(S * A):
+            value = R[sa]
+            for e in range(row_start[sa], row_start[sa + 1]):
+                value += kept_on[e] * V[entry_next[e]]
+            q_out[sa // A, sa % A] = value
+        count += 1
+        stable = True
+        for s in range(S):
+            best, choice = -np.inf, -1
+            for a in range(A):
+                if allowed[s, a] and q_out[s, a] > best:
+                    best, choice = q_out[s, a], a
+            keep = policy[s]
+            kept = q_out[s, keep] if allowed[s, keep] else -np.inf
+            if not kept >= best - tie:
+                policy[s] = choice
+                stable = False
+        if stable:
+            return count, True
+    return count, False
+
+
+@njit(cache=True)
+def greedy_on_reward(R, allowed, policy):  # pragma: no cover - compiled
+    """``policy`` ``[S]``: the lowest allowed action of the largest one-step reward."""
+    S, A = allowed.shape
+    for s in range(S):
+        best, choice = -np.inf, 0
+        for a in range(A):
+            if allowed[s, a] and R[s * A + a] > best:
+                best, choice = R[s * A + a], a
+        policy[s] = choice
 
 
 @njit(cache=True)
@@ -234,7 +299,7 @@ def solve_agents(model, n_states, novelty, per_call, problems, allowed, start, s
         per_call: ``[n, S, A]`` the reward per state and action (REWARD_PER_CALL).
         problems: ``(reward_source, termination_source, rate, optimistic)``, each ``[M]``
             (:class:`tactile_rl.agent.problems.ModuleProblems`).
-        allowed: ``[M, A]`` bool, each module's action set.
+        allowed: ``[n, M, S, A]`` bool (broadcast views welcome), each module's action set.
         start: ``(use_start, start_policy [n, M, S], use_values, start_values [n, M, S])``:
             the initial policy (else greedy on the one-step reward) and the V that
             Gauss-Seidel starts from (else the policy's one-step reward).
@@ -246,8 +311,7 @@ def solve_agents(model, n_states, novelty, per_call, problems, allowed, start, s
     q_out, policy_out, iterations_out, converged_out = out
     S = n_states
     n, SA = model[0].shape
-    A = SA // S
-    M = allowed.shape[0]
+    M = allowed.shape[1]
     most = 0
     entries = sparse_rows.count_entries(model)
     for b in range(n):
@@ -255,12 +319,11 @@ def solve_agents(model, n_states, novelty, per_call, problems, allowed, start, s
     entry_next = np.empty(most, dtype=np.int64)
     row_start = np.empty(SA + 1, dtype=np.int64)
     continuation = np.empty((M, most))  # module-major: each module's loops read a row
-    R = np.empty((SA, M))
+    R = np.empty((M, SA))
     direct = direct_states >= S
-    system = np.empty((S if direct else 0, S + 1))  # [I - T_pi | R_pi]
-    active = np.empty(S, dtype=np.int64)
+    scratch = (np.empty((S if direct else 0, S + 1)), np.empty(S, dtype=np.int64))
+    iteration = (max_iterations, tie, direct, gamma)
     V = np.empty(S)
-    Q = np.empty(SA)
     policy = np.empty(S, dtype=np.int64)
     for b in range(n):
         E = _terms(model, b, S, novelty, per_call, problems, n_primitives, gamma, R,
@@ -268,56 +331,67 @@ def solve_agents(model, n_states, novelty, per_call, problems, allowed, start, s
         if not _finite(R, continuation, E):
             raise FloatingPointError("the module terms are not finite: the model's rewards, "
                                      "terminations or the progress hold non-finite values")
-        # Policy iteration, module by module.
         for m in range(M):
-            kept_on = continuation[m]
+            if use_start:
+                policy[:] = start_policy[b, m]
+            else:
+                greedy_on_reward(R[m], allowed[b, m], policy)
             for s in range(S):
-                if use_start:
-                    policy[s] = start_policy[b, m, s]
-                else:
-                    best, choice = -np.inf, 0
-                    for a in range(A):
-                        if allowed[m, a] and R[s * A + a, m] > best:
-                            best, choice = R[s * A + a, m], a
-                    policy[s] = choice
-                V[s] = start_values[b, m, s] if use_values else R[s * A + policy[s], m]
-            for sa in range(SA):
-                Q[sa] = R[sa, m]
-            done = False
-            count = 0
-            while count < max_iterations:
-                if direct:
-                    _evaluate_direct(R, m, kept_on, entry_next, row_start, policy, A, system,
-                                     V)
-                else:
-                    _evaluate_sweeps(R, m, kept_on, entry_next, row_start, policy, A, gamma,
-                                     active, V)
-                for sa in range(SA):
-                    value = R[sa, m]
-                    for e in range(row_start[sa], row_start[sa + 1]):
-                        value += kept_on[e] * V[entry_next[e]]
-                    Q[sa] = value
-                count += 1
-                stable = True
-                for s in range(S):
-                    best, choice = -np.inf, -1
-                    for a in range(A):
-                        if allowed[m, a] and Q[s * A + a] > best:
-                            best, choice = Q[s * A + a], a
-                    keep = policy[s]
-                    kept = Q[s * A + keep] if allowed[m, keep] else -np.inf
-                    if not kept >= best - tie:
-                        policy[s] = choice
-                        stable = False
-                if stable:
-                    done = True
-                    break
-            for s in range(S):
-                policy_out[b, m, s] = policy[s]
-                for a in range(A):
-                    q_out[b, m, s, a] = Q[s * A + a]
+                V[s] = start_values[b, m, s] if use_values else R[m, s * (SA // S) + policy[s]]
+            count, done = policy_iteration(R[m], continuation[m], entry_next, row_start,
+                                           allowed[b, m], policy, V, iteration, scratch,
+                                           q_out[b, m])
+            policy_out[b, m] = policy
             iterations_out[b, m] = count
             converged_out[b, m] = done
 
 
-drop_stale_caches(__file__, [sparse_rows.__file__], [novelty, _terms, solve_agents])
+@njit(cache=True)
+def model_terms(model, n_states, problems, n_primitives, gamma, R_out, row_start_out,
+                entries_out):  # pragma: no cover - compiled
+    """Every agent's terms of Eqs. 8-9 for modules whose rewards and terminations are all the
+    model's tracked columns (``problems``): ``R_out`` ``[n, M, SA]``, ``row_start_out``
+    ``[n, SA + 1]`` (offsets into the agent's entries) and ``entries_out``
+    ``(successor [n, E], continuation [n, M, E])``; returns ``[n]`` the entries per agent."""
+    successor_out, continuation_out = entries_out
+    n, SA = model[0].shape
+    no_novelty = np.zeros((n, n_states))
+    no_call = np.zeros((n, n_states, SA // n_states))
+    counts = np.empty(n, dtype=np.int64)
+    for b in range(n):
+        counts[b] = _terms(model, b, n_states, no_novelty, no_call, problems, n_primitives,
+                           gamma, R_out[b], continuation_out[b], successor_out[b],
+                           row_start_out[b])
+    return counts
+
+
+@njit(cache=True)
+def solve_terms(R, row_start, entry_next, continuation, allowed, policy, settings,
+                out):  # pragma: no cover - compiled
+    """Policy iteration of prebuilt problems: ``R`` ``[n, SA]``, ``row_start`` ``[n, SA + 1]``
+    into the shared ``entry_next``/``continuation`` ``[E]``, ``allowed`` ``[n, S, A]``,
+    ``policy`` ``[n, S]`` (the start, improved in place); ``settings`` ``(max_iterations,
+    tie, direct_states, contraction [n])``; ``out`` ``(q [n, S, A], iterations [n],
+    converged [n])``."""
+    max_iterations, tie, direct_states, contraction = settings
+    q_out, iterations_out, converged_out = out
+    n, S, A = allowed.shape
+    V = np.zeros(S)
+    any_direct = direct_states >= S
+    for i in range(n):
+        any_direct = any_direct or contraction[i] >= 1.0
+    scratch = (np.empty((S if any_direct else 0, S + 1)), np.empty(S, dtype=np.int64))
+    for i in range(n):
+        direct = direct_states >= S or contraction[i] >= 1.0
+        for s in range(S):
+            V[s] = R[i, s * A + policy[i, s]]
+        count, done = policy_iteration(R[i], continuation, entry_next, row_start[i],
+                                       allowed[i], policy[i], V,
+                                       (max_iterations, tie, direct, contraction[i]), scratch,
+                                       q_out[i])
+        iterations_out[i] = count
+        converged_out[i] = done
+
+
+drop_stale_caches(__file__, [sparse_rows.__file__],
+                  [novelty, _terms, solve_agents, model_terms, solve_terms])

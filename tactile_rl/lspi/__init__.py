@@ -4,8 +4,9 @@ Two solvers give one answer:
 
 * :func:`lspi_general`: LSPI with any feature map phi, from weighted samples (Eqs. 8-9,
   ``w = A^-1 b`` of Eq. 5 with a least-squares fallback when A is singular);
-* :func:`policy_iteration` on :class:`TabularTerms`: the exact tabular fast path in state
-  space, batched over modules and agents; :func:`model_terms` builds its terms from the
+* :func:`policy_iteration` on :class:`TabularTerms`: the tabular fast path in state space,
+  batched over modules and agents, by the agent's own compiled solver
+  (:mod:`tactile_rl.kernels.module_solver`); :func:`model_terms` builds its terms from the
   model's p, d, r, z and :func:`solve_model` does both.
 
 :func:`lspi_from_samples` is the public entry point on plain arrays of transitions.

@@ -1,4 +1,4 @@
-"""The exact tabular fast path of LSPI (docs/design.md#lspi-solvers).
+"""The tabular fast path of LSPI on plain tensors (docs/design.md#lspi-solvers).
 
 With indicator features, LSPI's fixed point is policy evaluation on the model, which is
 solved in state space: ``(I - M_pi) V = R_pi`` with ``M_pi(s, s') = T(s, pi(s), s')``, then
@@ -7,68 +7,53 @@ solved in state space: ``(I - M_pi) V = R_pi`` with ``M_pi(s, s') = T(s, pi(s), 
 * ``R_sa(s, a) = sum_s' p(s'|s,a) scale(d) r(s, a, s')`` (Eq. 9) and
 * ``T(s, a, s') = p(s'|s,a) gamma^d (1 - z(s, a, s'))`` (Eq. 8, the (1 - z) termination).
 
-That is an |S| x |S| system per problem instead of |S||A| x |S||A|. The model is sparse (a
-few successors per pair), so ``T`` is kept as a list of its non-zero entries and every step
-costs O(entries) besides the dense solve. Any number of problems (modules x agents) are
-solved together as one batch.
+That is an |S| x |S| system per problem instead of |S||A| x |S||A|. These functions are the
+agent's own compiled solver (:mod:`tactile_rl.kernels.module_solver`) on tensors:
+:func:`model_terms` builds the terms with the agent's terms kernel on a model of the given
+arrays, and :func:`policy_iteration` runs the agent's policy iteration (the exact LU solve up
+to ``DIRECT_STATES`` states, Gauss-Seidel above, docs/design.md#sparse-solver) on any terms,
+those of :func:`lspi_from_samples` included.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
-from tactile_rl.lspi.common import LspiResult, greedy, reward_scale, solve_linear
+from tactile_rl.kernels import module_solver
+from tactile_rl.lspi.common import IMPROVEMENT_TIE_TOLERANCE, LspiResult
+from tactile_rl.markov_model import AugmentedMarkovModel
 
 log = logging.getLogger(__name__)
-
-DENSE_LIMIT = 2_000_000
-"""Policy evaluation densifies ``T`` when it has at most this many entries (fewer, larger
-kernels: faster at the finger's and the chain walk's sizes); larger problems stay sparse."""
 
 
 @dataclass
 class TabularTerms:
-    """``R_sa`` and the continuation ``T`` of a batch of tabular problems.
-
-    ``T`` is held dense (small problems: fewer, larger kernels) or as its list of non-zero
-    entries (large sparse models); either converts to the other.
+    """``R_sa`` and the continuation ``T`` of a batch of tabular problems, ``T`` as the list
+    of its non-zero entries.
 
     Attributes:
         R_sa: ``[*batch, S, A]`` expected scaled one-step reward.
-        T: ``[*batch, S, A, S]`` dense ``p gamma^d (1 - z)``, or None.
-        index: ``[4, E]`` long, the entries of ``T``: (flat problem, s, a, s'), or None.
+        index: ``[4, E]`` long, the entries of ``T``: (flat problem, s, a, s').
         continuation: ``[E]`` their values; duplicate entries add up.
     """
 
     R_sa: Tensor
-    T: Tensor | None = None
-    index: Tensor | None = None
-    continuation: Tensor | None = None
-
-    def __post_init__(self) -> None:
-        if self.T is None and (self.index is None or self.continuation is None):
-            raise ValueError("TabularTerms needs T, or index and continuation")
+    index: Tensor
+    continuation: Tensor
 
     @property
     def batch_shape(self) -> torch.Size:
         return self.R_sa.shape[:-2]
 
-    @property
-    def dense_size(self) -> int:
-        S, A = self.R_sa.shape[-2:]
-        return math.prod(self.batch_shape) * S * A * S
-
     def dense_T(self) -> Tensor:
         """``[*batch, S, A, S]``."""
-        if self.T is not None:
-            return self.T
-        assert self.index is not None and self.continuation is not None
         S, A = self.R_sa.shape[-2:]
         T = torch.zeros(math.prod(self.batch_shape), S, A, S, dtype=self.continuation.dtype)
         T.index_put_(tuple(self.index), self.continuation, accumulate=True)
@@ -76,12 +61,7 @@ class TabularTerms:
 
     def entries(self) -> tuple[Tensor, Tensor]:
         """``(index [4, E], continuation [E])``."""
-        if self.index is not None and self.continuation is not None:
-            return self.index, self.continuation
-        assert self.T is not None
-        flat = self.T.reshape(-1, *self.T.shape[-3:])
-        index = torch.stack(torch.nonzero(flat, as_tuple=True))
-        return index, flat[tuple(index)]
+        return self.index, self.continuation
 
 
 def policy_iteration(
@@ -89,8 +69,10 @@ def policy_iteration(
     allowed: Tensor,
     start_policy: Tensor | None = None,
     max_iterations: int = 50,
+    direct_states: int | None = None,
 ) -> LspiResult:
-    """Exact tabular LSPI for every problem of the batch.
+    """Tabular LSPI (policy iteration) for every problem of the batch, by the agent's
+    compiled policy iteration.
 
     Args:
         terms: the problems (see :class:`TabularTerms`).
@@ -98,97 +80,57 @@ def policy_iteration(
         start_policy: ``[*batch, S]`` (broadcastable) the previous policy; default greedy on
             ``R_sa``.
         max_iterations: cap on policy-iteration steps; hitting it is logged.
+        direct_states: the largest |S| evaluated by the exact LU solve (default
+            :data:`tactile_rl.kernels.module_solver.DIRECT_STATES`); above, Gauss-Seidel.
+            A problem whose T may not contract (a row of T sums to 1 or more, gamma = 1)
+            is always solved exactly.
     """
     batch = terms.batch_shape
     S, A = terms.R_sa.shape[-2:]
-    n = math.prod(batch)
-    R = terms.R_sa.reshape(n, S, A)
-    allowed_flat = torch.as_tensor(allowed, dtype=torch.bool).expand(*batch, S, A).reshape(n, S, A)
-    if not allowed_flat.any(dim=-1).all():
+    n, SA = math.prod(batch), S * A
+    R = np.ascontiguousarray(terms.R_sa.detach().reshape(n, SA).numpy(), dtype=np.float64)
+    allowed_flat = np.ascontiguousarray(torch.as_tensor(allowed, dtype=torch.bool).expand(
+        *batch, S, A).reshape(n, S, A).numpy())
+    if not allowed_flat.any(axis=-1).all():
         raise ValueError("every state needs at least one allowed action")
+    index, value = (part.detach() for part in terms.entries())
+    problem, s, a, s_next = (index[i].numpy().astype(np.int64) for i in range(4))
+    # The entries as rows (problem, s, a) in order, each row's in s' order, duplicates added.
+    full = ((problem * S + s) * A + a) * S + s_next
+    cells, inverse = np.unique(full, return_inverse=True)
+    continuation = np.zeros(len(cells))
+    np.add.at(continuation, inverse, value.numpy().astype(np.float64))
+    rows = cells // S
+    offsets = np.zeros(n * SA + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum(np.bincount(rows, minlength=n * SA))
+    row_start = np.empty((n, SA + 1), dtype=np.int64)
+    row_start[:, :SA] = offsets[:-1].reshape(n, SA)
+    row_start[:, SA] = offsets[SA::SA]
+    row_sums = np.zeros(n * SA)
+    np.add.at(row_sums, rows, np.abs(continuation))
+    contraction = row_sums.reshape(n, SA).max(axis=1, initial=0.0)
     if start_policy is None:
-        policy = greedy(R, allowed_flat)
+        policy = np.empty((n, S), dtype=np.int64)
+        for i in range(n):
+            module_solver.greedy_on_reward(R[i], allowed_flat[i], policy[i])
     else:
-        policy = start_policy.expand(*batch, S).reshape(n, S).clone()
-    small = terms.T is not None or terms.dense_size <= DENSE_LIMIT
-    evaluate = _dense_evaluator(terms) if small else _sparse_evaluator(terms)
-    iterations = torch.zeros(n, dtype=torch.long)
-    converged = torch.zeros(n, dtype=torch.bool)
-    q = R.clone()
-    active = torch.arange(n)  # the problems whose policy still changes
-    for _ in range(max_iterations):
-        q_active = evaluate(policy[active], active)
-        q[active] = q_active
-        new_policy = greedy(q_active, allowed_flat[active], prefer=policy[active])
-        iterations[active] += 1
-        stable = (new_policy == policy[active]).all(dim=-1)
-        converged[active[stable]] = True
-        policy[active] = new_policy
-        active = active[~stable]
-        if active.numel() == 0:
-            break
+        policy = np.ascontiguousarray(start_policy.expand(*batch, S).reshape(n, S).numpy(),
+                                      dtype=np.int64).copy()
+    q = np.empty((n, S, A))
+    iterations = np.empty(n, dtype=np.int64)
+    converged = np.empty(n, dtype=np.bool_)
+    limit = module_solver.DIRECT_STATES if direct_states is None else int(direct_states)
+    module_solver.solve_terms(R, row_start, (cells % S).astype(np.int64), continuation,
+                              allowed_flat, policy,
+                              (int(max_iterations), IMPROVEMENT_TIE_TOLERANCE, limit,
+                               contraction), (q, iterations, converged))
     if not converged.all():
         log.info("policy iteration hit its cap of %d steps in %d of %d problems",
                  max_iterations, int((~converged).sum()), n)
-    return LspiResult(q=q.reshape(*batch, S, A), policy=policy.reshape(*batch, S),
-                      iterations=iterations.reshape(batch), converged=converged.reshape(batch))
-
-
-def _dense_evaluator(terms: TabularTerms) -> Callable[[Tensor, Tensor], Tensor]:
-    """Policy evaluation with a dense ``T``: ``(policy [m, S], problems [m]) -> Q [m, S, A]``
-    for the listed problems."""
-    S, A = terms.R_sa.shape[-2:]
-    R = terms.R_sa.reshape(-1, S, A)
-    T = terms.dense_T().reshape(-1, S, A, S)
-    T_rows = T.reshape(-1, S * A, S)  # for Q = R + T V as one batched product
-    eye = torch.eye(S, dtype=R.dtype)
-    states = torch.arange(S)
-
-    def evaluate(policy: Tensor, problems: Tensor) -> Tensor:
-        every = problems.numel() == R.shape[0]
-        M_pi = T[problems[:, None], states[None, :], policy]  # [m, S, S]
-        R_m = R if every else R[problems]
-        R_pi = R_m.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
-        V = solve_linear(eye - M_pi, R_pi)  # [m, S]
-        rows = T_rows if every else T_rows[problems]
-        return R_m + torch.bmm(rows, V.unsqueeze(-1)).reshape(R_m.shape)
-
-    return evaluate
-
-
-def _sparse_evaluator(terms: TabularTerms) -> Callable[[Tensor, Tensor], Tensor]:
-    """Policy evaluation from the entry list of ``T``: O(entries) besides the solve.
-
-    Policy iteration lists fewer problems at every step (those still changing), so the entries
-    of the last call's problems are narrowed, not the whole list searched again.
-    """
-    S, A = terms.R_sa.shape[-2:]
-    R = terms.R_sa.reshape(-1, S, A)
-    index, value = terms.entries()
-    eye = torch.eye(S, dtype=R.dtype)
-    # The entries of the problems of the last call: (global problem, s, a, s', value).
-    current = [index[0], index[1], index[2], index[3], value]
-    listed = [R.shape[0]]  # how many problems the last call listed
-
-    def evaluate(policy: Tensor, problems: Tensor) -> Tensor:
-        local = torch.full((R.shape[0],), -1, dtype=torch.long)
-        local[problems] = torch.arange(problems.numel())
-        if problems.numel() != listed[0]:  # a subset of the last call's problems
-            keep = local[current[0]] >= 0
-            current[:] = [part[keep] for part in current]
-            listed[0] = problems.numel()
-        global_problem, s, a, s_next, v = current
-        problem = local[global_problem]
-        chosen = a == policy[problem, s]  # the entries of M_pi
-        M_pi = torch.zeros(problems.numel(), S, S, dtype=R.dtype)
-        M_pi.index_put_((problem[chosen], s[chosen], s_next[chosen]), v[chosen],
-                        accumulate=True)
-        R_m = R[problems]
-        R_pi = R_m.gather(-1, policy.unsqueeze(-1)).squeeze(-1)
-        V = solve_linear(eye - M_pi, R_pi)  # [m, S]
-        return R_m.index_put((problem, s, a), v * V[problem, s_next], accumulate=True)
-
-    return evaluate
+    return LspiResult(q=torch.from_numpy(q).reshape(*batch, S, A),
+                      policy=torch.from_numpy(policy).reshape(*batch, S),
+                      iterations=torch.from_numpy(iterations).reshape(batch),
+                      converged=torch.from_numpy(converged).reshape(batch))
 
 
 def model_terms(
@@ -201,22 +143,20 @@ def model_terms(
     rate: Tensor | Sequence[bool] | bool = False,
     optimistic: Tensor | Sequence[bool] | bool = False,
     primitive: Tensor | None = None,
-    dense: bool = False,
 ) -> TabularTerms:
-    """The fast path's terms for M modules solved on one model (docs/design.md#lspi-solvers).
+    """The fast path's terms for M modules solved on one model (docs/design.md#lspi-solvers),
+    built by the agent's compiled terms kernel.
 
     Args:
         p, d: ``[*B, S, A, S]`` the model's probabilities and durations.
         reward, termination: broadcastable to ``[*B, M, S, A, S]``: each module's r and z
-            (the explorer's exp(-c) and the progressor's per-action reward broadcast too;
-            the sparse path never materialises that size).
-        gamma: discount.
+            (only their values on the support, p > 0, are read).
+        gamma: discount, in [0, 1).
         rate: ``[M]`` bool: modules whose reward is paid per primitive step (progressor).
         optimistic: ``[M]`` bool: modules for which an untried primitive counts as a step to
             an unvisited state, reward 1 and termination 1 (the explorer).
-        primitive: ``[A]`` bool, which actions are primitives (needed with ``optimistic``).
-        dense: build ``T`` with dense products over ``[*B, M, S, A, S]`` instead of from the
-            model's supported entries (the default, cheaper: the model is sparse).
+        primitive: ``[A]`` bool, which actions are primitives: the first P (needed with
+            ``optimistic``).
 
     Returns:
         Terms with batch shape ``[*B, M]``.
@@ -225,55 +165,45 @@ def model_terms(
     S, A = p.shape[-3], p.shape[-2]
     if reward.dim() < 4 or termination.dim() < 4:
         raise ValueError("reward and termination need a module axis: [*B, M, S, A, S]")
-    n_modules = torch.broadcast_shapes(reward.shape, termination.shape)[-4]
-    full = (*model_batch, n_modules, S, A, S)
-    rate_m = torch.as_tensor(rate, dtype=torch.bool).expand(n_modules)
-    optimistic_m = torch.as_tensor(optimistic, dtype=torch.bool).expand(n_modules)
-    if optimistic_m.any() and primitive is None:
-        raise ValueError("optimistic modules need the primitive action mask")
-    support = p > 0
-    if dense:
-        p_m, d_m = p.unsqueeze(-4), d.unsqueeze(-4)
-        scale = reward_scale(d_m, gamma, rate_m.reshape(n_modules, 1, 1, 1))
-        R_sa = (p_m * scale * reward).sum(dim=-1).expand(full[:-1])  # Eq. 9
-        T = (p_m * gamma**d_m * (1.0 - termination)).expand(full)  # Eq. 8
-        terms = TabularTerms(R_sa=R_sa, T=T)
-    else:
-        terms = _sparse_model_terms(p, d, reward.expand(full), termination.expand(full),
-                                    support, gamma=gamma, rate=rate_m)
+    if not 0.0 <= gamma < 1.0:
+        raise ValueError(f"gamma must be in [0, 1), got {gamma!r}")
+    M = torch.broadcast_shapes(reward.shape, termination.shape)[-4]
+    full = (*model_batch, M, S, A, S)
+    rate_m = torch.as_tensor(rate, dtype=torch.bool).expand(M).numpy().copy()
+    optimistic_m = torch.as_tensor(optimistic, dtype=torch.bool).expand(M).numpy().copy()
+    n_primitives = 0
     if optimistic_m.any():
-        assert primitive is not None
-        untried = ~support.any(dim=-1) & primitive  # [*B, S, A]; rows with no entries
-        boost = untried.unsqueeze(-3) & optimistic_m.reshape(n_modules, 1, 1)
-        terms.R_sa = torch.where(boost, torch.ones_like(terms.R_sa), terms.R_sa)
-    return terms
-
-
-def _sparse_model_terms(p: Tensor, d: Tensor, reward: Tensor, termination: Tensor,
-                        support: Tensor, *, gamma: float, rate: Tensor) -> TabularTerms:
-    """:func:`model_terms` from the supported entries only (``reward``, ``termination``:
-    broadcastable views of shape ``[*B, M, S, A, S]``; only their entries are read)."""
-    model_batch = p.shape[:-3]
-    n_modules, S, A = reward.shape[-4], p.shape[-3], p.shape[-2]
-    n_model, n_pairs = math.prod(model_batch), S * A
-    flat_shape = (n_model, n_pairs * S)
-    b, flat = torch.nonzero(support.reshape(flat_shape), as_tuple=True)  # [E0] each
-    p_e = p.reshape(flat_shape)[b, flat]
-    d_e = d.reshape(flat_shape)[b, flat]
-    r_e = reward.reshape(n_model, n_modules, -1)[b, :, flat]  # [E0, M]
-    z_e = termination.reshape(n_model, n_modules, -1)[b, :, flat]
-    scale = reward_scale(d_e.unsqueeze(-1), gamma, rate)  # [E0, M]
-    pair, s_next = flat // S, flat % S  # pair = s * A + a
-    problem = b.unsqueeze(-1) * n_modules + torch.arange(n_modules)  # [E0, M]
-    R_sa = torch.zeros(n_model * n_modules * n_pairs, dtype=p.dtype)
-    R_sa.index_add_(0, (problem * n_pairs + pair.unsqueeze(-1)).reshape(-1),
-                    (p_e.unsqueeze(-1) * scale * r_e).reshape(-1))  # Eq. 9
-    continuation = (p_e.unsqueeze(-1) * gamma ** d_e.unsqueeze(-1) * (1.0 - z_e)).reshape(-1)
-    pair_rep = pair.unsqueeze(-1).expand(-1, n_modules).reshape(-1)
-    index = torch.stack([problem.reshape(-1), pair_rep // A, pair_rep % A,
-                         s_next.unsqueeze(-1).expand(-1, n_modules).reshape(-1)])
-    return TabularTerms(R_sa=R_sa.reshape(*model_batch, n_modules, S, A), index=index,
-                        continuation=continuation)
+        if primitive is None:
+            raise ValueError("optimistic modules need the primitive action mask")
+        n_primitives = int(primitive.sum())
+        if not torch.equal(primitive.bool(), torch.arange(A) < n_primitives):
+            raise ValueError("the primitives must be the first actions (as in ModuleLayout)")
+    support = (p > 0).unsqueeze(-4)
+    model = AugmentedMarkovModel(S, A, M, batch_shape=model_batch)
+    model.load_dense(p=p.double(), d=d.double() * (p > 0),
+                     r=torch.where(support, reward.double().expand(full), 0.0),
+                     z=torch.where(support, termination.double().expand(full), 0.0))
+    n = model.batch_shape.numel()
+    most = int(model.entries().max()) if n else 0
+    R = np.empty((n, M, S * A))
+    row_start = np.empty((n, S * A + 1), dtype=np.int64)
+    successor, continuation = np.empty((n, most), dtype=np.int64), np.empty((n, M, most))
+    sources = np.arange(M, dtype=np.int64)
+    counts = module_solver.model_terms(model.layout, S, (sources, sources, rate_m, optimistic_m),
+                                       n_primitives, float(gamma), R, row_start,
+                                       (successor, continuation))
+    parts: list[list[np.ndarray]] = [[], [], [], [], []]
+    for b in range(n):
+        E = int(counts[b])
+        pair = np.repeat(np.arange(S * A), np.diff(row_start[b]))[:E]
+        for m in range(M):
+            for i, part in enumerate((np.full(E, b * M + m), pair // A, pair % A,
+                                      successor[b, :E], continuation[b, m, :E])):
+                parts[i].append(part)
+    joined = [np.concatenate(part) if part else np.zeros(0) for part in parts]
+    index = torch.from_numpy(np.stack(joined[:4]).astype(np.int64))
+    return TabularTerms(R_sa=torch.from_numpy(R).reshape(*model_batch, M, S, A), index=index,
+                        continuation=torch.from_numpy(joined[4].astype(np.float64)))
 
 
 def solve_model(
@@ -289,10 +219,10 @@ def solve_model(
     primitive: Tensor | None = None,
     start_policy: Tensor | None = None,
     max_iterations: int = 50,
-    dense: bool = False,
+    direct_states: int | None = None,
 ) -> LspiResult:
     """:func:`model_terms` then :func:`policy_iteration`: every module's Q on one model."""
     terms = model_terms(p, d, reward, termination, gamma=gamma, rate=rate,
-                        optimistic=optimistic, primitive=primitive, dense=dense)
+                        optimistic=optimistic, primitive=primitive)
     return policy_iteration(terms, allowed, start_policy=start_policy,
-                            max_iterations=max_iterations)
+                            max_iterations=max_iterations, direct_states=direct_states)
