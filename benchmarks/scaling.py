@@ -149,8 +149,7 @@ def solver_crossover(states: int, episodes: int, repeats: int = 5) -> dict[str, 
     agent, world = grid_agent(states)
     for _ in range(episodes - 1):
         agent.run_episode(world)
-    start = agent.policy.numpy().copy()
-    values = np.take_along_axis(agent.q.numpy(), start[..., None], axis=-1)[..., 0].copy()
+    start, previous = agent.policy.numpy().copy(), agent.q.numpy().copy()
     agent.run_episode(world)
     progress = agent.progress.numpy()
     out: dict[str, float] = {"states": states, "entries": int(agent.model.entries().sum())}
@@ -161,7 +160,7 @@ def solver_crossover(states: int, episodes: int, repeats: int = 5) -> dict[str, 
                 return solve_modules(agent.model, agent.layout, agent.config, progress,
                                      start_policy=start if warm else None,
                                      problems=agent.problems,
-                                     start_values=values if warm else None,
+                                     start_q=previous if warm else None,
                                      direct_states=limit)
             q[name, warm] = solve().q.numpy()
             runs = []

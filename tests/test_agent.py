@@ -133,8 +133,7 @@ def first_choice(agent: CuriousAgent, stack: list[int], state: int, q: np.ndarra
     runner, layout = agent.runner, agent.layout
     runner.begin(stack[0], q, tried, epsilon, agent.streams, None, np.array([state]))
     for module in stack[1:]:
-        call_stack._push(0, module, layout.action_of_module(module), False, *runner._frames(),
-                         runner.state)
+        call_stack._push(0, module, layout.action_of_module(module), False, runner._frames())
     depth = int(runner.depth[0])
     primitive = int(runner.next_action()[0])
     if runner.depth[0] > depth:

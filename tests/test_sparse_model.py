@@ -50,11 +50,9 @@ def test_the_chain_walk_gives_the_same_q_by_either_evaluation_and_value_iteratio
     np.testing.assert_allclose(exact.q[0].numpy(), truth, rtol=0, atol=1e-9)
     np.testing.assert_allclose(sweeps.q[0].numpy(), truth, rtol=0, atol=1e-9)
     # Warm-started from the exact solution, Gauss-Seidel stays on it.
-    start = exact.policy
-    values = exact.q.gather(-1, start.unsqueeze(-1)).squeeze(-1)
     warm = solve_modules(agent.model, agent.layout, agent.config,
-                         agent.model.progress()[:, :4], start_policy=start, start_values=values,
-                         direct_states=SWEEPS)
+                         agent.model.progress()[:, :4], start_policy=exact.policy,
+                         start_q=exact.q, direct_states=SWEEPS)
     assert int(warm.iterations.max()) == 1
     torch.testing.assert_close(warm.q, exact.q, rtol=0, atol=1e-9)
 

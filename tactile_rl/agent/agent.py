@@ -178,11 +178,9 @@ class CuriousAgent(BufferViews):
         if progress is None:
             progress = self.model.progress()[:, : self.config.k]
         start = None if primitives_only else self._view("policy")
-        values = None if start is None else np.take_along_axis(
-            self._view("q"), start[..., None], axis=-1)[..., 0]  # V of the last solve
         return solve_modules(self.model, self.layout, self.config, progress,
                              start_policy=start, primitives_only=primitives_only,
-                             problems=self.problems, start_values=values)
+                             problems=self.problems, start_q=self._view("q"))
 
     # ---------------------------------------------------------- state dict
     def get_extra_state(self) -> dict[str, Any]:

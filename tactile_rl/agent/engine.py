@@ -109,6 +109,19 @@ class EpisodeRecord:
                 self.duration[:, :n], self.reward[:, :n], self.termination[:, :n],
                 self.failure[:, :n], valid)
 
+    def sample_log(self) -> tuple[np.ndarray, ...]:
+        """The sample arrays the call-stack kernels fill, their ``samples`` tuple."""
+        return (self.state, self.action, self.next_state, self.duration, self.reward,
+                self.termination, self.failure, self.count)
+
+    def call_log(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(calls, n_calls)``, the kernels' call log."""
+        return self.calls, self.n_calls
+
+    def step_logs(self) -> tuple[np.ndarray, ...]:
+        """``(visited, actions, clusters, in_drawn_call)``, the kernels' per-step logs."""
+        return self.visited, self.actions, self.clusters, self.in_drawn_call
+
     def samples(self) -> dict[str, Tensor]:
         """The model's input as tensors (``valid`` marks each agent's samples)."""
         return {key: torch.from_numpy(array)
@@ -199,12 +212,12 @@ class EpisodeRunner:
         self.state = np.zeros(B, dtype=np.int64)
         self.primitive = np.zeros(B, dtype=np.int64)
 
-    def _frames(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                               np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                               np.ndarray]:
-        """The call stacks' arrays, in the kernels' argument order."""
+    def _frames(self) -> tuple[np.ndarray, ...]:
+        """The call stacks' arrays and the agents' states: the kernels' ``frames``
+        (:mod:`tactile_rl.kernels.call_stack`)."""
         return (self.module, self.calling, self.start, self.steps, self.last, self.goal,
-                self.external, self.clusters, self.random_call, self.depth, self.blocked)
+                self.external, self.clusters, self.random_call, self.depth, self.blocked,
+                self.state)
 
     def run(self, world: World, top_module: int, q: np.ndarray, tried: np.ndarray,
             epsilon: float, streams: UniformStreams, classify: Classifier | None,
@@ -257,15 +270,14 @@ class EpisodeRunner:
         world.streams.reserve(tau_e * DRAWS_PER_STEP)
         readings = np.zeros((B, tau_e), dtype=np.int64)
         tabular_episode.run_episode(
-            self.rules, self.tracked, tau_e, top_module, float(epsilon), ACTING_TIE_TOLERANCE,
-            np.ascontiguousarray(q), tried, self.allowed, streams.buffer, streams.position,
-            *self._frames(), self.state, self.primitive, tables.next_state, tables.cumulative,
-            tables.reward, float(tables.noise), int(tables.start_state), world.streams.buffer,
-            world.streams.position, world.state, low, high, seen, n_clusters, record.state,
-            record.action, record.next_state, record.duration, record.reward,
-            record.termination, record.failure, record.count, record.calls, record.n_calls,
-            record.visited, record.actions, record.clusters, record.in_drawn_call, readings,
-            record.external_reward, record.goals, self.hit)
+            (self.rules, self.tracked, tau_e, top_module),
+            (float(epsilon), ACTING_TIE_TOLERANCE, np.ascontiguousarray(q), tried, self.allowed),
+            (streams.buffer, streams.position), self._frames(), self.primitive,
+            (tables.next_state, tables.cumulative, tables.reward, float(tables.noise),
+             int(tables.start_state), world.streams.buffer, world.streams.position,
+             world.state),
+            (low, high, seen, n_clusters), record.sample_log(), record.call_log(),
+            record.step_logs(), (readings, record.external_reward, record.goals), self.hit)
         learned = {"state": record.visited, "sensor": readings}[learn_key or "sensor"]
         record.learn = torch.from_numpy(learned.copy())
         return record
@@ -288,7 +300,7 @@ class EpisodeRunner:
         self.top, self.t = top_module, 0
         self.pending = False
         self.state = np.ascontiguousarray(state, dtype=np.int64).copy()
-        kernel.push_top(np.arange(B), top_module, *self._frames(), self.state)
+        kernel.push_top(np.arange(B), top_module, self._frames())
 
     def _new_record(self, state: np.ndarray) -> EpisodeRecord:
         """An empty record for an episode of every agent starting in ``state`` ``[B]``."""
@@ -325,9 +337,10 @@ class EpisodeRunner:
         if self.done:
             raise RuntimeError("the episode has had its tau_e steps")
         self.streams.reserve(self.draws_per_decision)
-        kernel.decide(self.rules, self.epsilon, ACTING_TIE_TOLERANCE, self.q, self.tried,
-                      self.allowed, self.streams.buffer, self.streams.position, *self._frames(),
-                      self.state, self.primitive)
+        kernel.decide(self.rules,
+                      (self.epsilon, ACTING_TIE_TOLERANCE, self.q, self.tried, self.allowed),
+                      (self.streams.buffer, self.streams.position), self._frames(),
+                      self.primitive)
         self.pending = True
         return self.primitive.copy()
 
@@ -350,12 +363,10 @@ class EpisodeRunner:
                       else np.asarray(step.terminated, dtype=np.bool_).reshape(B))
         reached = np.empty(B, dtype=np.bool_)
         kernel.goals_reached(self.rules, reward, terminated, reached)
-        kernel.observe(self.rules, self.tracked, t, self.primitive, next_state,
-                       cluster.reshape(B), reward, reached, valid, self.tried, *self._frames(),
-                       self.state, record.state, record.action, record.next_state,
-                       record.duration, record.reward, record.termination, record.failure,
-                       record.count, record.calls, record.n_calls, record.visited,
-                       record.actions, record.clusters, record.in_drawn_call, self.hit)
+        kernel.observe(self.rules, self.tracked, t,
+                       (self.primitive, next_state, cluster.reshape(B), reward, reached, valid),
+                       self.tried, self._frames(), record.sample_log(), record.call_log(),
+                       record.step_logs(), self.hit)
         if step.next_start is not None:  # members whose own episode ended were reset
             self.state[:] = np.asarray(step.next_start, dtype=np.int64).reshape(B)
         record.valid[:, t] = valid
@@ -368,17 +379,13 @@ class EpisodeRunner:
     def restart(self, rows: np.ndarray, state: np.ndarray) -> None:
         """Start the top module again for agents ``rows`` (their worlds reset to ``state``)."""
         self.state[rows] = state
-        kernel.push_top(rows, self.top, *self._frames(), self.state)
+        kernel.push_top(rows, self.top, self._frames())
 
     def finish(self) -> EpisodeRecord:
         """Cut the calls still running (no failure penalty) and return the record."""
         record = self.record
-        kernel.finish(self.rules, self.tracked, self.tried, self.module, self.calling,
-                      self.start, self.steps, self.last, self.goal, self.external,
-                      self.clusters, self.depth, self.blocked, self.state, record.state,
-                      record.action, record.next_state, record.duration, record.reward,
-                      record.termination, record.failure, record.count, record.calls,
-                      record.n_calls)
+        kernel.finish(self.rules, self.tracked, self.tried, self._frames(), record.sample_log(),
+                      record.call_log())
         if self.learned:
             record.learn = torch.stack([torch.as_tensor(x) for x in self.learned], dim=1)
         return record

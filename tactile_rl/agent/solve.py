@@ -14,6 +14,7 @@ module rewards gives the same solution (tested).
 
 from __future__ import annotations
 
+import functools
 import logging
 
 import numpy as np
@@ -35,12 +36,23 @@ from tactile_rl.markov_model import AugmentedMarkovModel
 
 log = logging.getLogger(__name__)
 
+_NO_VALUES = np.zeros((0, 0, 0))
+"""``start_values`` when the solver starts from none."""
+
+
+@functools.lru_cache(maxsize=64)
+def _allowed(layout: ModuleLayout, primitives_only: bool, n: int, S: int) -> np.ndarray:
+    """Each module's action set as the kernel reads it, ``[n, M, S, A]`` (a broadcast view)."""
+    allowed = allowed_actions(layout, primitives_only)
+    return np.broadcast_to(allowed[None, :, None, :], (n, *allowed.shape[:1], S,
+                                                       allowed.shape[1]))
+
 
 def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: AgentConfig,
                   progress: Tensor | np.ndarray, start_policy: Tensor | np.ndarray | None = None,
                   primitives_only: bool = False,
                   problems: ModuleProblems | None = None,
-                  start_values: Tensor | np.ndarray | None = None,
+                  start_q: Tensor | np.ndarray | None = None,
                   direct_states: int | None = None) -> LspiResult:
     """Exact tabular LSPI (policy iteration) for every module of every agent at once.
 
@@ -52,8 +64,9 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
             default greedy on the one-step reward.
         primitives_only: every module that may use primitives uses nothing else.
         problems: ``ModuleProblems.of(layout, config)``, if the caller holds it already.
-        start_values: ``[*B, M, S]`` V to start an iterative evaluation from (the previous
-            solve's, a warm start); default the start policy's one-step reward.
+        start_q: ``[*B, M, S, A]`` the previous solve's Q: an iterative evaluation starts
+            from its V under ``start_policy`` (a warm start); default the start policy's
+            one-step reward.
         direct_states: the largest |S| evaluated by the exact LU solve (default
             :data:`tactile_rl.kernels.module_solver.DIRECT_STATES`); above, Gauss-Seidel to
             within 1e-11 (docs/design.md#sparse-solver).
@@ -79,20 +92,20 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
     if problems is None:
         problems = ModuleProblems.of(layout, config)
     gains = inskill_call_gains(model, np.asarray(progress), k)  # [n, S, k]
-    use_values = start_values is not None
-    values = (np.zeros((n, M, S)) if start_values is None
-              else np.ascontiguousarray(np.asarray(start_values), dtype=np.float64).reshape(
-                  n, M, S))
+    limit = DIRECT_STATES if direct_states is None else int(direct_states)
+    use_values = start_q is not None and start_policy is not None and limit < S
+    values = _NO_VALUES
+    if use_values:  # V of the previous solve under the start policy
+        previous = np.asarray(start_q, dtype=np.float64).reshape(n, M, S, A)
+        values = np.ascontiguousarray(np.take_along_axis(previous, start[..., None],
+                                                         axis=-1)[..., 0])
     problem = (problems.reward_source, problems.termination_source, problems.rate,
                problems.optimistic)
     solve_agents(model.layout, S, novelty(model, layout.n_primitives),
                  per_call_rewards(layout, config, gains), problem,
-                 np.broadcast_to(allowed_actions(layout, primitives_only)[None, :, None, :],
-                                 (n, M, S, A)),
-                 (use_start, start, use_values, values),
+                 _allowed(layout, primitives_only, n, S), (use_start, start, use_values, values),
                  (layout.n_primitives, float(config.gamma), int(config.max_policy_iterations),
-                  IMPROVEMENT_TIE_TOLERANCE, DIRECT_STATES if direct_states is None
-                  else int(direct_states)),
+                  IMPROVEMENT_TIE_TOLERANCE, limit),
                  (q, policy, iterations, converged))
     if not converged.all():
         log.info("policy iteration hit its cap of %d steps in %d of %d problems",

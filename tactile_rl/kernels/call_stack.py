@@ -11,12 +11,22 @@ inside each (a single agent is B = 1):
 * :func:`finish`: cut the calls still running at the episode end (no failure penalty);
 * :func:`push_top`: start the top module (episode start, or a restart after it ended).
 
-Frames live in arrays ``[B, D]`` (D = k + 2: the top module, the explorer and every inSkill
-can be on a stack at once, since a module on the stack is never available). Samples go to
-arrays ``[B, N]`` in time order, as the model's update reads them.
+The arrays that travel together are tuples (numba passes them as one value):
 
-Random draws: each agent reads uniforms in [0, 1) from its own row of ``uniforms``, starting
-at ``position``; the engine makes sure enough are there before each :func:`decide`.
+* ``frames``: the call stacks, ``(module, calling, start, steps, last, goal, external,
+  clusters, random_call, depth, blocked, state)``: arrays ``[B, D]`` (D = k + 2: the top
+  module, the explorer and every inSkill can be on a stack at once, since a module on the
+  stack is never available; ``clusters`` ``[B, D, k]``), ``depth`` ``[B]``, ``blocked``
+  ``[B, A]`` (the actions on the stack) and ``state`` ``[B]`` (each agent's current state);
+* ``samples``: ``(state, action, next_state, duration, reward, termination, failure,
+  count)``, arrays ``[B, N]`` (``[B, N, tracked]`` per module) filled in time order, as the
+  model's update reads them, ``count`` ``[B]``;
+* ``calls``: the call log ``(calls [B, C, 4], n_calls [B])``;
+* ``logs``: per step ``(visited, actions, clusters, in_drawn_call)``, each ``[B, tau_e]``;
+* ``acting``: ``(epsilon, tie, q [B, M, S, A], tried [B, S, A], allowed [M, A])``;
+* ``streams``: ``(uniforms [B, U], position [B])``: each agent reads uniforms in [0, 1) from
+  its own row, starting at its position; the engine makes sure enough are there before each
+  :func:`decide`.
 """
 
 from __future__ import annotations
@@ -53,8 +63,9 @@ def _pick(u: float, n: int) -> int:  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _push(b, new_module, action, drawn, module, calling, start, steps, last, goal, external,
-          clusters, random_call, depth, blocked, state):  # pragma: no cover - compiled
+def _push(b, new_module, action, drawn, frames):  # pragma: no cover - compiled
+    module, calling, start, steps, last, goal, external, clusters, random_call, depth, \
+        blocked, state = frames
     d = depth[b]
     if d >= module.shape[1]:
         raise RuntimeError("call stack deeper than k + 2: a module was called twice")
@@ -73,21 +84,18 @@ def _push(b, new_module, action, drawn, module, calling, start, steps, last, goa
 
 
 @njit(cache=True)
-def push_top(rows, top_module, module, calling, start, steps, last, goal, external, clusters,
-             random_call, depth, blocked, state):  # pragma: no cover - compiled
+def push_top(rows, top_module, frames):  # pragma: no cover - compiled
     """Start ``top_module`` on the (empty) stacks of agents ``rows``."""
+    depth = frames[9]
     for i in range(rows.shape[0]):
         b = rows[i]
         if depth[b] != 0:
             raise RuntimeError("the top module starts on an empty call stack only")
-        _push(b, top_module, -1, False, module, calling, start, steps, last, goal, external,
-              clusters, random_call, depth, blocked, state)
+        _push(b, top_module, -1, False, frames)
 
 
 @njit(cache=True)
-def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, calling, start,
-           steps, last, goal, external, clusters, random_call, depth, blocked, state,
-           primitive_out):  # pragma: no cover - compiled
+def decide(rules, acting, streams, frames, primitive_out):  # pragma: no cover - compiled
     """Every agent decides until it has a primitive (section 2.1.3, docs/design.md#epsilon-greedy).
 
     With probability epsilon an action untried in s (no recorded transition from (s, a)) among
@@ -97,6 +105,9 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
     available actions, ties broken by a uniform draw. A drawn or chosen module is called: it
     is pushed, marked as drawn by epsilon or not, and decides in turn in the same time step.
     """
+    epsilon, tie, q, tried, allowed = acting
+    uniforms, position = streams
+    module, depth, blocked, state = frames[0], frames[9], frames[10], frames[11]
     P = rules[R_PRIMITIVES]
     eps_primitives = rules[R_EPS_PRIMITIVES] != 0
     B, A = blocked.shape
@@ -163,20 +174,22 @@ def decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module, c
             if choice < P:
                 primitive_out[b] = choice
                 break
-            _push(b, choice - P, choice, drawn, module, calling, start, steps, last, goal,
-                  external, clusters, random_call, depth, blocked, state)
+            _push(b, choice - P, choice, drawn, frames)
 
 
 @njit(cache=True)
-def _add_sample(b, s, a, s2, duration, hit, external_reward, reached, maker, rules, sample_s,
-                sample_a, sample_s2, sample_d, sample_r, sample_z, count):  # pragma: no cover
-    """Append one sample (docs/design.md#samples) that module ``maker`` chose; returns its index.
+def _add_sample(b, transition, hit, external_reward, reached, maker, rules,
+                samples):  # pragma: no cover - compiled
+    """Append one sample (docs/design.md#samples), ``transition = (s, a, s', duration)``,
+    that module ``maker`` chose; returns its index.
 
     Tracked columns: the k inSkills (reward and termination 1 if the transition produced
     their cluster), then the exSkills (the external reward collected; termination 1 if the
     goal was reached). With ``share_external_reward`` (section 3.2.3) a maker that is an
     inSkill also earns the external reward in its own reward column.
     """
+    sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z, _, count = samples
+    s, a, s2, duration = transition
     k = rules[R_K]
     i = count[b]
     if i >= sample_s.shape[1]:
@@ -198,8 +211,9 @@ def _add_sample(b, s, a, s2, duration, hit, external_reward, reached, maker, rul
 
 
 @njit(cache=True)
-def _termination(b, f, rules, module, steps, goal, clusters):  # pragma: no cover - compiled
+def _termination(b, f, rules, frames):  # pragma: no cover - compiled
     """How frame f of agent b ends now (OWN, TAU_Z), or -1 if it goes on."""
+    module, steps, goal, clusters = frames[0], frames[3], frames[5], frames[7]
     k = rules[R_K]
     m = module[b, f]
     if m == rules[R_PROGRESSOR]:
@@ -214,10 +228,13 @@ def _termination(b, f, rules, module, steps, goal, clusters):  # pragma: no cove
 
 
 @njit(cache=True)
-def _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last, goal, external,
-              clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d,
-              sample_r, sample_z, sample_fail, count, calls, n_calls):  # pragma: no cover
+def _end_call(b, how, rules, tracked, tried, frames, samples,
+              call_log):  # pragma: no cover - compiled
     """Pop agent b's top frame: a tau_z failure on its last (s, a), then its call sample."""
+    module, calling, start, steps, last, goal, external, clusters, _, depth, blocked, \
+        state = frames
+    sample_fail = samples[6]
+    calls, n_calls = call_log
     top = depth[b] - 1
     m = module[b, top]
     column = tracked[m]
@@ -229,9 +246,9 @@ def _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last
     action = calling[b, top]
     blocked[b, action] = False
     caller = module[b, top - 1]
-    index = _add_sample(b, start[b, top], action, state[b], float(steps[b, top]),
+    index = _add_sample(b, (start[b, top], action, state[b], float(steps[b, top])),
                         clusters[b, top], external[b, top], goal[b, top], caller, rules,
-                        sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z, count)
+                        samples)
     last[b, top - 1] = index
     tried[b, start[b, top], action] = True
     c = n_calls[b]
@@ -244,19 +261,21 @@ def _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last
 
 
 @njit(cache=True)
-def observe(rules, tracked, t, action, next_state, cluster, reward, reached, valid, tried,
-            module,
-            calling, start, steps, last, goal, external, clusters, random_call, depth, blocked,
-            state, sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z, sample_fail,
-            count, calls, n_calls, visited, actions, cluster_log, in_drawn_call,
+def observe(rules, tracked, t, step, tried, frames, samples, call_log, logs,
             hit):  # pragma: no cover - compiled
-    """Record every agent's primitive step ``t``, then end the frames whose condition holds
-    (``reached``: :func:`goals_reached` of the step).
+    """Record every agent's primitive step ``t``, ``step = (action, next_state, cluster,
+    reward, reached, valid)`` (``reached``: :func:`goals_reached` of the step), then end the
+    frames whose condition holds.
 
     A step whose sensor window was lost (``valid`` False) still takes its time on every
     frame and moves the state, but produces no cluster and no sample of its own; the top
     frame's last (s, a) is then unknown, so a tau_z ending right after it penalises nothing.
     """
+    action, next_state, cluster, reward, reached, valid = step
+    module, steps, last, goal, external, clusters, random_call, depth, state = \
+        frames[0], frames[3], frames[4], frames[5], frames[6], frames[7], frames[8], \
+        frames[9], frames[11]
+    visited, actions, cluster_log, in_drawn_call = logs
     k = rules[R_K]
     B = depth.shape[0]
     for b in range(B):
@@ -269,9 +288,8 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, reached, val
             if c >= 0:
                 hit[c] = True
             tried[b, s, a] = True
-            last[b, top] = _add_sample(b, s, a, s2, 1.0, hit, r, reached[b], module[b, top],
-                                       rules, sample_s, sample_a, sample_s2, sample_d, sample_r,
-                                       sample_z, count)
+            last[b, top] = _add_sample(b, (s, a, s2, 1.0), hit, r, reached[b], module[b, top],
+                                       rules, samples)
         else:  # the top frame's last (s, a) has no sample: a tau_z ending penalises none
             last[b, top] = -1
         drawn = False
@@ -287,48 +305,34 @@ def observe(rules, tracked, t, action, next_state, cluster, reward, reached, val
         visited[b, t] = s2
         actions[b, t] = a
         cluster_log[b, t] = c
-        _unwind(b, rules, tracked, tried, module, calling, start, steps, last, goal, external,
-                clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d,
-                sample_r, sample_z, sample_fail, count, calls, n_calls)
+        _unwind(b, rules, tracked, tried, frames, samples, call_log)
 
 
 @njit(cache=True)
-def _unwind(b, rules, tracked, tried, module, calling, start, steps, last, goal, external,
-            clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d, sample_r,
-            sample_z, sample_fail, count, calls, n_calls):  # pragma: no cover - compiled
+def _unwind(b, rules, tracked, tried, frames, samples, call_log):  # pragma: no cover - compiled
     """End frames from the top down while their condition holds (docs/design.md#call-stack). In the
     literal reading (``caller_cuts_callee``) the lowest frame whose condition holds ends first,
     cutting every frame above it."""
+    depth = frames[9]
     if rules[R_CUTS] != 0:
         for f in range(depth[b]):
-            how = _termination(b, f, rules, module, steps, goal, clusters)
+            how = _termination(b, f, rules, frames)
             if how >= 0:
                 while depth[b] > f + 1:
-                    _end_call(b, CUT, rules, tracked, tried, module, calling, start, steps, last,
-                              goal, external, clusters, depth, blocked, state, sample_s,
-                              sample_a, sample_s2, sample_d, sample_r, sample_z, sample_fail,
-                              count, calls, n_calls)
-                _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last,
-                          goal, external, clusters, depth, blocked, state, sample_s, sample_a,
-                          sample_s2, sample_d, sample_r, sample_z, sample_fail, count, calls,
-                          n_calls)
+                    _end_call(b, CUT, rules, tracked, tried, frames, samples, call_log)
+                _end_call(b, how, rules, tracked, tried, frames, samples, call_log)
                 break
     while depth[b] > 0:
-        how = _termination(b, depth[b] - 1, rules, module, steps, goal, clusters)
+        how = _termination(b, depth[b] - 1, rules, frames)
         if how < 0:
             return
-        _end_call(b, how, rules, tracked, tried, module, calling, start, steps, last, goal,
-                  external, clusters, depth, blocked, state, sample_s, sample_a, sample_s2,
-                  sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls)
+        _end_call(b, how, rules, tracked, tried, frames, samples, call_log)
 
 
 @njit(cache=True)
-def finish(rules, tracked, tried, module, calling, start, steps, last, goal, external, clusters,
-           depth, blocked, state, sample_s, sample_a, sample_s2, sample_d, sample_r, sample_z,
-           sample_fail, count, calls, n_calls):  # pragma: no cover - compiled
+def finish(rules, tracked, tried, frames, samples, call_log):  # pragma: no cover - compiled
     """Cut every call still running at the episode end: each gets its sample, no penalty."""
+    depth = frames[9]
     for b in range(depth.shape[0]):
         while depth[b] > 1:
-            _end_call(b, CUT, rules, tracked, tried, module, calling, start, steps, last, goal,
-                      external, clusters, depth, blocked, state, sample_s, sample_a, sample_s2,
-                      sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls)
+            _end_call(b, CUT, rules, tracked, tried, frames, samples, call_log)

@@ -79,25 +79,37 @@ def equal_division_update(values, low, high, seen):  # pragma: no cover - compil
 
 
 @njit(cache=True)
-def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allowed, uniforms,
-                position, module, calling, start, steps, last, goal, external, clusters,
-                random_call, depth, blocked, state, primitive, next_table, cumulative,
-                reward_table, noise, start_state, world_uniforms, world_position, world_state,
-                low, high, seen, n_clusters, sample_s, sample_a, sample_s2, sample_d, sample_r,
-                sample_z, sample_fail, count, calls, n_calls, visited, actions, cluster_log,
-                in_drawn_call, reading_log, external_reward, goals,
-                hit):  # pragma: no cover - compiled
+def run_episode(setup, acting, streams, frames, primitive, world, abstraction, samples,
+                call_log, logs, totals, hit):  # pragma: no cover - compiled
     """tau_e steps of B agents in B members of a tabular world, from a reset of every member:
     decide, step, classify the reading (``n_clusters`` 0: no abstractor, cluster -1),
     observe, and start the top module again (from a reset) where it ended; then cut the calls
-    still running. The streams must hold the episode's uniforms (the caller reserves them)."""
+    still running. The streams must hold the episode's uniforms (the caller reserves them).
+
+    Args:
+        setup: ``(rules, tracked, tau_e, top_module)``.
+        acting, streams, frames, samples, call_log, logs: the call-stack kernels' tuples
+            (:mod:`tactile_rl.kernels.call_stack`).
+        primitive: ``[B]`` each agent's chosen primitive (scratch).
+        world: ``(next_table, cumulative, reward_table, noise, start_state, uniforms,
+            position, state)``: the tables and the members' streams and states.
+        abstraction: ``(low, high, seen, n_clusters)``: the equal division.
+        totals: ``(readings [B, tau_e], external_reward [B], goals [B])``, filled.
+        hit: ``[k]`` scratch for the clusters a step produced.
+    """
+    rules, tracked, tau_e, top_module = setup
+    next_table, cumulative, reward_table, noise, start_state, world_uniforms, \
+        world_position, world_state = world
+    low, high, seen, n_clusters = abstraction
+    reading_log, external_reward, goals = totals
+    tried = acting[3]
+    depth, state = frames[9], frames[11]
     B = state.shape[0]
     everyone = np.arange(B)
     for b in range(B):
         world_state[b] = start_state
         state[b] = start_state
-    call_stack.push_top(everyone, top_module, module, calling, start, steps, last, goal,
-                        external, clusters, random_call, depth, blocked, state)
+    call_stack.push_top(everyone, top_module, frames)
     next_state = np.empty(B, dtype=np.int64)
     reading = np.empty(B, dtype=np.int64)
     reward = np.empty(B)
@@ -108,9 +120,7 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
     as_float = np.empty(B)
     ended = np.empty(B, dtype=np.int64)
     for t in range(tau_e):
-        call_stack.decide(rules, epsilon, tie, q, tried, allowed, uniforms, position, module,
-                          calling, start, steps, last, goal, external, clusters, random_call,
-                          depth, blocked, state, primitive)
+        call_stack.decide(rules, acting, streams, frames, primitive)
         tabular_step(next_table, cumulative, reward_table, noise, world_state, primitive,
                      world_uniforms, world_position, next_state, reading, reward)
         if n_clusters > 0:
@@ -118,12 +128,9 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
                 as_float[b] = reading[b]
             equal_division(as_float, low, high, seen, n_clusters, cluster)
         call_stack.goals_reached(rules, reward, terminated, reached)
-        call_stack.observe(rules, tracked, t, primitive, next_state, cluster, reward, reached,
-                           valid, tried, module, calling, start, steps, last, goal, external,
-                           clusters,
-                           random_call, depth, blocked, state, sample_s, sample_a, sample_s2,
-                           sample_d, sample_r, sample_z, sample_fail, count, calls, n_calls,
-                           visited, actions, cluster_log, in_drawn_call, hit)
+        call_stack.observe(rules, tracked, t, (primitive, next_state, cluster, reward, reached,
+                                                valid), tried, frames, samples, call_log, logs,
+                           hit)
         n_ended = 0
         for b in range(B):
             reading_log[b, t] = reading[b]
@@ -136,12 +143,8 @@ def run_episode(rules, tracked, tau_e, top_module, epsilon, tie, q, tried, allow
                 ended[n_ended] = b
                 n_ended += 1
         if n_ended > 0:
-            call_stack.push_top(ended[:n_ended], top_module, module, calling, start, steps,
-                                last, goal, external, clusters, random_call, depth, blocked,
-                                state)
-    call_stack.finish(rules, tracked, tried, module, calling, start, steps, last, goal, external,
-                      clusters, depth, blocked, state, sample_s, sample_a, sample_s2, sample_d,
-                      sample_r, sample_z, sample_fail, count, calls, n_calls)
+            call_stack.push_top(ended[:n_ended], top_module, frames)
+    call_stack.finish(rules, tracked, tried, frames, samples, call_log)
 
 
 drop_stale_caches(__file__, [call_stack.__file__], [run_episode, tabular_step])
