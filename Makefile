@@ -65,6 +65,7 @@ bench: install
 	$(BIN)/python benchmarks/hardware.py 60
 	$(BIN)/python benchmarks/fig5.py
 	$(BIN)/python benchmarks/fig5_parts.py
+	$(BIN)/python benchmarks/scaling.py --large --solver --taxi
 	-$(BIN)/python benchmarks/cli.py
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/report.py

@@ -172,6 +172,25 @@ run, with each part timed where the agent calls it, in microseconds per agent-ep
 
 A row with 2 agents, whose models stay in the CPU cache, beside the 125 shows how much of a
 batched agent-episode is spent waiting for memory. No target: it explains Figure 5's."""),
+    Benchmark("scaling", "Scaling with the number of states",
+              "python benchmarks/scaling.py --large --solver --taxi", """\
+Open n x n grids written in the script (4 actions, the intended move with probability 2/3,
+each other direction 1/9; 100-step episodes from the centre; k = 4 inSkills on an equal
+division of the state index) at 64, 256, 1,024, 4,096 and 16,384 states, each in its own
+process: peak RSS above an interpreter with torch, NumPy, numba and the agent imported, the
+checkpoint's size (`last.pt` as the agent's `state_dict` saves it, up to 1,024 states: the
+checkpoint format is still dense), the compact model's own arrays, ms per episode after the
+first 10 of 60, the between-episode update (median) and the model's stored entries. The
+plot of time against entries is `benchmarks/results/scaling.png`. Then the module solve's two
+policy evaluations (the exact LU solve and warm-started Gauss-Seidel) on the same grids after
+40 episodes, warm and cold, with their Q's largest difference: the crossover
+`DIRECT_STATES` (docs/design.md#sparse-solver) is read from it. Last, Taxi-v4 (500 states,
+6 actions, 25-step episodes through TorchRL) on this tree and on the commit before the
+sparse model, three times each, alternating.
+
+Targets (issue 24): at 4,096 states at most 1 GB of RSS above the interpreter; from 256 to
+4,096 states the time per episode grows at most 10x; Q within 1e-9 between the two
+evaluations; Taxi-v4 at least 3x faster than before."""),
     Benchmark("sweep", "Sweeps on the local pool and on Ray", "python benchmarks/sweep.py", """\
 The same chain-walk sweep, `tactile-rl sweep --grid inskills=4 --grid episodes=30 --seeds
 0-19` (20 runs), on the local pool (two forked worker processes of one torch thread), on a
