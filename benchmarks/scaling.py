@@ -15,8 +15,9 @@ solve and warm-started Gauss-Seidel, :mod:`tactile_rl.kernels.module_solver`) an
 largest difference: the crossover ``DIRECT_STATES`` is read from it.
 
 ``--taxi`` times Taxi-v4 (500 states, 6 actions, 25-step episodes, gymnasium through TorchRL)
-on this tree and on ``--base-rev`` (its files from ``git archive``, run with PYTHONPATH), in
-the same run, alternating.
+on this tree and on ``--base-rev`` (its files from ``git archive`` in a cache folder, as
+``benchmarks/agent.py`` extracts its baseline; run with PYTHONPATH), three times each,
+alternating.
 
 Run: ``python benchmarks/scaling.py [--sizes 64 256 1024 4096] [--large] [--episodes 60]
 [--solver] [--taxi] [--base-rev REV] [--json PATH | --no-json]`` (figures also go to
@@ -31,11 +32,11 @@ import os
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
 
+from agent import baseline_tree
 from record import RESULTS, BenchmarkRecord, add_json_options
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -196,21 +197,6 @@ print(json.dumps({"ms_per_episode": 1000 * statistics.mean(times[10:])}))
 """
 
 
-def base_tree(rev: str) -> Path:
-    """``rev``'s files (``git archive``), extracted once into a temporary folder."""
-    target = Path(tempfile.gettempdir()) / f"tactile-rl-scaling-base-{rev}"
-    if not (target / "tactile_rl").is_dir():
-        with tempfile.TemporaryDirectory() as scratch:
-            archive = Path(scratch) / "tree.tar"
-            subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), rev],
-                           check=True)
-            unpacked = Path(scratch) / "tree"
-            with tarfile.open(archive) as tar:
-                tar.extractall(unpacked, filter="data")
-            unpacked.rename(target)
-    return target
-
-
 def taxi_ms(tree: Path, episodes: int) -> float:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     done = subprocess.run([sys.executable, "-c", TAXI_SCRIPT, str(episodes)], cwd=tree, env=env,
@@ -219,22 +205,27 @@ def taxi_ms(tree: Path, episodes: int) -> float:
 
 
 def plot(rows: list[dict[str, float]], path: Path) -> None:
+    """Time against the stored entries (left) and against the states (right): what does not
+    follow the entries is the O(S A) work per episode."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(5, 3.5))
-    entries = [row["entries"] for row in rows]
-    axis.loglog(entries, [row["ms_per_episode"] for row in rows], "o-", label="episode")
-    axis.loglog(entries, [row["update_ms"] for row in rows], "s--", label="between-episode update")
-    for row in rows:
-        axis.annotate(f"{row['states']:,} states", (row["entries"], row["ms_per_episode"]),
-                      fontsize=7, xytext=(4, 4), textcoords="offset points")
-    axis.set_xlabel("stored model entries (s, a, s')")
-    axis.set_ylabel("ms")
-    axis.set_title("open grids, k = 4, 100-step episodes")
-    axis.legend(fontsize=8)
+    figure, axes = plt.subplots(1, 2, figsize=(9, 3.5), sharey=True)
+    for axis, key, label in ((axes[0], "entries", "stored model entries (s, a, s')"),
+                             (axes[1], "states", "states")):
+        x = [row[key] for row in rows]
+        axis.loglog(x, [row["ms_per_episode"] for row in rows], "o-", label="episode")
+        axis.loglog(x, [row["update_ms"] for row in rows], "s--",
+                    label="between-episode update")
+        for row in rows:
+            axis.annotate(f"{row['states']:,}", (row[key], row["ms_per_episode"]), fontsize=7,
+                          xytext=(4, 4), textcoords="offset points")
+        axis.set_xlabel(label)
+    axes[0].set_ylabel("ms")
+    axes[0].legend(fontsize=8)
+    figure.suptitle("open grids, k = 4, 100-step episodes (labels: states)", fontsize=10)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
 
@@ -314,7 +305,7 @@ def main() -> None:
     if args.taxi:
         import tactile_rl
 
-        tree = base_tree(args.base_rev)
+        tree = baseline_tree(args.base_rev)
         current = Path(next(iter(tactile_rl.__path__))).parent  # the tree this run imports
         here, base = [], []
         for _ in range(3):
