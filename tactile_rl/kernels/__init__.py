@@ -4,7 +4,8 @@ The agent's end-of-episode work is many small problems: every agent's model has 
 supported transitions, and every module's policy iteration solves systems of |S| unknowns.
 Written as tensor operations over a batch, this work is bound by gathers and scatters over
 millions of (entry, module) values; written as one loop per agent, compiled, it stays in the
-cache. The functions here take NumPy views of the model's buffers and write their results in
+cache. The functions here take the model's compact layout (:mod:`tactile_rl.kernels.sparse_rows`)
+and the engine's arrays, grouped in tuples that travel together, and write their results in
 place or into given arrays; the Python wrappers that own the shapes are
 :meth:`tactile_rl.markov_model.AugmentedMarkovModel.update_episode` and
 :func:`tactile_rl.agent.solve.solve_modules`.
