@@ -27,7 +27,6 @@ from tactile_rl.agent.problems import ModuleProblems
 from tactile_rl.agent.solve import solve_modules
 from tactile_rl.agent.streams import UniformStreams
 from tactile_rl.agent.world import World
-from tactile_rl.kernels.samples import tried_actions
 from tactile_rl.lspi import LspiResult
 from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.numpy_views import BufferViews
@@ -130,9 +129,9 @@ class CuriousAgent(BufferViews):
         progressor, or by exSkill 0 in task mode), then the end-of-episode updates, then the
         world's own ``end_episode()`` if it has one (a state abstraction learning from the
         episode: :class:`tactile_rl.agent.world.World`)."""
-        one_thread_for_small_work(self.model.counts.numel())  # 1.6x faster at B = 1 (measured)
+        one_thread_for_small_work(self.model.dense_size)  # 1.6x faster at B = 1 (measured)
         top, epsilon = top_module(self.layout, self.config, mode)
-        tried = tried_actions(self.model.numpy_entries("counts"))  # [B, S, A]
+        tried = self.model.recorded()  # [B, S, A]
         record = self.runner.run(world, top, self._view("q"), tried, epsilon, self.streams,
                                  self.abstractor, self.sensor_key, self.learn_key)
         result = self.end_episode(record)
@@ -143,7 +142,7 @@ class CuriousAgent(BufferViews):
 
     def end_episode(self, record: EpisodeRecord) -> EpisodeResult:
         """Model, then abstractor, then LSPI for every module of every agent (3.1.1)."""
-        one_thread_for_small_work(self.model.counts.numel())
+        one_thread_for_small_work(self.model.dense_size)
         k = self.config.k
         progress = self.model.update_arrays(*record.sample_arrays())[:, :k]  # [B, k]
         if self.abstractor is not None and record.learn is not None:
@@ -187,7 +186,7 @@ class CuriousAgent(BufferViews):
         start = None if primitives_only else self._view("policy")
         return solve_modules(self.model, self.layout, self.config, progress,
                              start_policy=start, primitives_only=primitives_only,
-                             problems=self.problems)
+                             problems=self.problems, start_q=self._view("q"))
 
     # ---------------------------------------------------------- state dict
     def get_extra_state(self) -> dict[str, Any]:
