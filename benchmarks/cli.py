@@ -39,7 +39,10 @@ REFUSALS = [["cluster", "--recordings", ".", "--sample-rate", "100", "--channels
             ["explore", "--gamma", "1.5"], ["reproduce", "fig5", "--repeats", "0"],
             ["reproduce", "chain-walk-study", "--progress", "bogus"],
             ["reproduce", "fig12", "--task-epsilon", "2"],
-            ["calibrate", "--serial", "x", "--output", "c.json", "--settle-s", "0"]]
+            ["calibrate", "--serial", "x", "--output", "c.json", "--settle-s", "0"],
+            ["explore", "--episodes", "0"], ["explore", "--seeds", "5-1"],
+            ["exploit", "--episodes", "0"], ["exploit", "--task", "env-reward"],
+            ["explore", "--env", "gym:FrozenLake-v1", "--n-states", "30"]]
 """Values refused by the parser (the configs' own checks, a sweep's grid), before torch
 loads: target < 0.5 s each (issue 27; tests/test_bad_input.py checks what they say)."""
 REFUSAL_LIMIT_S = 0.5
