@@ -36,6 +36,7 @@ from tactile_rl.trainers.checkpoint import load_checkpoint
 from tactile_rl.trainers.run import (
     MetricsLog,
     RunFolder,
+    RunFolderError,
     RunInterrupted,
     check_budget,
     check_keep,
@@ -201,6 +202,10 @@ def _run(spec: RunSpec, folder: RunFolder | None, checkpoint: dict[str, Any] | N
                                                             per_episode=spec.agents)]
             agent.load_state_dict(checkpoint["agent"])
             world.load_state_dict(checkpoint["world"])
+            if "covered" not in checkpoint:
+                raise RunFolderError(f"{folder.last} was written before runs counted the "
+                                     f"states they cover: it cannot be resumed by this "
+                                     f"version; start a new run")
             covered = checkpoint["covered"].numpy().copy()
         current = Run(spec, agent, world, folder, rows, covered, checkpointed)
         for callback in callbacks:
