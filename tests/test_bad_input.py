@@ -163,6 +163,14 @@ CASES = [
          ("--env gym:Pendulum-v1", "only Discrete actions")),
     Case("exploit --task env-reward without an env", ("exploit", "--task", "env-reward"), 2,
          ("--task env-reward needs --env",)),
+    Case("exploit --task env-reward --env chain-walk (no reward of its own)",
+         ("exploit", "--task", "env-reward", "--env", "chain-walk"), 2,
+         ("--env chain-walk: --task env-reward learns a gym:<ID> env's own reward",)),
+    Case("exploit --task env-reward with a chain-walk skill set",
+         ("exploit", "--task", "env-reward", "--skills", "chain-walk-k4"), 2,
+         ("--skills: --task env-reward learns a gym:<ID> env's own reward",)),
+    Case("explore --logger wandb without its package", ("explore", "--logger", "wandb"), 2,
+         ("--logger wandb needs the wandb package",)),
     Case("exploit --env on a task with its own env",
          ("exploit", "--task", "chain-goal", "--env", "gym:FrozenLake-v1"), 2,
          ("--env is for --task env-reward",)),
@@ -396,4 +404,5 @@ def test_exploit_takes_the_run_folder_users_type(tmp_path: Path) -> None:
     done = cli("exploit", "--skills", "run", "--episodes", "2", "--quiet", "--run-dir", "task")
     assert done.returncode == 0, done.stderr
     assert "2 task episodes" in done.stdout
-    assert json.loads((tmp_path / "task" / "config.json").read_text())["skills"] == "run/last.pt"
+    saved = json.loads((tmp_path / "task" / "config.json").read_text())["skills"]
+    assert saved == str((tmp_path / "run" / "last.pt").resolve())

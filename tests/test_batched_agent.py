@@ -96,7 +96,7 @@ def test_agents_without_inskills_equal_single_agents(actions):
 def test_a_skill_set_of_another_batch_size_is_refused():
     saved = agents(AgentConfig(k=3), [1, 2])
     task = agents(AgentConfig(k=3), [1], n_ex_skills=1)
-    with pytest.raises(ValueError, match="holds 2 agents; the task has 1"):
+    with pytest.raises(ValueError, match=r"holds 2 agents \(a run of several seeds"):
         load_skills(task, saved.state_dict())
 
 

@@ -66,8 +66,8 @@ def test_an_existing_run_is_not_overwritten_and_a_foreign_config_not_resumed(tmp
     explore(RunConfig(episodes=2), tmp_path)
     with pytest.raises(FileExistsError, match="--resume"):
         explore(RunConfig(episodes=2), tmp_path)
-    with pytest.raises(RunFolderError, match=r"another configuration: seed \(--seed\) is 0 in "
-                                             r"the run, 9 now"):
+    with pytest.raises(RunFolderError, match=r"another configuration: seed \(--seed/--seeds\) "
+                                             r"is 0 in the run, 9 now"):
         explore(RunConfig(episodes=4, seed=9), tmp_path, resume=True)
 
 

@@ -264,3 +264,18 @@ def test_an_env_observation_that_is_not_finite_stops_the_run_naming_step_and_key
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "observation 'observation' is not finite" in err[0]
     assert "after its step 4 in member(s) 0" in err[0]
+
+
+def test_gym_runs_are_named_by_their_options_and_a_resume_names_the_option(tmp_path, capsys,
+                                                                           monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["explore", "--env", "gym:FrozenLake-v1", "--env-option", "map_name=8x8",
+                 "--episodes", "2", "--quiet"]) == 0
+    assert main(["explore", "--env", "gym:FrozenLake-v1", "--episodes", "2", "--quiet"]) == 0
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
+        "gym-FrozenLake-v1-k4-seed0", "gym-FrozenLake-v1-map_name=8x8-k4-seed0"]
+    capsys.readouterr()
+    assert main(["explore", "--env", "gym:FrozenLake-v1", "--env-option", "map_name=4x4",
+                 "--run-dir", "runs/gym-FrozenLake-v1-map_name=8x8-k4-seed0", "--resume"]) == 2
+    assert "gym.options.map_name (--env-option map_name=...) is '8x8' in the run, '4x4' now" \
+        in capsys.readouterr().err

@@ -268,12 +268,17 @@ def _flat(values: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix[:-1]: list(values) if isinstance(values, tuple) else values}
 
 
-OPTION_NAMES = {"agent.k": "--inskills", "inskills": "--inskills"}
+OPTION_NAMES = {"agent.k": "--inskills", "inskills": "--inskills", "gym.id": "--env",
+                "agents": "--seeds", "seed": "--seed/--seeds", "env": "--env",
+                "gym.observation_key": "--observation-key",
+                "gym.abstract_states": "--abstract-states"}
 """Fields whose option is not ``--<last part of the name>``."""
 
 
 def option_of(field: str) -> str:
     """The command-line option of a (dotted) config field."""
+    if field.startswith("gym.options."):
+        return f"--env-option {field[len('gym.options.'):]}=..."
     return OPTION_NAMES.get(field, "--" + field.rpartition(".")[2].replace("_", "-"))
 
 

@@ -101,8 +101,14 @@ class RunConfig:
             surface = self.finger.surface.replace("_", "-")
             suffix = "" if self.abstractor_kind == "kmeans" else f"-{self.abstractor_kind}"
             return f"{self.env}-{surface}-k{self.agent.k}{suffix}-seed{self.seed}"
-        suffix = f"-{self.abstractor}" if self.family == "gym" and self.abstractor else ""
-        return f"{self.env.replace(':', '-')}-k{self.agent.k}{suffix}-seed{self.seed}"
+        env = self.env.replace(":", "-")
+        suffix = ""
+        if self.family == "gym" and self.gym is not None:  # what makes the env another one
+            env += "".join(f"-{key}={value}" for key, value in sorted(self.gym.options.items()))
+            suffix = f"-{self.abstractor}" if self.abstractor else ""
+            if self.gym.abstract_states is not None:
+                suffix += f"-s{self.gym.abstract_states}"
+        return f"{env}-k{self.agent.k}{suffix}-seed{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
         """The common fields and the env's own sections (not the other envs')."""

@@ -306,10 +306,12 @@ class LoggerCallback(Callback):
                                  experiment_name=run.spec.kind.replace(" ", "-"))
 
     def on_episode(self, run: Run, result: EpisodeResult, row: dict[str, Any]) -> None:
+        """Each numeric metric under its name (``seed<s>/<name>`` for agents in lockstep)."""
+        prefix = f"seed{row['seed']}/" if "seed" in row else ""
         for name, value in row.items():
             number = _number(value)
-            if number is not None and name != "episode":
-                self.logger.log_scalar(name, number, step=int(row["episode"]))
+            if number is not None and name not in ("episode", "seed"):
+                self.logger.log_scalar(prefix + name, number, step=int(row["episode"]))
 
 
 def _number(value: Any) -> float | None:

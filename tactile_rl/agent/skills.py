@@ -37,7 +37,8 @@ def load_skills(agent: CuriousAgent, skills: Mapping[str, Any]) -> None:
     saved_agents, saved_states, saved_actions = saved_p.shape[:3]
     k = agent.config.k
     if saved_agents != B:
-        raise ValueError(f"the skill set holds {saved_agents} agents; the task has {B}")
+        raise ValueError(f"the skill set holds {saved_agents} agents (a run of several seeds, "
+                         f"explore --seeds); the task runs {B}: pass a run of one --seed")
     if saved_states != S:
         raise ValueError(f"the skill set was learned on {saved_states} states; the task has {S}")
     if saved_actions != A:

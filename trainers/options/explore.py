@@ -15,7 +15,11 @@ from tactile_rl.envs.hardware.link import HardwareLink
 from tactile_rl.trainers.config_cli import add_config_arguments
 from tactile_rl.trainers.env_registry import ENTRIES, ENVS, all_abstractors
 from tactile_rl.trainers.options.gym import add_gym_arguments
-from tactile_rl.trainers.options.run_folder import add_logger_argument, add_run_arguments
+from tactile_rl.trainers.options.run_folder import (
+    add_logger_argument,
+    add_run_arguments,
+    check_logger,
+)
 
 QUICK_EPISODES, QUICK_CALIBRATION_REPETITIONS = 5, 4
 """``--quick``: the episodes, and the finger's calibration repetitions (as
@@ -84,4 +88,5 @@ def check_arguments(args: argparse.Namespace) -> None:
     from tactile_rl.trainers.run_config import config_from_args
 
     config = config_from_args(args)
+    check_logger(args.logger)
     check_output_folder(args.run_dir or RUNS_ROOT / config.default_name(), "--run-dir")

@@ -36,6 +36,18 @@ def add_run_arguments(parser: argparse.ArgumentParser, default_dir: str) -> None
 
 LOGGERS = ("csv", "tensorboard", "wandb", "mlflow")
 """TorchRL's loggers (``torchrl.record.loggers.get_logger``); all but csv need their package."""
+LOGGER_PACKAGES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
+"""The package each logger needs (``pip install NAME``)."""
+
+
+def check_logger(kind: str | None) -> None:
+    """Refuse ``--logger KIND`` whose package is not installed (before the run starts)."""
+    import importlib.util
+
+    package = LOGGER_PACKAGES.get(kind or "")
+    if package is not None and importlib.util.find_spec(package) is None:
+        raise ValueError(f"--logger {kind} needs the {package} package (pip install "
+                         f"{package}), which is not installed; --logger csv needs nothing")
 
 
 def add_logger_argument(parser: argparse.ArgumentParser) -> None:

@@ -57,7 +57,8 @@ class ChainGoal(Task):
     def summary(self, rows: list[dict[str, Any]], config: ExploitConfig) -> str:
         reached = sum(1 for r in rows if r["goals"])
         total = sum(r["external_reward"] for r in rows)
-        return (f"the goal was reached in {reached}; total external reward {total:.0f}")
+        return (f"the goal was reached in {reached} of {len(rows)} episodes; total external "
+                f"reward {total:.0f}")
 
 
 TASK = ChainGoal()

@@ -34,6 +34,17 @@ def skill_set_shape(skills: dict[str, Any], k: int) -> tuple[int, int]:
     return int(q.shape[-2]), int(q.shape[-1]) - calls
 
 
+def check_own_task(env: str, option: str) -> None:
+    """Refuse an env that has no reward and termination of its own (the chain walk, the
+    finger: their tasks are ``chain-goal`` and ``classify-surface``)."""
+    from tactile_rl.trainers.env_registry import entry_of
+
+    if entry_of(env).name != "gym":
+        raise ValueError(f"{option}: --task env-reward learns a gym:<ID> env's own reward and "
+                         f"termination; {env} has none of its own (its tasks: chain-goal on "
+                         f"chain-walk, classify-surface on finger-sim)")
+
+
 class EnvReward(Task):
     name, env = "env-reward", None
     episodes = TASK_EPISODES[name]
@@ -47,6 +58,7 @@ class EnvReward(Task):
         if env is None:
             raise ValueError("--task env-reward needs --env ENV (or --skills, whose env is "
                              "then used)")
+        check_own_task(env, "--env" if config.env else "--skills")
         base = saved.agent if saved is not None else AgentConfig(k=config.inskills)
         same_env = saved is not None and saved.env == env
         gym = config.gym if config.gym is not None else (
