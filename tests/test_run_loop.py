@@ -279,3 +279,12 @@ def test_gym_runs_are_named_by_their_options_and_a_resume_names_the_option(tmp_p
                  "--run-dir", "runs/gym-FrozenLake-v1-map_name=8x8-k4-seed0", "--resume"]) == 2
     assert "gym.options.map_name (--env-option map_name=...) is '8x8' in the run, '4x4' now" \
         in capsys.readouterr().err
+
+
+def test_continuous_skills_on_an_env_with_another_observation_name_both_envs(tmp_path):
+    explore(RunConfig(env="gym:MountainCar-v0", episodes=1, agent=AgentConfig(k=2, tau_e=10),
+                      gym=None), tmp_path / "car")
+    with pytest.raises(ValueError, match=r"learned on gym:MountainCar-v0, whose observation "
+                                         r"gym:Acrobot-v1's does not match"):
+        exploit(ExploitConfig(task="env-reward", env="gym:Acrobot-v1", episodes=1,
+                              skills=str(tmp_path / "car" / "last.pt")))

@@ -93,7 +93,12 @@ class EnvReward(Task):
                     raise ValueError(f"{run_config.env}'s states come from a state abstraction, "
                                      f"but the skill set holds none (a released set keeps no "
                                      f"world state: pass an exploration run's checkpoint)")
-                own.load_state_dict(abstraction)
+                try:
+                    own.load_state_dict(abstraction)
+                except ValueError as error:  # another observation (its size, its kind)
+                    raise ValueError(f"the skill set was learned on {saved.env}, whose "
+                                     f"observation {run_config.env}'s does not match: the "
+                                     f"skills cannot see there ({error})") from None
         agent_config = dataclasses.replace(task_agent_config(config, base, share=False),
                                            ex_skill_goal="termination")
         agent = CuriousAgent(world.n_states, world.n_primitives, agent_config,
