@@ -288,3 +288,15 @@ def test_continuous_skills_on_an_env_with_another_observation_name_both_envs(tmp
                                          r"gym:Acrobot-v1's does not match"):
         exploit(ExploitConfig(task="env-reward", env="gym:Acrobot-v1", episodes=1,
                               skills=str(tmp_path / "car" / "last.pt")))
+
+
+def test_a_failing_setup_still_closes_every_callback(tmp_path):
+    class FailingSetup(Recorder):
+        def setup(self, run_dir):
+            raise RuntimeError("no log here")
+
+    first, failing = Recorder(), FailingSetup()
+    with pytest.raises(RuntimeError, match="no log here"):
+        explore(RunConfig(episodes=1, agent=AgentConfig(k=2)), tmp_path / "run",
+                callbacks=[first, failing])
+    assert first.calls == ["close"] and failing.calls == ["close"]
