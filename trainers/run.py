@@ -404,9 +404,9 @@ def save_run_checkpoint(folder: RunFolder, payload: dict[str, Any], episode: int
     all but the newest ``keep`` periodic checkpoints."""
     from tactile_rl.trainers.checkpoint import save_checkpoint
 
+    save_checkpoint(folder.last, payload)  # first: a kill between the two leaves it resumable
     if periodic and keep > 0:
         save_checkpoint(folder.checkpoint(episode), payload)
-    save_checkpoint(folder.last, payload)
     periodic_files = folder.periodic()
     for _, path in periodic_files[: max(len(periodic_files) - keep, 0)]:
         path.unlink(missing_ok=True)

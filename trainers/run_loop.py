@@ -183,9 +183,14 @@ def _run(spec: RunSpec, folder: RunFolder | None, checkpoint: dict[str, Any] | N
     run_dir = None if folder is None else folder.path
     current: Run | None = None
     with contextlib.ExitStack() as stack:
-        stack.callback(_close_all, callbacks, lambda: current)  # also if a setup fails
-        for callback in callbacks:
-            stack.enter_context(callback.setup(run_dir))
+        try:
+            for callback in callbacks:
+                stack.enter_context(callback.setup(run_dir))
+        except BaseException:  # every callback is closed, the ones set up before too
+            _close_all(callbacks, lambda: None)
+            raise
+        # closed before the setups end (the real finger's log records its closing)
+        stack.callback(_close_all, callbacks, lambda: current)
         if spec.setup_line and not quiet:
             print(spec.setup_line, flush=True)
         agent, world = spec.build(run_dir)
