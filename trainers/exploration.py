@@ -76,8 +76,10 @@ def metrics_row(run: Run, result: EpisodeResult, b: int = 0) -> dict[str, Any]:
                progressor_greedy=module_name(agent, layout.module_of_action(greedy)),
                states_visited=len(set(record.visited)))
     if "furthest_state" in run.spec.fields:
-        before = max((int(r["furthest_so_far"]) for r in run.rows
-                      if int(r.get("seed", seed)) == seed), default=-1)
+        # this agent's row of the episode before (the rows come agent by agent, episode by
+        # episode): its running maximum, without rescanning the run's rows
+        previous = run.rows[-agent.size + b] if len(run.rows) >= agent.size else None
+        before = -1 if previous is None else int(previous["furthest_so_far"])
         furthest = max(record.visited) if record.visited else -1
         row.update(furthest_state=furthest, furthest_so_far=max(before, furthest))
     abstractor = agent.abstractor

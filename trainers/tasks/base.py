@@ -8,10 +8,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from tactile_rl.agent import AgentConfig, CuriousAgent, EpisodeResult, World
+from tactile_rl.trainers.exploit_config import agent_with_options
 from tactile_rl.trainers.run_config import RunConfig
 
 if TYPE_CHECKING:
-    from tactile_rl.trainers.exploitation import ExploitConfig
+    from tactile_rl.trainers.exploit_config import ExploitConfig
     from tactile_rl.trainers.run_loop import Run
 
 COMMON_FIELDS = ("episode", "external_reward", "goals")
@@ -76,8 +77,6 @@ class Task(ABC):
 def task_agent_config(config: ExploitConfig, base: AgentConfig, share: bool) -> AgentConfig:
     """The task agent's configuration: the skill set's (or a fresh one) with ``exploit``'s
     agent options and the task's execution choices."""
-    from tactile_rl.trainers.exploitation import agent_with_options
-
     if config.share_external_reward is not None:
         share = config.share_external_reward
     return dataclasses.replace(agent_with_options(base, config.agent_options),
