@@ -19,6 +19,8 @@ EpsilonActions = Literal["all", "primitives"]
 EPSILON_ACTIONS: tuple[str, ...] = ("all", "primitives")
 ExSkillGoal = Literal["positive-reward", "termination"]
 EX_SKILL_GOALS: tuple[str, ...] = ("positive-reward", "termination")
+ExplorerReward = Literal["novelty", "count-bonus", "none"]
+EXPLORER_REWARDS: tuple[str, ...] = ("novelty", "count-bonus", "none")
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,17 @@ class AgentConfig:
     tasks), or ``termination``, the env's own terminal state (``exploit --task env-reward``:
     the env's reward and termination as they are, e.g. FrozenLake's holes end it too)."""
 
+    explorer_reward: ExplorerReward = "novelty"
+    """The explorer's reward (docs/design.md#module-problems): ``novelty``, the paper's
+    exp(-c(s')) over primitive arrivals; ``count-bonus``, a textbook count-based explorer on
+    the same model and solver, beta / sqrt(n(s, a)) per decision (the bonus of MBIE-EB,
+    Strehl & Littman 2008, on a task reward of 0), an untried primitive worth
+    beta / (1 - gamma), the most any policy can earn; ``none``, no reward and no optimism, so
+    with ``epsilon`` 0 every Q ties and the explorer picks uniformly among its actions (the
+    uniformly random baseline)."""
+    count_bonus: float = 1.0
+    """beta of the ``count-bonus`` explorer's reward beta / sqrt(n(s, a))."""
+
     def __post_init__(self) -> None:
         if int(self.k) != self.k or self.k < 0:
             raise ValueError(f"k must be an integer >= 0, got {self.k!r}")
@@ -87,6 +100,9 @@ class AgentConfig:
         check_choice("ex_skill_actions", self.ex_skill_actions, EX_SKILL_ACTIONS)
         check_choice("epsilon_actions", self.epsilon_actions, EPSILON_ACTIONS)
         check_choice("ex_skill_goal", self.ex_skill_goal, EX_SKILL_GOALS)
+        check_choice("explorer_reward", self.explorer_reward, EXPLORER_REWARDS)
+        if not self.count_bonus > 0 or self.count_bonus == float("inf"):
+            raise ValueError(f"count_bonus must be a finite number > 0, got {self.count_bonus!r}")
 
     @classmethod
     def finger(cls, **overrides: object) -> AgentConfig:

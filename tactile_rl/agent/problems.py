@@ -10,11 +10,17 @@ knows nothing of module kinds:
 |---|---|---|---|---|
 | inSkill I_j | the model's r_j (cluster j produced) | z_j | no | no |
 | explorer X | exp(-c(s')), c = primitive arrivals in s' | none | no | untried primitive: 1 |
+| X, ``count-bonus`` | beta / sqrt(n(s, a)), n = recorded (s, a) | none | no | untried primitive: beta / (1 - gamma) |
+| X, ``none`` | 0 | none | no | no |
 | progressor G | per call: I_j's progress (per s: ``per-state``), r_x for X | none | yes | no |
 | exSkill E_i | the model's r (external reward) | z (goal) | no | no |
 
 The literal reading (``progressor_reward_per_step`` and ``explorer_optimism`` off) pays the
-progressor once per call and gives the explorer no optimism.
+progressor once per call and gives the explorer no optimism. The explorer's two other rewards
+(``AgentConfig.explorer_reward``) are the study's baselines (docs/exploration-study.md): a
+textbook count-based explorer, MBIE-EB's bonus beta / sqrt(n(s, a)) on a task reward of 0 with
+an untried primitive worth V_max = beta / (1 - gamma) (R-max's optimism), and no reward at all
+(with epsilon 0 every Q ties, so the explorer acts uniformly at random).
 """
 
 from __future__ import annotations
@@ -35,6 +41,10 @@ REWARD_FROM_NOVELTY = -1
 REWARD_PER_CALL = -2
 """A ``reward_source``: a value per action (the progressor's: progress per inSkill call,
 r_x)."""
+REWARD_COUNT_BONUS = -3
+"""A ``reward_source``: ``bonus[m] / sqrt(n(s, a))`` per decision, n = the recorded
+transitions from (s, a) (MBIE-EB's bonus); an untried primitive is worth
+``bonus[m] / (1 - gamma)``. ``bonus[m] = 0`` is no reward at all."""
 NEVER_TERMINATES = -1
 """A ``termination_source``: no event ends the module (it is indexed by another array than
 the reward sources, so it may share their -1)."""
@@ -51,6 +61,7 @@ class ModuleProblems:
     termination_source: np.ndarray  # [M] int64
     rate: np.ndarray  # [M] bool, the reward is paid per primitive step of a call
     optimistic: np.ndarray  # [M] bool, an untried primitive is worth 1 and terminates
+    bonus: np.ndarray  # [M] float64, beta of a REWARD_COUNT_BONUS module (0 elsewhere)
 
     @classmethod
     def of(cls, layout: ModuleLayout, config: AgentConfig) -> ModuleProblems:
@@ -71,10 +82,21 @@ class ModuleProblems:
         rate = np.zeros(M, dtype=np.bool_)
         rate[layout.progressor] = config.progressor_reward_per_step
         optimistic = np.zeros(M, dtype=np.bool_)
-        optimistic[layout.explorer] = config.explorer_optimism
-        for array in (reward, termination, rate, optimistic):
+        bonus = np.zeros(M)
+        if config.explorer_reward == "novelty":
+            optimistic[layout.explorer] = config.explorer_optimism
+        else:  # the baselines: the count bonus (its own optimism), or none (beta = 0)
+            reward[layout.explorer] = REWARD_COUNT_BONUS
+            if config.explorer_reward == "count-bonus":
+                bonus[layout.explorer] = config.count_bonus
+        for array in (reward, termination, rate, optimistic, bonus):
             array.setflags(write=False)
-        return cls(reward, termination, rate, optimistic)
+        return cls(reward, termination, rate, optimistic, bonus)
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays as the compiled solver reads them."""
+        return (self.reward_source, self.termination_source, self.rate, self.optimistic,
+                self.bonus)
 
 
 @functools.lru_cache(maxsize=64)

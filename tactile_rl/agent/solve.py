@@ -99,10 +99,8 @@ def solve_modules(model: AugmentedMarkovModel, layout: ModuleLayout, config: Age
         previous = np.asarray(start_q, dtype=np.float64).reshape(n, M, S, A)
         values = np.ascontiguousarray(np.take_along_axis(previous, start[..., None],
                                                          axis=-1)[..., 0])
-    problem = (problems.reward_source, problems.termination_source, problems.rate,
-               problems.optimistic)
     solve_agents(model.layout, S, novelty(model, layout.n_primitives),
-                 per_call_rewards(layout, config, gains), problem,
+                 per_call_rewards(layout, config, gains), problems.arrays(),
                  _allowed(layout, primitives_only, n, S), (use_start, start, use_values, values),
                  (layout.n_primitives, float(config.gamma), int(config.max_policy_iterations),
                   IMPROVEMENT_TIE_TOLERANCE, limit),

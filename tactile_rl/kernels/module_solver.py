@@ -25,7 +25,7 @@ from numba import njit
 
 from tactile_rl.kernels import sparse_rows
 from tactile_rl.kernels.cache_guard import drop_stale_caches
-from tactile_rl.kernels.sparse_rows import D, P
+from tactile_rl.kernels.sparse_rows import COUNT, D, P
 
 DIRECT_STATES = 150
 """Up to this many states, policy evaluation is the exact LU solve; above, Gauss-Seidel."""
@@ -121,7 +121,7 @@ def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma,
     ``[M, E]`` and ``entry_next`` ``[E]`` on its supported entries, listed by row
     (``row_start`` ``[SA + 1]``); returns E."""
     starts, lengths, _, _, successor, values = model
-    reward_source, termination_source, rate, optimistic = problems
+    reward_source, termination_source, rate, optimistic, bonus = problems
     SA = starts.shape[1]
     A = SA // n_states
     M = R.shape[0]
@@ -158,8 +158,10 @@ def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma,
                     reward = values[b, e, r0 + source]
                 elif source == -1:  # REWARD_FROM_NOVELTY
                     reward = arrival
-                else:  # REWARD_PER_CALL
+                elif source == -2:  # REWARD_PER_CALL
                     reward = call
+                else:  # REWARD_COUNT_BONUS: paid per (s, a) below
+                    reward = 0.0
                 scale = rate_scale if rate[m] else delayed
                 R[m, sa] += pv * scale * reward
                 ending = termination_source[m]
@@ -171,6 +173,16 @@ def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma,
             for m in range(M):
                 if optimistic[m]:
                     R[m, sa] = 1.0  # an untried primitive: a step to a new state
+                elif reward_source[m] == -3:  # the count bonus's V_max (R-max's optimism)
+                    R[m, sa] = bonus[m] * inverse_rest
+        elif row_start[sa] < E:
+            for m in range(M):
+                if reward_source[m] == -3 and bonus[m] > 0.0:  # MBIE-EB: beta / sqrt(n(s, a))
+                    tried = 0.0
+                    for e in range(first, first + lengths[b, sa]):
+                        tried += values[b, e, COUNT]
+                    if tried > 0.0:
+                        R[m, sa] += bonus[m] / np.sqrt(tried)
     row_start[SA] = E
     return E
 
@@ -297,7 +309,7 @@ def solve_agents(model, n_states, novelty, per_call, problems, allowed, start, s
         model: the compact layout (:mod:`tactile_rl.kernels.sparse_rows`).
         novelty: ``[n, S]`` the reward for arriving in s' (REWARD_FROM_NOVELTY).
         per_call: ``[n, S, A]`` the reward per state and action (REWARD_PER_CALL).
-        problems: ``(reward_source, termination_source, rate, optimistic)``, each ``[M]``
+        problems: ``(reward_source, termination_source, rate, optimistic, bonus)``, each ``[M]``
             (:class:`tactile_rl.agent.problems.ModuleProblems`).
         allowed: ``[n, M, S, A]`` bool (broadcast views welcome), each module's action set.
         start: ``(use_start, start_policy [n, M, S], use_values, start_values [n, M, S])``:

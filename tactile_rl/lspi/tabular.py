@@ -189,7 +189,8 @@ def model_terms(
     row_start = np.empty((n, S * A + 1), dtype=np.int64)
     successor, continuation = np.empty((n, most), dtype=np.int64), np.empty((n, M, most))
     sources = np.arange(M, dtype=np.int64)
-    counts = module_solver.model_terms(model.layout, S, (sources, sources, rate_m, optimistic_m),
+    counts = module_solver.model_terms(model.layout, S, (sources, sources, rate_m, optimistic_m,
+                                                         np.zeros(M)),
                                        n_primitives, float(gamma), R, row_start,
                                        (successor, continuation))
     parts: list[list[np.ndarray]] = [[], [], [], [], []]
