@@ -10,7 +10,8 @@ Only the transitions the agent has observed are stored, in the compact layout of
 with room to grow): memory is O(entries + S * A), not O(S^2 * A) (docs/design.md#sparse-model).
 The dense arrays ``counts``, ``p``, ``d``, ``r``, ``z``, ``q``, ``dq`` are made on request, as
 copies (:meth:`AugmentedMarkovModel.load_dense` writes dense values back); ``state_dict``
-holds them, so checkpoints keep their format. The model may carry leading agent dimensions
+holds the entries themselves (:data:`STATE_KEYS`), so a checkpoint is as small as the model.
+The model may carry leading agent dimensions
 (``batch_shape``): N independent agents share one module and are updated together. The
 updates run as compiled loops (:mod:`tactile_rl.kernels`), one agent at a time and, as Eq. 1
 requires, sequential in time.
@@ -36,10 +37,14 @@ SHARED_QUANTITIES = ("counts", "p", "d")
 """The dense quantities of one value per (s, a, s'), ``[*B, S, A, S]``, in
 ``state_dict`` order."""
 MODULE_QUANTITIES = ("r", "z", "q", "dq")
-"""The per-module quantities, saved transition-major as ``<name>_by_entry``
-``[*B, S, A, S, M]``."""
-STATE_KEYS = (*SHARED_QUANTITIES, *(f"{name}_by_entry" for name in MODULE_QUANTITIES))
-"""The model's ``state_dict`` keys."""
+"""The per-module quantities; their dense views are ``[*B, M, S, A, S]``, or transition-major
+as ``<name>_by_entry`` ``[*B, S, A, S, M]``."""
+STATE_KEYS = ("shape", "entry", "entry_values")
+"""The model's ``state_dict``: ``shape`` int64 ``[4]``, the agents (flattened), S, A and M of
+the model that saved it; ``entry`` int64 ``[E]``, each stored (s, a, s') of agent b as the key
+``((b * S + s) * A + a) * S + s'``, in increasing order; ``entry_values`` float64 ``[E, W]``,
+its quantities in the columns of :mod:`tactile_rl.kernels.sparse_rows` (c, p, d, then each
+module's r, z, q, dq)."""
 FIRST_POOL = 64
 """Entries an agent's pool holds at the start."""
 
@@ -231,28 +236,58 @@ class AugmentedMarkovModel(nn.Module):
             stored |= value != 0
         for value in per_module.values():
             stored |= (value != 0).any(axis=-1)
-        per_agent = stored.reshape(n, -1).sum(axis=1)
+        where = np.nonzero(stored)  # in (b, s, a, s') order: the keys' increasing order
+        values = np.empty((len(where[0]), sparse_rows.width(M)))
+        for name, column in zip(SHARED_QUANTITIES, (sparse_rows.COUNT, sparse_rows.P,
+                                                     sparse_rows.D), strict=True):
+            values[:, column] = shared[name][where]
+        for name, first in zip(MODULE_QUANTITIES, sparse_rows.columns(M), strict=True):
+            values[:, first:first + M] = per_module[name][where]
+        self._load_entries(np.ravel_multi_index(where, stored.shape), values)
+
+    def _load_entries(self, keys: np.ndarray, values: np.ndarray) -> None:
+        """Make the entries ``keys`` (:data:`STATE_KEYS`' ``entry``, increasing) with their
+        ``values`` ``[E, W]`` the model's whole content."""
+        n, S, A = self.batch_shape.numel(), self.n_states, self.n_actions
+        SA = S * A
+        agent, rest = np.divmod(keys, SA * S)
+        sa, s2 = np.divmod(rest, S)
+        per_agent = np.bincount(agent, minlength=n)
         self._clear(pool=max(FIRST_POOL, int(per_agent.max(initial=0))))
         row_start, row_len, row_cap, used = self.rows
-        columns = (sparse_rows.COUNT, sparse_rows.P, sparse_rows.D)
+        first = np.cumsum(per_agent) - per_agent
         for b in range(n):
-            s, a, s2 = np.nonzero(stored[b])  # in (s, a, s') order
-            sa = s * A + a
-            lengths = np.bincount(sa, minlength=S * A)
+            mine = slice(first[b], first[b] + per_agent[b])
+            lengths = np.bincount(sa[mine], minlength=SA)
             row_len[b] = row_cap[b] = lengths
             row_start[b] = np.cumsum(lengths) - lengths
-            used[b] = len(sa)
-            self.successor[b, :len(sa)] = s2
-            for name, column in zip(SHARED_QUANTITIES, columns, strict=True):
-                self.values[b, :len(sa), column] = shared[name][b, s, a, s2]
-            for name, first in zip(MODULE_QUANTITIES, sparse_rows.columns(M), strict=True):
-                self.values[b, :len(sa), first:first + M] = per_module[name][b, s, a, s2]
+            used[b] = per_agent[b]
+            self.successor[b, :per_agent[b]] = s2[mine]
+            self.values[b, :per_agent[b]] = values[mine]
+
+    def _entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every stored entry as (keys ``[E]``, values ``[E, W]``), in the keys' increasing
+        order (:data:`STATE_KEYS`)."""
+        row_start, row_len, _, _ = self.rows
+        S, SA = self.n_states, self.n_states * self.n_actions
+        keys, values = [], []
+        for b in range(self.batch_shape.numel()):
+            lengths = row_len[b]
+            sa = np.repeat(np.arange(SA), lengths)
+            offset = np.arange(len(sa)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+            index = row_start[b][sa] + offset
+            keys.append((b * SA + sa) * S + self.successor[b, index])
+            values.append(self.values[b, index])
+        return np.concatenate(keys), np.concatenate(values)
 
     # ------------------------------------------------------------- state dict
     def _save_to_state_dict(self, destination: dict[str, Any], prefix: str,
                             keep_vars: bool) -> None:
-        for key in STATE_KEYS:
-            destination[prefix + key] = self.dense(key)
+        keys, values = self._entries()
+        shape = (self.batch_shape.numel(), self.n_states, self.n_actions, self.n_modules)
+        destination[prefix + "shape"] = torch.tensor(shape, dtype=torch.int64)
+        destination[prefix + "entry"] = torch.from_numpy(keys)
+        destination[prefix + "entry_values"] = torch.from_numpy(values)
 
     def _load_from_state_dict(self, state_dict: Mapping[str, Any], prefix: str,
                               local_metadata: Any, strict: bool, missing_keys: list[str],
@@ -264,10 +299,43 @@ class AugmentedMarkovModel(nn.Module):
                 if key.startswith(prefix) and key[len(prefix):] not in STATE_KEYS \
                         and "." not in key[len(prefix):]:
                     unexpected_keys.append(key)
+        if len(given) < len(STATE_KEYS):
+            return
         try:
-            self.load_dense(**given)
-        except (ValueError, KeyError) as error:
+            self._load_entries(*self._checked_entries(given))
+        except ValueError as error:
             error_msgs.append(str(error))
+
+    def _checked_entries(self, given: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """A saved state's (keys, values), or a clear error if it is not this model's."""
+        shape = tuple(int(x) for x in torch.as_tensor(given["shape"]).tolist())
+        mine = (self.batch_shape.numel(), self.n_states, self.n_actions, self.n_modules)
+        if shape != mine:
+            names = ("agents", "states", "actions", "tracked modules")
+            differ = ", ".join(f"{name} {a} (this model {b})"
+                               for name, a, b in zip(names, shape, mine, strict=True) if a != b)
+            raise ValueError(f"the saved Markov model has other dimensions: {differ}")
+        keys = torch.as_tensor(given["entry"]).numpy().astype(np.int64, copy=False)
+        values = torch.as_tensor(given["entry_values"]).numpy().astype(np.float64, copy=False)
+        n, S, A, M = mine
+        if keys.ndim != 1 or values.shape != (len(keys), sparse_rows.width(M)):
+            raise ValueError(f"the saved model's entry {tuple(keys.shape)} and entry_values "
+                             f"{tuple(values.shape)} do not match: expected [E] and "
+                             f"[E, {sparse_rows.width(M)}]")
+        if len(keys) and (keys[0] < 0 or keys[-1] >= n * S * A * S
+                          or not (np.diff(keys) > 0).all()):
+            raise ValueError("the saved model's entries are not increasing keys of its "
+                             "(agent, s, a, s')")
+        return keys, values
+
+    @classmethod
+    def saved(cls, state: Mapping[str, Any], prefix: str = "model.") -> AugmentedMarkovModel:
+        """The model a ``state_dict`` (under ``prefix``, e.g. an agent's ``model.``) holds, to
+        read its dense views (its update weights are the defaults, unknown to the state)."""
+        n, S, A, M = (int(x) for x in torch.as_tensor(state[prefix + "shape"]).tolist())
+        model = cls(S, A, M, batch_shape=(n,))
+        model.load_state_dict({key: state[prefix + key] for key in STATE_KEYS})
+        return model
 
     # ----------------------------------------------------------------- updates
     def update_episode(self, samples: Mapping[str, Tensor]) -> Tensor:

@@ -118,8 +118,8 @@ def test_a_batch_of_models_solves_as_each_model_alone():
     layout = agents[0].layout
     batch = AugmentedMarkovModel(20, layout.n_actions, layout.n_tracked, config.model,
                                  batch_shape=(3,))
-    saved = [a.model.state_dict() for a in agents]
-    batch.load_state_dict({key: torch.cat([state[key] for state in saved]) for key in saved[0]})
+    batch.load_dense(**{name: torch.cat([a.model.dense(name) for a in agents])
+                        for name in ("counts", "p", "d", "r", "z", "q", "dq")})
     start = torch.cat([a.policy for a in agents])
     together = solve_modules(batch, layout, config, batch.progress()[:, :3], start_policy=start)
     for i, agent in enumerate(agents):

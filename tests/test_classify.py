@@ -25,6 +25,7 @@ from tactile_rl.envs.finger_task import (
     surface_references,
 )
 from tactile_rl.envs.finger_world import FingerWorldConfig
+from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.trainers.checkpoint import load_checkpoint, save_checkpoint
 from tactile_rl.trainers.exploitation import ExploitConfig, exploit, task_agent
 from tactile_rl.trainers.exploration import explore
@@ -133,7 +134,7 @@ def test_a_saved_finger_skill_set_runs_two_classification_episodes(skill_set, ca
     agent, world = task_agent(config, checkpoint, cache)
     trained = checkpoint["agent"]
     assert agent.config.share_external_reward and agent.config.k == 5
-    assert torch.equal(agent.model.p, trained["model.p"])
+    assert torch.equal(agent.model.p, AugmentedMarkovModel.saved(trained).p)
     assert torch.equal(agent.abstractor.means, trained["abstractor.means"])
     assert list(world.channels) == checkpoint["world"]["channels"]
     assert (tmp_path / "run" / "metrics.csv").read_text().count("\n") == 3

@@ -144,8 +144,9 @@ def test_batched_agents_match_single_agents():
         keep = data["valid"][i]
         single = AugmentedMarkovModel(S, A, M, ModelConfig())
         single.update_episode({k: v[i][keep] for k, v in data.items() if k != "valid"})
-        for name, buffer in single.state_dict().items():
-            torch.testing.assert_close(batched.state_dict()[name][i], buffer, rtol=0, atol=0)
+        for name in ("counts", "p", "d", "r", "z", "q", "dq"):
+            torch.testing.assert_close(batched.dense(name)[i], single.dense(name),
+                                       rtol=0, atol=0)
 
 
 def test_state_dict_round_trip():
@@ -168,3 +169,56 @@ def test_bad_samples_and_config_are_named():
         ModelConfig(w_p=1.5)
     with pytest.raises(ValueError, match="progress"):
         ModelConfig(progress="median")  # type: ignore[arg-type]
+
+
+def random_samples(generator: torch.Generator, S: int, A: int, M: int, n: int) -> dict:
+    return {"state": torch.randint(S, (n,), generator=generator),
+            "action": torch.randint(A, (n,), generator=generator),
+            "next_state": torch.randint(S, (n,), generator=generator),
+            "duration": torch.randint(1, 4, (n,), generator=generator).double(),
+            "reward": torch.rand(n, M, generator=generator),
+            "termination": (torch.rand(n, M, generator=generator) < 0.3).double()}
+
+
+def test_a_state_dict_holds_the_entries_and_a_loaded_copy_learns_on_identically():
+    # Entries arrive out of order and the pool is repacked several times; the copy is laid out
+    # afresh (rows packed in order). The dense views and every later update agree bit for bit.
+    S, A, M = 12, 3, 2
+    generator = torch.Generator().manual_seed(4)
+    model = AugmentedMarkovModel(S, A, M, ModelConfig())
+    for _ in range(5):
+        model.update_episode(random_samples(generator, S, A, M, 40))
+    state = model.state_dict()
+    assert set(state) == {"shape", "entry", "entry_values"}
+    assert state["shape"].tolist() == [1, S, A, M]
+    assert len(state["entry"]) == int(model.entries()) == int((model.counts > 0).sum())
+    counts = model.counts.reshape(-1)
+    assert torch.equal(state["entry_values"][:, 0], counts[state["entry"]])  # c by its key
+    copy = AugmentedMarkovModel(S, A, M, ModelConfig())
+    copy.load_state_dict(state)
+    more = random_samples(generator, S, A, M, 60)
+    assert torch.equal(model.update_episode(more), copy.update_episode(more))
+    for name in ("counts", "p", "d", "r", "z", "q", "dq"):
+        assert torch.equal(model.dense(name), copy.dense(name)), name
+
+
+def test_a_large_sparse_model_saves_only_what_it_has_seen():
+    model = AugmentedMarkovModel(4096, 9, 1, ModelConfig())
+    model.update_episode(samples([(0, 1, 2, 1, 1, 0), (2, 0, 4095, 2, 0, 1)]))
+    state = model.state_dict()
+    assert state["entry"].tolist() == [(0 * 9 + 1) * 4096 + 2, (2 * 9 + 0) * 4096 + 4095]
+    assert sum(t.numel() * t.element_size() for t in state.values()) < 1000  # bytes
+
+
+def test_a_state_of_another_model_or_a_damaged_one_is_refused_by_name():
+    model = AugmentedMarkovModel(3, 2, 1, ModelConfig())
+    model.update_episode(samples([(0, 1, 2, 1, 1, 0), (2, 0, 1, 2, 0, 1)]))
+    with pytest.raises(RuntimeError, match=r"states 3 \(this model 4\)"):
+        AugmentedMarkovModel(4, 2, 1, ModelConfig()).load_state_dict(model.state_dict())
+    shuffled = model.state_dict()
+    shuffled["entry"] = shuffled["entry"].flip(0)
+    with pytest.raises(RuntimeError, match="not increasing keys"):
+        AugmentedMarkovModel(3, 2, 1, ModelConfig()).load_state_dict(shuffled)
+    with pytest.raises(RuntimeError, match=r"Missing key.*entry_values"):
+        AugmentedMarkovModel(3, 2, 1, ModelConfig()).load_state_dict(
+            {k: v for k, v in model.state_dict().items() if k != "entry_values"})

@@ -15,6 +15,7 @@ from tactile_rl.abstractors import make_abstractor
 from tactile_rl.agent import CuriousAgent
 from tactile_rl.agent.skills import load_skills
 from tactile_rl.envs.finger.scripted import MOVEMENTS
+from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.trainers.checkpoint import load_checkpoint, records, save_checkpoint
 from tactile_rl.trainers.experiments import pretrained
 from tactile_rl.trainers.run_config import RunConfig
@@ -48,12 +49,12 @@ def test_check_passes_on_the_tracked_file_and_names_what_differs(tmp_path, capsy
                                 "--out", str(TRACKED))) == 0
     assert "matches" in capsys.readouterr().out
     altered = load_checkpoint(TRACKED / "chain-walk-k4.pt")
-    altered["agent"]["model.p"][0, 0] = 0.5
+    altered["agent"]["model.entry_values"][0, 1] = 0.5  # one transition's p
     save_checkpoint(tmp_path / "chain-walk-k4.pt", altered, compress=True)
     assert pretrained.run(parse("--only", "chain-walk-k4", "--check",
                                 "--out", str(tmp_path))) == 1
     out = capsys.readouterr().out
-    assert "DIFFERS" in out and "/agent/model.p: tensors differ" in out
+    assert "DIFFERS" in out and "/agent/model.entry_values: tensors differ" in out
 
 
 def test_a_released_finger_skill_set_loads_into_a_task_agent():
@@ -70,7 +71,7 @@ def test_a_released_finger_skill_set_loads_into_a_task_agent():
     agent = CuriousAgent(36, 8, config.agent, abstractor, n_ex_skills=1)
     load_skills(agent, checkpoint["agent"])
     saved = checkpoint["agent"]
-    assert torch.equal(agent.model.p, saved["model.p"])
+    assert torch.equal(agent.model.p, AugmentedMarkovModel.saved(saved).p)
     assert torch.equal(agent.policy[:, :7], saved["policy"])
     assert torch.equal(agent.abstractor.centres(), saved["abstractor.means"])
     assert len(agent.abstractor.buffer) == 500  # the k-means keeps learning from its buffer

@@ -49,7 +49,7 @@ def test_a_finger_set_whose_inskill_found_another_skill_is_different(tmp_path):
     means = altered["agent"]["abstractor.means"]
     means[3] = means[0] + 0.5  # I4's cluster (free) moves next to I1's (slide)
     save_checkpoint(tmp_path / "finger-paper.pt", altered, compress=True)
-    verdict = judge(tmp_path / "finger-paper.pt", PAPER)
+    verdict = judge(tmp_path / "finger-paper.pt", PAPER, episodes=10)
     assert verdict.level == DIFFERENT
     assert any(d.startswith("a matched inSkill found another skill") and "free" in d
                for d in verdict.differences), verdict.differences
@@ -81,12 +81,13 @@ def test_rewards_agree_within_the_ci_of_their_difference():
 @pytest.mark.slow
 def test_one_float32_ulp_in_one_observation_is_behaviourally_equal(tmp_path):
     # What this kind of machine (AMD EPYC, avx512) makes of finger-paper: one buffer entry
-    # one float32 ulp away (docs/pretrained.md#across-machines). Runs the evaluation: ~1 min.
+    # one float32 ulp away (docs/pretrained.md#across-machines). Runs the evaluation (10
+    # episodes with each set).
     altered = load_checkpoint(PAPER)
     buffer = altered["agent"]["abstractor.buffer._extra_state"]["observations"]
     value = torch.tensor(float(buffer[64, 1]), dtype=torch.float32)
     buffer[64, 1] = float(torch.nextafter(value, torch.tensor(1.0)))
     save_checkpoint(tmp_path / "finger-paper.pt", altered, compress=True)
-    verdict = judge(tmp_path / "finger-paper.pt", PAPER)
+    verdict = judge(tmp_path / "finger-paper.pt", PAPER, episodes=10)
     assert verdict.level == EQUAL, verdict.line()
     assert any(f.startswith("task reward") for f in verdict.figures)

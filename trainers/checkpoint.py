@@ -25,11 +25,13 @@ import torch
 
 from tactile_rl.atomic import write_bytes_atomically
 
-FORMAT_VERSION = 3
-"""3: one batch-first agent (every agent tensor has a leading agent dimension, the decision
-streams are the agent's extra state); 2: the Markov model keeps its per-module tensors
-transition-major (``model.r_by_entry`` ``[S, A, S, M]`` and so on); 1 kept them module-first
-(``model.r`` ``[M, S, A, S]``)."""
+FORMAT_VERSION = 4
+"""4: the Markov model stores only its entries (``model.shape``, ``model.entry``,
+``model.entry_values``: docs/design.md#sparse-model), not dense ``[S, A, S]`` arrays; 3: one
+batch-first agent (every agent tensor has a leading agent dimension, the decision streams are
+the agent's extra state); 2: the Markov model keeps its per-module tensors transition-major
+(``model.r_by_entry`` ``[S, A, S, M]`` and so on); 1 kept them module-first (``model.r``
+``[M, S, A, S]``)."""
 
 
 class CheckpointError(ValueError):

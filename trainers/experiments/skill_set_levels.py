@@ -37,6 +37,7 @@ from scipy.optimize import linear_sum_assignment
 from tactile_rl.envs.finger.scripted import record_scripted
 from tactile_rl.envs.finger_observer import nearest_movements
 from tactile_rl.envs.finger_world import observer
+from tactile_rl.markov_model import AugmentedMarkovModel
 from tactile_rl.trainers.checkpoint import load_checkpoint, records
 from tactile_rl.trainers.experiments.fig12 import mean, sem
 from tactile_rl.trainers.exploitation import ExploitConfig, exploit
@@ -130,12 +131,15 @@ def _tensor_differences(a: dict[str, Any], b: dict[str, Any], keys: tuple[str, .
     return ", ".join(parts)
 
 
-def judge(made: Path, tracked: Path, evaluate: bool = True) -> Verdict:
+def judge(made: Path, tracked: Path, evaluate: bool = True,
+          episodes: int = EVALUATION.episodes) -> Verdict:
     """The level at which the regenerated ``made`` agrees with the released ``tracked``.
 
     Args:
         evaluate: run the classification task's evaluation for a finger set whose bits
             differ (without it the reward criterion is not checked, and says so).
+        episodes: the evaluation's episodes with each set (the check's are
+            ``EVALUATION.episodes``; fewer only make the interval wider).
     """
     if not tracked.is_file():
         return Verdict(DIFFERENT, ["the tracked file is missing"])
@@ -146,7 +150,11 @@ def judge(made: Path, tracked: Path, evaluate: bool = True) -> Verdict:
         return Verdict(DIFFERENT, ["the runs' configurations differ"])
     agent_a, agent_b = a["agent"], b["agent"]
     verdict = Verdict(EQUAL)
-    verdict.figures.append(_tensor_differences(agent_a, agent_b, ("model.counts", "q")))
+    counts_a = AugmentedMarkovModel.saved(agent_a).counts
+    counts_b = AugmentedMarkovModel.saved(agent_b).counts
+    verdict.figures.append(_tensor_differences({"model.counts": counts_a, "q": agent_a["q"]},
+                                               {"model.counts": counts_b, "q": agent_b["q"]},
+                                               ("model.counts", "q")))
     summary_a, summary_b = a["skill_set"], b["skill_set"]
     if a["config"]["env"] != "finger-sim":
         verdict.differences.append("a chain-walk set must be bit-exact (its run passes none of "
@@ -167,8 +175,7 @@ def judge(made: Path, tracked: Path, evaluate: bool = True) -> Verdict:
         if changed:
             verdict.differences.append("a matched inSkill found another skill: "
                                        + ", ".join(changed))
-        visited = (agent_a["model.counts"].sum((0, 2, 3))
-                   + agent_b["model.counts"].sum((0, 2, 3))) > 0
+        visited = (counts_a.sum((0, 2, 3)) + counts_b.sum((0, 2, 3))) > 0
         values = greedy_values(agent_a, visited, len(match))
         tracked_values = greedy_values(agent_b, visited, len(match))
         verdict.figures.append("greedy values " + ", ".join(
@@ -188,7 +195,8 @@ def judge(made: Path, tracked: Path, evaluate: bool = True) -> Verdict:
         if not evaluate:
             verdict.figures.append("task reward not evaluated")
         elif not verdict.differences:  # the evaluation only decides between the two others
-            agree, text = rewards_agree(evaluation_rewards(a), evaluation_rewards(b))
+            agree, text = rewards_agree(evaluation_rewards(a, episodes),
+                                        evaluation_rewards(b, episodes))
             verdict.figures.append(text)
             if not agree:
                 verdict.differences.append("the task reward differs beyond its 95% CI")
