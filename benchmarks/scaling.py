@@ -5,8 +5,7 @@ direction with 1/9; a move into the border stays), 100-step episodes from the ce
 inSkills on an equal division of the state index. Each size runs in its own process, so that
 its peak RSS is its own; the interpreter with torch, NumPy and numba imported is measured the
 same way and subtracted. Per size: peak RSS above that interpreter, the checkpoint's size
-(the agent's ``state_dict`` as ``last.pt`` is saved, up to ``--checkpoint-states``: above it
-the dense checkpoint format does not fit in memory), the model's own arrays, ms per episode
+(the agent's ``state_dict`` saved as a run saves ``last.pt``), the model's own arrays, ms per episode
 (after the first 10) and the between-episode update (``CuriousAgent.end_episode``, median),
 and the supported entries. The plot of time against entries goes next to the JSON.
 
@@ -87,7 +86,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def one_grid(states: int, episodes: int, checkpoint_states: int) -> dict[str, float]:
+def one_grid(states: int, episodes: int) -> dict[str, float]:
     """One size, in this process (``--one-grid``)."""
     from tactile_rl.trainers.checkpoint import save_checkpoint
 
@@ -113,12 +112,11 @@ def one_grid(states: int, episodes: int, checkpoint_states: int) -> dict[str, fl
            "ms_per_episode": 1000 * statistics.mean(times[10:]),
            "update_ms": 1000 * statistics.median(updates[10:]),
            "entries": int(model.entries().sum()),
-           "model_mb": model_bytes / 1e6, "checkpoint_mb": float("nan")}
-    if states * agent.layout.n_actions * states <= checkpoint_states**2 * agent.layout.n_actions:
-        with tempfile.TemporaryDirectory() as folder:
-            path = Path(folder) / "last.pt"
-            save_checkpoint(path, {"agent": agent.state_dict(), "episode": episodes})
-            out["checkpoint_mb"] = path.stat().st_size / 1e6
+           "model_mb": model_bytes / 1e6}
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "last.pt"
+        save_checkpoint(path, {"agent": agent.state_dict(), "episode": episodes})
+        out["checkpoint_mb"] = path.stat().st_size / 1e6
     out["peak_rss_mb"] = peak_rss_mb()
     return out
 
@@ -132,9 +130,9 @@ def interpreter_rss_mb() -> float:
     return float(done.stdout.strip().splitlines()[-1])
 
 
-def run_grid(states: int, episodes: int, checkpoint_states: int) -> dict[str, float]:
+def run_grid(states: int, episodes: int) -> dict[str, float]:
     done = subprocess.run([sys.executable, __file__, "--one-grid", str(states), "--episodes",
-                           str(episodes), "--checkpoint-states", str(checkpoint_states)],
+                           str(episodes)],
                           check=True, capture_output=True, text=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -235,8 +233,6 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
     parser.add_argument("--large", action="store_true", help=f"also {LARGE:,} states")
     parser.add_argument("--episodes", type=int, default=60)
-    parser.add_argument("--checkpoint-states", type=int, default=1024,
-                        help="save last.pt up to this many states")
     parser.add_argument("--solver", action="store_true", help="time the two evaluations")
     parser.add_argument("--solver-sizes", type=int, nargs="+",
                         default=[36, 64, 121, 256, 529, 1024, 4096])
@@ -247,7 +243,7 @@ def main() -> None:
     add_json_options(parser)
     args = parser.parse_args()
     if args.one_grid is not None:
-        print(json.dumps(one_grid(args.one_grid, args.episodes, args.checkpoint_states)))
+        print(json.dumps(one_grid(args.one_grid, args.episodes)))
         return
     record = BenchmarkRecord("scaling", args)
     base_mb = interpreter_rss_mb()
@@ -260,19 +256,17 @@ def main() -> None:
           "entries |")
     print("|---|---|---|---|---|---|---|")
     for states in sizes:
-        row = run_grid(states, args.episodes, args.checkpoint_states)
+        row = run_grid(states, args.episodes)
         rows.append(row)
         above = row["peak_rss_mb"] - base_mb
-        checkpoint = ("-" if row["checkpoint_mb"] != row["checkpoint_mb"]
-                      else f"{row['checkpoint_mb']:.2f} MB")
+        checkpoint = f"{row['checkpoint_mb']:.2f} MB"
         print(f"| {states:,} | {above:.0f} MB | {checkpoint} | {row['model_mb']:.2f} MB | "
               f"{row['ms_per_episode']:.2f} | {row['update_ms']:.2f} ms | {row['entries']:,} |",
               flush=True)
         rss_target = ("<=", 1024.0) if states == 4096 else None
         record.add(f"{states} states: peak RSS above the interpreter", above, "MB", rss_target)
-        if row["checkpoint_mb"] == row["checkpoint_mb"]:
-            record.add(f"{states} states: last.pt", row["checkpoint_mb"], "MB",
-                       ("<=", 10.0) if states == 4096 else None)
+        record.add(f"{states} states: last.pt", row["checkpoint_mb"], "MB",
+                   ("<=", 10.0) if states == 4096 else None)
         record.add(f"{states} states: model arrays", row["model_mb"], "MB")
         record.add(f"{states} states: ms per episode", row["ms_per_episode"], "ms")
         record.add(f"{states} states: between-episode update", row["update_ms"], "ms")
