@@ -5,8 +5,8 @@ direction with 1/9; a move into the border stays), 100-step episodes from the ce
 inSkills on an equal division of the state index. Each size runs in its own process, so that
 its peak RSS is its own; the interpreter with torch, NumPy and numba imported is measured the
 same way and subtracted. Per size: peak RSS above that interpreter, the checkpoint's size
-(the agent's ``state_dict`` saved as a run saves ``last.pt``), the model's own arrays, ms per episode
-(after the first 10) and the between-episode update (``CuriousAgent.end_episode``, median),
+(the agent's ``state_dict`` saved as a run saves ``last.pt``), the model's own arrays, ms per
+episode (after the first 10) and the between-episode update (``CuriousAgent.end_episode``, median),
 and the supported entries. The plot of time against entries goes next to the JSON.
 
 ``--solver`` times the module solve's two evaluations on the same grid models (the exact LU
