@@ -156,7 +156,10 @@ agent's own seconds (its units added up). Then, in the same run, the single-agen
 repeats of the costliest agent (k = 10: 200 curious episodes, then 40 task episodes) against
 the batched path's seconds per repeat.
 
-Target: at most 30 s of wall time for the whole figure."""),
+Target: at most 30 s of wall time for the whole figure. With `--base-rev REV` (issue 24: no
+slower than before the sparse model) the same experiment is then timed on this tree and at
+REV in their own processes, alternating, best of 2 rounds each, and both must give the same
+Figure 5 counts."""),
     Benchmark("fig5_parts", "Where Figure 5's time goes", "python benchmarks/fig5_parts.py",
               """\
 One unit of Figure 5 (125 agents, the seeds of its first repeats, 200 curious episodes)
@@ -178,8 +181,8 @@ Open n x n grids written in the script (4 actions, the intended move with probab
 each other direction 1/9; 100-step episodes from the centre; k = 4 inSkills on an equal
 division of the state index) at 64, 256, 1,024, 4,096 and 16,384 states, each in its own
 process: peak RSS above an interpreter with torch, NumPy, numba and the agent imported, the
-checkpoint's size (`last.pt` as the agent's `state_dict` saves it, up to 1,024 states: the
-checkpoint format is still dense), the compact model's own arrays, ms per episode after the
+checkpoint's size (`last.pt` as the agent's `state_dict` saves it: checkpoint format 4 holds
+only the model's entries), the compact model's own arrays, ms per episode after the
 first 10 of 60, the between-episode update (median) and the model's stored entries. The
 plot of time against entries is `benchmarks/results/scaling.png`. Then the module solve's two
 policy evaluations (the exact LU solve and warm-started Gauss-Seidel) on the same grids after
@@ -189,8 +192,8 @@ policy evaluations (the exact LU solve and warm-started Gauss-Seidel) on the sam
 sparse model, three times each, alternating.
 
 Targets (issue 24): at 4,096 states at most 1 GB of RSS above the interpreter; from 256 to
-4,096 states the time per episode grows at most 10x; Q within 1e-9 between the two
-evaluations; Taxi-v4 at least 3x faster than before."""),
+4,096 states the time per episode grows at most 10x; `last.pt` at most 10 MB at 4,096 states;
+Q within 1e-9 between the two evaluations; Taxi-v4 at least 3x faster than before."""),
     Benchmark("sweep", "Sweeps on the local pool and on Ray", "python benchmarks/sweep.py", """\
 The same chain-walk sweep, `tactile-rl sweep --grid inskills=4 --grid episodes=30 --seeds
 0-19` (20 runs), on the local pool (two forked worker processes of one torch thread), on a
