@@ -114,6 +114,10 @@ class EpisodeRecord:
         return (self.state, self.action, self.next_state, self.duration, self.reward,
                 self.termination, self.failure, self.count)
 
+    def totals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(valid, external_reward, goals)``, the kernels' episode totals."""
+        return self.valid, self.external_reward, self.goals
+
     def call_log(self) -> tuple[np.ndarray, np.ndarray]:
         """``(calls, n_calls)``, the kernels' call log."""
         return self.calls, self.n_calls
@@ -212,6 +216,10 @@ class EpisodeRunner:
         self.state = np.zeros(B, dtype=np.int64)
         self.primitive = np.zeros(B, dtype=np.int64)
 
+    def _setup(self, top_module: int) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """The episode's fixed inputs, the kernels' ``setup``."""
+        return self.rules, self.tracked, self.config.tau_e, top_module
+
     def _frames(self) -> tuple[np.ndarray, ...]:
         """The call stacks' arrays and the agents' states: the kernels' ``frames``
         (:mod:`tactile_rl.kernels.call_stack`)."""
@@ -245,7 +253,7 @@ class EpisodeRunner:
                    sensor_key, learn_key)
         while not self.done:
             ended = self.observe(world.step(self.next_action()))
-            if ended.size and not self.done:  # the top module ended: start it again
+            if ended.size:  # the top module ended: start it again
                 self.restart(ended, world.reset(ended).state)
         return self.finish()
 
@@ -270,14 +278,14 @@ class EpisodeRunner:
         world.streams.reserve(tau_e * DRAWS_PER_STEP)
         readings = np.zeros((B, tau_e), dtype=np.int64)
         tabular_episode.run_episode(
-            (self.rules, self.tracked, tau_e, top_module),
+            self._setup(top_module),
             (float(epsilon), ACTING_TIE_TOLERANCE, np.ascontiguousarray(q), tried, self.allowed),
             (streams.buffer, streams.position), self._frames(), self.primitive,
             (tables.next_state, tables.cumulative, tables.reward, float(tables.noise),
              int(tables.start_state), world.streams.buffer, world.streams.position,
              world.state),
             (low, high, seen, n_clusters), record.sample_log(), record.call_log(),
-            record.step_logs(), (readings, record.external_reward, record.goals), self.hit)
+            record.step_logs(), (readings, *record.totals()), self.hit)
         learned = {"state": record.visited, "sensor": readings}[learn_key or "sensor"]
         record.learn = torch.from_numpy(learned.copy())
         return record
@@ -297,10 +305,11 @@ class EpisodeRunner:
         self.classify, self.sensor_key = classify, sensor_key
         self.learn_key = sensor_key if learn_key is None else learn_key
         self.learned: list[Tensor] = []
-        self.top, self.t = top_module, 0
+        self.setup, self.t = self._setup(top_module), 0
         self.pending = False
-        self.state = np.ascontiguousarray(state, dtype=np.int64).copy()
-        kernel.push_top(np.arange(B), top_module, self._frames())
+        self.scratch = (np.empty(B, dtype=np.bool_), self.hit, np.empty(B, dtype=np.int64))
+        kernel.restart(self.setup, np.arange(B), np.asarray(state, dtype=np.int64).reshape(B),
+                       self._frames())
 
     def _new_record(self, state: np.ndarray) -> EpisodeRecord:
         """An empty record for an episode of every agent starting in ``state`` ``[B]``."""
@@ -345,41 +354,43 @@ class EpisodeRunner:
         return self.primitive.copy()
 
     def observe(self, step: WorldStep) -> np.ndarray:
-        """Record the outcome of :meth:`next_action`'s primitives; returns the agents whose
-        top module ended (the caller resets their worlds and calls :meth:`restart`)."""
+        """Record the outcome of :meth:`next_action`'s primitives (the episode's step rules,
+        :func:`tactile_rl.kernels.call_stack.step_end`); returns the agents whose top module
+        ended with steps of the episode left (the caller resets their worlds and calls
+        :meth:`restart`)."""
         if not self.pending:
             raise RuntimeError("observe() needs the primitives of next_action() first")
         B, record, t = self.size, self.record, self.t
-        valid = np.ones(B, dtype=np.bool_) if step.valid is None else np.asarray(step.valid)
+        valid = (np.ones(B, dtype=np.bool_) if step.valid is None
+                 else np.ascontiguousarray(step.valid, dtype=np.bool_).reshape(B))
         if self.classify is None:
             cluster = np.full(B, -1, dtype=np.int64)
         else:
             cluster = self.classify(step.observation[self.sensor_key]).numpy().astype(np.int64)
         if self.learn_key in step.observation:  # the abstractor's input (and the metrics')
             self.learned.append(step.observation[self.learn_key])
-        reward = np.asarray(step.reward, dtype=np.float64).reshape(B)
-        next_state = np.asarray(step.state, dtype=np.int64).reshape(B)
+        reward = np.ascontiguousarray(step.reward, dtype=np.float64).reshape(B)
+        next_state = np.ascontiguousarray(step.state, dtype=np.int64).reshape(B)
         terminated = (np.zeros(B, dtype=np.bool_) if step.terminated is None
-                      else np.asarray(step.terminated, dtype=np.bool_).reshape(B))
-        reached = np.empty(B, dtype=np.bool_)
-        kernel.goals_reached(self.rules, reward, terminated, reached)
-        kernel.observe(self.rules, self.tracked, t,
-                       (self.primitive, next_state, cluster.reshape(B), reward, reached, valid),
-                       self.tried, self._frames(), record.sample_log(), record.call_log(),
-                       record.step_logs(), self.hit)
-        if step.next_start is not None:  # members whose own episode ended were reset
-            self.state[:] = np.asarray(step.next_start, dtype=np.int64).reshape(B)
-        record.valid[:, t] = valid
-        record.external_reward += reward
-        record.goals += reached
+                      else np.ascontiguousarray(step.terminated, dtype=np.bool_).reshape(B))
+        next_start = (next_state if step.next_start is None  # members whose own episode
+                      else np.ascontiguousarray(step.next_start, dtype=np.int64).reshape(B))
+        n_ended = kernel.step_end(self.setup, t,  # ended were reset (next_start)
+                                  (self.primitive, next_state, cluster.reshape(B), reward,
+                                   terminated, valid, next_start),
+                                  self.tried, self._frames(), record.sample_log(),
+                                  record.call_log(), record.step_logs(), record.totals(),
+                                  self.scratch)
         self.pending = False
         self.t += 1
-        return np.flatnonzero(self.depth == 0)
+        return self.scratch[2][:n_ended].copy()
 
     def restart(self, rows: np.ndarray, state: np.ndarray) -> None:
         """Start the top module again for agents ``rows`` (their worlds reset to ``state``)."""
-        self.state[rows] = state
-        kernel.push_top(rows, self.top, self._frames())
+        rows = np.ascontiguousarray(rows, dtype=np.int64).reshape(-1)
+        kernel.restart(self.setup, rows,
+                       np.ascontiguousarray(state, dtype=np.int64).reshape(rows.shape[0]),
+                       self._frames())
 
     def finish(self) -> EpisodeRecord:
         """Cut the calls still running (no failure penalty) and return the record."""

@@ -11,6 +11,13 @@ inside each (a single agent is B = 1):
 * :func:`finish`: cut the calls still running at the episode end (no failure penalty);
 * :func:`push_top`: start the top module (episode start, or a restart after it ended).
 
+The episode's loop over time steps has its rules here too, once, for the compiled tabular
+episode (:func:`tactile_rl.kernels.tabular_episode.run_episode`) and the engine's step-wise
+path (:class:`tactile_rl.agent.engine.EpisodeRunner`) alike: after every world step
+:func:`step_end` (the goal test, :func:`observe`, the episode's totals, the agents whose top
+module ended), then :func:`restart` of those agents from their reset state; at the end
+:func:`finish`.
+
 The arrays that travel together are tuples (numba passes them as one value):
 
 * ``frames``: the call stacks, ``(module, calling, start, steps, last, goal, external,
@@ -26,7 +33,12 @@ The arrays that travel together are tuples (numba passes them as one value):
 * ``acting``: ``(epsilon, tie, q [B, M, S, A], tried [B, S, A], allowed [M, A])``;
 * ``streams``: ``(uniforms [B, U], position [B])``: each agent reads uniforms in [0, 1) from
   its own row, starting at its position; the engine makes sure enough are there before each
-  :func:`decide`.
+  :func:`decide`;
+* ``setup``: ``(rules, tracked [M], tau_e, top_module)``, the episode's fixed inputs;
+* ``step``: a world step, ``(action, next_state, cluster, reward, terminated, valid,
+  next_start)``, each ``[B]``;
+* ``totals``: ``(valid [B, tau_e], external_reward [B], goals [B])``, the episode record's;
+* ``scratch``: ``(reached [B] bool, hit [k] bool, ended [B] int64)``.
 """
 
 from __future__ import annotations
@@ -336,3 +348,43 @@ def finish(rules, tracked, tried, frames, samples, call_log):  # pragma: no cove
     for b in range(depth.shape[0]):
         while depth[b] > 1:
             _end_call(b, CUT, rules, tracked, tried, frames, samples, call_log)
+
+
+@njit(cache=True)
+def step_end(setup, t, step, tried, frames, samples, call_log, logs, totals,
+             scratch):  # pragma: no cover - compiled
+    """What follows every agent's primitive step ``t`` of the world (``step``, see the module
+    docstring): the goal test (:func:`goals_reached`), :func:`observe`, the step's valid flag
+    and the totals (external reward, goals reached); each agent then goes on from its
+    ``next_start`` (the world's reset where its own episode ended, else its new state).
+    Returns how many agents' top module ended with steps of the episode left: they are
+    ``scratch[2][:n]``, to :func:`restart` from their world's reset."""
+    rules, tracked, tau_e, _ = setup
+    action, next_state, cluster, reward, terminated, valid, next_start = step
+    reached, hit, ended = scratch
+    valid_log, external_reward, goals = totals
+    depth, state = frames[9], frames[11]
+    goals_reached(rules, reward, terminated, reached)
+    observe(rules, tracked, t, (action, next_state, cluster, reward, reached, valid), tried,
+            frames, samples, call_log, logs, hit)
+    n_ended = 0
+    for b in range(depth.shape[0]):
+        state[b] = next_start[b]
+        valid_log[b, t] = valid[b]
+        external_reward[b] += reward[b]
+        if reached[b]:
+            goals[b] += 1
+        if depth[b] == 0 and t + 1 < tau_e:  # the top module ended: it starts again
+            ended[n_ended] = b
+            n_ended += 1
+    return n_ended
+
+
+@njit(cache=True)
+def restart(setup, rows, start, frames):  # pragma: no cover - compiled
+    """Start the top module again for agents ``rows`` whose worlds were reset to ``start``
+    ``[len(rows)]``."""
+    state = frames[11]
+    for i in range(rows.shape[0]):
+        state[rows[i]] = start[i]
+    push_top(rows, setup[3], frames)

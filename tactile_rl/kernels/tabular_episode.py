@@ -82,9 +82,11 @@ def equal_division_update(values, low, high, seen):  # pragma: no cover - compil
 def run_episode(setup, acting, streams, frames, primitive, world, abstraction, samples,
                 call_log, logs, totals, hit):  # pragma: no cover - compiled
     """tau_e steps of B agents in B members of a tabular world, from a reset of every member:
-    decide, step, classify the reading (``n_clusters`` 0: no abstractor, cluster -1),
-    observe, and start the top module again (from a reset) where it ended; then cut the calls
-    still running. The streams must hold the episode's uniforms (the caller reserves them).
+    decide, step, classify the reading (``n_clusters`` 0: no abstractor, cluster -1), and the
+    episode's step rules (:func:`tactile_rl.kernels.call_stack.step_end`: observe, the
+    totals, and :func:`~tactile_rl.kernels.call_stack.restart` of the top module, from a
+    reset, where it ended); then cut the calls still running. The streams must hold the
+    episode's uniforms (the caller reserves them).
 
     Args:
         setup: ``(rules, tracked, tau_e, top_module)``.
@@ -94,31 +96,29 @@ def run_episode(setup, acting, streams, frames, primitive, world, abstraction, s
         world: ``(next_table, cumulative, reward_table, noise, start_state, uniforms,
             position, state)``: the tables and the members' streams and states.
         abstraction: ``(low, high, seen, n_clusters)``: the equal division.
-        totals: ``(readings [B, tau_e], external_reward [B], goals [B])``, filled.
+        totals: ``(readings [B, tau_e], valid [B, tau_e], external_reward [B], goals [B])``,
+            filled.
         hit: ``[k]`` scratch for the clusters a step produced.
     """
     rules, tracked, tau_e, top_module = setup
     next_table, cumulative, reward_table, noise, start_state, world_uniforms, \
         world_position, world_state = world
     low, high, seen, n_clusters = abstraction
-    reading_log, external_reward, goals = totals
+    reading_log, valid_log, external_reward, goals = totals
     tried = acting[3]
-    depth, state = frames[9], frames[11]
-    B = state.shape[0]
-    everyone = np.arange(B)
-    for b in range(B):
-        world_state[b] = start_state
-        state[b] = start_state
-    call_stack.push_top(everyone, top_module, frames)
+    B = primitive.shape[0]
     next_state = np.empty(B, dtype=np.int64)
     reading = np.empty(B, dtype=np.int64)
     reward = np.empty(B)
     cluster = np.full(B, -1, dtype=np.int64)
     valid = np.ones(B, dtype=np.bool_)
     terminated = np.zeros(B, dtype=np.bool_)  # a tabular world has no terminal states
-    reached = np.zeros(B, dtype=np.bool_)
     as_float = np.empty(B)
-    ended = np.empty(B, dtype=np.int64)
+    start = np.full(B, start_state, dtype=np.int64)
+    scratch = (np.empty(B, dtype=np.bool_), hit, np.empty(B, dtype=np.int64))
+    step = (primitive, next_state, cluster, reward, terminated, valid, next_state)
+    world_state[:] = start
+    call_stack.restart(setup, np.arange(B), start, frames)
     for t in range(tau_e):
         call_stack.decide(rules, acting, streams, frames, primitive)
         tabular_step(next_table, cumulative, reward_table, noise, world_state, primitive,
@@ -127,23 +127,14 @@ def run_episode(setup, acting, streams, frames, primitive, world, abstraction, s
             for b in range(B):
                 as_float[b] = reading[b]
             equal_division(as_float, low, high, seen, n_clusters, cluster)
-        call_stack.goals_reached(rules, reward, terminated, reached)
-        call_stack.observe(rules, tracked, t, (primitive, next_state, cluster, reward, reached,
-                                                valid), tried, frames, samples, call_log, logs,
-                           hit)
-        n_ended = 0
-        for b in range(B):
-            reading_log[b, t] = reading[b]
-            external_reward[b] += reward[b]
-            if reached[b]:
-                goals[b] += 1
-            if depth[b] == 0 and t + 1 < tau_e:  # the top module ended: reset, start again
-                world_state[b] = start_state
-                state[b] = start_state
-                ended[n_ended] = b
-                n_ended += 1
+        reading_log[:, t] = reading
+        n_ended = call_stack.step_end(setup, t, step, tried, frames, samples, call_log, logs,
+                                      (valid_log, external_reward, goals), scratch)
         if n_ended > 0:
-            call_stack.push_top(ended[:n_ended], top_module, frames)
+            ended = scratch[2][:n_ended]
+            for i in range(n_ended):
+                world_state[ended[i]] = start_state  # the world's reset
+            call_stack.restart(setup, ended, start[:n_ended], frames)
     call_stack.finish(rules, tracked, tried, frames, samples, call_log)
 
 
