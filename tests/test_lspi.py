@@ -183,3 +183,28 @@ def test_bad_sample_arrays_are_named():
         lspi_from_samples([0], [0, 1], [1.0], [1], n_states=2, n_actions=2, gamma=0.9)
     with pytest.raises(ValueError, match="gamma"):
         lspi_from_samples([0], [0], [1.0], [1], n_states=2, n_actions=1, gamma=1.5)
+
+
+def test_both_solvers_take_the_optimism_from_one_rule():
+    # Three states, two primitives and one call: (1, 0) and (2, 1) untried primitives, (2, 2)
+    # an untried call (no optimism). By hand: an untried primitive is worth exactly 1.
+    p = torch.zeros(3, 3, 3, dtype=torch.float64)
+    p[0, :, 1] = 1.0
+    p[1, 1, 2] = p[1, 2, 0] = 1.0
+    p[2, 0, 0] = 1.0
+    d = (p > 0).double()
+    zero = torch.zeros_like(p)
+    primitive = torch.tensor([True, True, False])
+    samples = samples_from_model(p, d, zero, zero, optimistic=True, primitive=primitive)
+    extra = samples["weights"].shape[0] - int((p > 0).sum())
+    assert extra == 2 and samples["states"][-2:].tolist() == [1, 2]
+    assert samples["actions"][-2:].tolist() == [0, 1]
+    allowed = torch.ones(3, 3, dtype=torch.bool)
+    general = lspi_general(tabular_features(3, 3), gamma=0.5, allowed=allowed, **samples)
+    fast = policy_iteration(model_terms(p, d, zero[None], zero[None], gamma=0.5,
+                                        optimistic=True, primitive=primitive), allowed)
+    torch.testing.assert_close(general.q, fast.q[0], rtol=0, atol=1e-12)
+    assert general.q[1, 0] == 1.0 and general.q[2, 1] == 1.0 and general.q[2, 2] == 0.0
+    with pytest.raises(ValueError, match="first actions"):
+        samples_from_model(p, d, zero, zero, optimistic=True,
+                           primitive=torch.tensor([True, False, True]))

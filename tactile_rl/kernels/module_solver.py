@@ -34,6 +34,27 @@ SWEEP_ERROR = 1e-11
 sweep's largest change, is below this."""
 MAX_SWEEPS = 1_000_000
 """A cap on Gauss-Seidel sweeps per evaluation (reached only by a non-contracting system)."""
+OPTIMISTIC_REWARD = 1.0
+"""Explorer optimism (docs/design.md#explorer-optimism): for an optimistic module, an untried
+primitive (s, a) (:func:`untried_primitive`) is one pseudo-sample of weight 1, duration 1,
+this reward (exp(-0), a new state's) and termination 1: R(s, a) is this and T(s, a, .) is 0
+(Eqs. 8-9)."""
+
+
+@njit(cache=True)
+def untried_primitive(a, n_primitives, n_successors):  # pragma: no cover - compiled
+    """Whether (s, a) gets the optimism: a primitive (the first ``n_primitives`` actions) with
+    no supported successor."""
+    return a < n_primitives and n_successors == 0
+
+
+@njit(cache=True)
+def untried_primitives(successors, n_primitives, out):  # pragma: no cover - compiled
+    """:func:`untried_primitive` of every pair, ``successors`` ``[S, A]`` the supported
+    successors per pair, into ``out`` ``[S, A]`` bool."""
+    for s in range(successors.shape[0]):
+        for a in range(successors.shape[1]):
+            out[s, a] = untried_primitive(a, n_primitives, successors[s, a])
 
 
 @njit(cache=True)
@@ -167,10 +188,10 @@ def _terms(model, b, n_states, novelty, per_call, problems, n_primitives, gamma,
                     if ending >= 0 else step  # NEVER_TERMINATES
             entry_next[E] = s2
             E += 1
-        if a < n_primitives and row_start[sa] == E:
+        if untried_primitive(a, n_primitives, E - row_start[sa]):
             for m in range(M):
                 if optimistic[m]:
-                    R[m, sa] = 1.0  # an untried primitive: a step to a new state
+                    R[m, sa] = OPTIMISTIC_REWARD  # a step to a new state, then the end
     row_start[SA] = E
     return E
 

@@ -100,7 +100,7 @@ def run_episode(setup, acting, streams, frames, primitive, world, abstraction, s
             filled.
         hit: ``[k]`` scratch for the clusters a step produced.
     """
-    rules, tracked, tau_e, top_module = setup
+    rules, tracked, tau_e, _ = setup
     next_table, cumulative, reward_table, noise, start_state, world_uniforms, \
         world_position, world_state = world
     low, high, seen, n_clusters = abstraction

@@ -34,6 +34,19 @@ class LspiResult:
     converged: Tensor
 
 
+def leading_primitives(primitive: Tensor | None, n_actions: int) -> int:
+    """How many primitives the mask ``primitive`` ``[A]`` marks, which must be the first
+    actions (as in :class:`tactile_rl.agent.layout.ModuleLayout`): the optimism's
+    ``n_primitives`` (docs/design.md#explorer-optimism)."""
+    if primitive is None:
+        raise ValueError("optimistic modules need the primitive action mask")
+    mask = torch.as_tensor(primitive).bool()
+    n_primitives = int(mask.sum())
+    if not torch.equal(mask, torch.arange(n_actions) < n_primitives):
+        raise ValueError("the primitives must be the first actions (as in ModuleLayout)")
+    return n_primitives
+
+
 def reward_scale(duration: Tensor, gamma: float, rate: bool | Tensor) -> Tensor:
     """How a reward observed on a transition of ``duration`` steps enters b.
 

@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
-from tactile_rl.lspi.common import LspiResult, greedy, reward_scale, solve_linear
+from tactile_rl.kernels import module_solver
+from tactile_rl.lspi.common import (
+    LspiResult,
+    greedy,
+    leading_primitives,
+    reward_scale,
+    solve_linear,
+)
 
 
 def lspi_general(
@@ -90,11 +98,14 @@ def samples_from_model(
     """The weighted sample set D of section 2.1.2 for one module, for :func:`lspi_general`.
 
     Every supported (s, a, s') gives a sample of weight p(s'|s,a) with reward r, duration d
-    and termination z; with ``optimistic``, every untried primitive (s, a) gives one of weight
-    1, reward 1 and termination 1 (docs/design.md#explorer-optimism).
+    and termination z; with ``optimistic``, every untried primitive (s, a) gives the
+    optimism's pseudo-sample, as the tabular solver's terms have it
+    (:data:`tactile_rl.kernels.module_solver.OPTIMISTIC_REWARD`,
+    docs/design.md#explorer-optimism).
 
     Args:
         p, d, reward, termination: ``[S, A, S]``.
+        primitive: ``[A]`` bool, the primitives (the first actions), with ``optimistic``.
     """
     s, a, s2 = torch.nonzero(p > 0, as_tuple=True)
     samples = {
@@ -103,12 +114,22 @@ def samples_from_model(
         "terminations": termination[s, a, s2],
     }
     if optimistic:
-        if primitive is None:
-            raise ValueError("optimistic samples need the primitive action mask")
-        us, ua = torch.nonzero((p == 0).all(dim=-1) & primitive, as_tuple=True)
-        ones = torch.ones(us.shape[0], dtype=torch.float64)
-        extra = {"states": us, "actions": ua, "next_states": us, "weights": ones,
-                 "rewards": ones, "durations": ones, "terminations": ones}
+        extra = optimistic_samples(p, leading_primitives(primitive, p.shape[1]))
         samples = {key: torch.cat([samples[key], extra[key].to(samples[key].dtype)])
                    for key in samples}
     return samples
+
+
+def optimistic_samples(p: Tensor, n_primitives: int) -> dict[str, Tensor]:
+    """The optimism's pseudo-samples (:data:`tactile_rl.kernels.module_solver.OPTIMISTIC_REWARD`)
+    of the untried primitives of ``p`` ``[S, A, S]``
+    (:func:`tactile_rl.kernels.module_solver.untried_primitive`): weight 1, duration 1, that
+    reward, termination 1 (the successor, never bootstrapped from, is s itself)."""
+    untried = np.zeros(p.shape[:2], dtype=np.bool_)
+    module_solver.untried_primitives((p > 0).sum(dim=-1).numpy().astype(np.int64),
+                                     n_primitives, untried)
+    us, ua = torch.nonzero(torch.from_numpy(untried), as_tuple=True)
+    ones = torch.ones(us.shape[0], dtype=torch.float64)
+    return {"states": us, "actions": ua, "next_states": us, "weights": ones,
+            "rewards": ones * module_solver.OPTIMISTIC_REWARD, "durations": ones,
+            "terminations": ones}

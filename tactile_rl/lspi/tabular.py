@@ -27,7 +27,7 @@ import torch
 from torch import Tensor
 
 from tactile_rl.kernels import module_solver
-from tactile_rl.lspi.common import IMPROVEMENT_TIE_TOLERANCE, LspiResult
+from tactile_rl.lspi.common import IMPROVEMENT_TIE_TOLERANCE, LspiResult, leading_primitives
 from tactile_rl.markov_model import AugmentedMarkovModel
 
 log = logging.getLogger(__name__)
@@ -171,13 +171,7 @@ def model_terms(
     full = (*model_batch, M, S, A, S)
     rate_m = torch.as_tensor(rate, dtype=torch.bool).expand(M).numpy().copy()
     optimistic_m = torch.as_tensor(optimistic, dtype=torch.bool).expand(M).numpy().copy()
-    n_primitives = 0
-    if optimistic_m.any():
-        if primitive is None:
-            raise ValueError("optimistic modules need the primitive action mask")
-        n_primitives = int(primitive.sum())
-        if not torch.equal(primitive.bool(), torch.arange(A) < n_primitives):
-            raise ValueError("the primitives must be the first actions (as in ModuleLayout)")
+    n_primitives = leading_primitives(primitive, A) if optimistic_m.any() else 0
     support = (p > 0).unsqueeze(-4)
     model = AugmentedMarkovModel(S, A, M, batch_shape=model_batch)
     model.load_dense(p=p.double(), d=d.double() * (p > 0),
