@@ -58,7 +58,8 @@ class EqualDivision(Abstractor):
             low, high, seen = low[..., None], high[..., None], seen[..., None]
         flat = values.reshape(-1)
         out = np.empty(flat.shape[0], dtype=np.int64)
-        spread = [np.ascontiguousarray(np.broadcast_to(buffer, values.shape)).reshape(-1)
+        spread = [buffer.reshape(-1) if buffer.shape == values.shape  # one value per range
+                  else np.ascontiguousarray(np.broadcast_to(buffer, values.shape)).reshape(-1)
                   for buffer in (low, high, seen)]
         equal_division(flat, spread[0], spread[1], spread[2], self.num_clusters, out)
         return torch.from_numpy(out.reshape(values.shape))

@@ -24,6 +24,7 @@ step's sensor observation is classified online by the abstractor. A single agent
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -162,6 +163,19 @@ def _bins(classify: Classifier | None, sensor_key: str, learn_key: str | None) -
     learning from ``state`` or ``sensor``."""
     return (sensor_key == "sensor" and (learn_key or sensor_key) in ("state", "sensor")
             and (classify is None or hasattr(classify, "bins")))
+
+
+def _binning(classify: Classifier | None,
+             members: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int] | None:
+    """An equal division's ``(low, high, seen, n_clusters)`` when it holds one range per
+    agent: the step-wise path then bins each step's reading with the compiled kernel its
+    forward calls, without torch's module call (as :func:`_bins` lets the compiled episode
+    do). None otherwise."""
+    bins = getattr(classify, "bins", None)
+    if bins is None or math.prod(getattr(classify, "batch_shape", ())) != members:
+        return None
+    low, high, seen = bins(members)
+    return low, high, seen, int(classify.num_clusters)  # type: ignore[union-attr]
 
 
 class EpisodeRunner:
@@ -303,6 +317,7 @@ class EpisodeRunner:
         self.q, self.tried, self.epsilon, self.streams = np.ascontiguousarray(q), tried, \
             float(epsilon), streams
         self.classify, self.sensor_key = classify, sensor_key
+        self.bins = _binning(classify, B)
         self.learn_key = sensor_key if learn_key is None else learn_key
         self.learned: list[Tensor] = []
         self.setup, self.t = self._setup(top_module), 0
@@ -365,8 +380,14 @@ class EpisodeRunner:
                  else np.ascontiguousarray(step.valid, dtype=np.bool_).reshape(B))
         if self.classify is None:
             cluster = np.full(B, -1, dtype=np.int64)
+        elif self.bins is not None and step.observation[self.sensor_key].numel() == B:
+            reading = step.observation[self.sensor_key].detach().cpu().numpy()
+            cluster = np.empty(B, dtype=np.int64)
+            tabular_episode.equal_division(
+                np.ascontiguousarray(reading, dtype=np.float64).reshape(B), *self.bins, cluster)
         else:
-            cluster = self.classify(step.observation[self.sensor_key]).numpy().astype(np.int64)
+            cluster = self.classify(step.observation[self.sensor_key]).numpy().astype(
+                np.int64).reshape(B)
         if self.learn_key in step.observation:  # the abstractor's input (and the metrics')
             self.learned.append(step.observation[self.learn_key])
         reward = np.ascontiguousarray(step.reward, dtype=np.float64).reshape(B)
@@ -376,7 +397,7 @@ class EpisodeRunner:
         next_start = (next_state if step.next_start is None  # members whose own episode
                       else np.ascontiguousarray(step.next_start, dtype=np.int64).reshape(B))
         n_ended = kernel.step_end(self.setup, t,  # ended were reset (next_start)
-                                  (self.primitive, next_state, cluster.reshape(B), reward,
+                                  (self.primitive, next_state, cluster, reward,
                                    terminated, valid, next_start),
                                   self.tried, self._frames(), record.sample_log(),
                                   record.call_log(), record.step_logs(), record.totals(),

@@ -115,6 +115,10 @@ class TorchRLWorld:
         self.action_spec = env.full_action_spec[env.action_key]
         self.n_primitives = _discrete_size(self.action_spec, "action")
         self.one_hot_actions = isinstance(self.action_spec, OneHot)
+        # A one-hot action is a row of this table: NumPy indexes it in a microsecond, where
+        # torch's one_hot and cast cost tens at every step.
+        self._one_hot_rows = (np.eye(self.n_primitives, dtype=torch.empty(
+            (), dtype=self.action_spec.dtype).numpy().dtype) if self.one_hot_actions else None)
         if valid_key is not None and valid_key not in observation_spec:
             raise ValueError(f"the env has no observation {valid_key!r} (valid_key); its "
                              f"observations: {', '.join(map(str, observation_spec.keys()))}")
@@ -143,10 +147,12 @@ class TorchRLWorld:
     def _states(self, value: Tensor) -> np.ndarray:
         if self.state_abstraction is not None:
             return self.state_abstraction(self._rows(value)).numpy().astype(np.int64)
+        # NumPy reshapes, casts and finds a one-hot's index for a few hundred ns, where a
+        # torch op costs microseconds
+        values = value.numpy()
         if isinstance(self.state_spec, OneHot):
-            value = value.argmax(dim=-1)
-        # NumPy reshapes and casts for a few hundred ns, where a torch op costs microseconds
-        return value.numpy().reshape(self.batch_size).astype(np.int64)
+            values = values.argmax(axis=-1)
+        return values.reshape(self.batch_size).astype(np.int64)
 
     def _check_finite(self, key: str, value: Tensor, valid: np.ndarray | None) -> None:
         """Refuse an observation that is not finite (a NaN from the env would silently
@@ -200,13 +206,13 @@ class TorchRLWorld:
         """One primitive per member; members whose env episode ended are reset by TorchRL."""
         if self._root is None:
             raise RuntimeError("reset the world before stepping it")
-        index = torch.from_numpy(np.asarray(action, dtype=np.int64).reshape(self.env_batch_size))
-        if self.one_hot_actions:
-            value = torch.nn.functional.one_hot(index, self.n_primitives).to(
-                self.action_spec.dtype)
+        index = np.asarray(action, dtype=np.int64).reshape(self.env_batch_size)
+        if self._one_hot_rows is not None:
+            value = torch.from_numpy(self._one_hot_rows[index].copy())  # not a view of it
         else:
-            value = index if self.action_spec.dtype == torch.long else index.to(
-                self.action_spec.dtype)
+            value = torch.from_numpy(index)
+            if self.action_spec.dtype != torch.long:
+                value = value.to(self.action_spec.dtype)
         # The request is the current observation itself (it is not used again), as in
         # TorchRL's rollout, or only what a step reads (``step_keys``).
         request = (self._root if self.step_keys is None
