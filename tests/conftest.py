@@ -46,6 +46,15 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         shutil.rmtree(cache, ignore_errors=True)
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The files with slow tests run first, each whole and in its own order: the longest tests
+    then start while every worker is busy, rather than one worker running them alone at the
+    end of the suite (every worker sorts the same collection alike, as xdist requires)."""
+    slow_files = {item.nodeid.split("::")[0] for item in items
+                  if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow_files)
+
+
 @pytest.fixture(scope="session")
 def recordings_cache() -> Path:
     """This process's folder of scripted finger recordings (keyed by surface, repetitions
