@@ -39,6 +39,10 @@ FIGURES: dict[str, tuple[str, str]] = {
     "env-reward": ("tactile_rl.trainers.experiments.env_reward_study",
                    "skills reused on gymnasium envs' own tasks (FrozenLake 8x8, CliffWalking, "
                    "Taxi) against learning from scratch"),
+    "exploration-study": ("tactile_rl.trainers.experiments.exploration_study",
+                          "how well curiosity explores: coverage and skill payoff against "
+                          "explorer only, random primitives and a count-based explorer on "
+                          "seven envs"),
     "fig6": ("tactile_rl.trainers.experiments.fig6",
              "Fig. 6: mean MEMS spectra per movement and surface (simulated finger)"),
     "fig7": ("tactile_rl.trainers.experiments.fig7",

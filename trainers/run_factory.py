@@ -66,10 +66,13 @@ def chain_walk(config: RunConfig, run_dir: Path | None) -> RunParts:
 
     world = ChainWalk(config.chain_walk, seeds=config.seeds)
     batch = (config.agents,) if config.agents > 1 else ()
-    return RunParts(world, EqualDivision(config.agent.k, batch_shape=batch), "sensor", "state")
+    abstractor = EqualDivision(config.agent.k, batch_shape=batch) if config.agent.k else None
+    return RunParts(world, abstractor, "sensor", "state")  # k = 0: explorer only
 
 
-def _finger_abstractor(config: RunConfig, num_features: int) -> Abstractor:
+def _finger_abstractor(config: RunConfig, num_features: int) -> Abstractor | None:
+    if config.agent.k == 0:  # explorer only: no inSkills, nothing to cluster
+        return None
     return make_abstractor(config.abstractor_kind, config.agent.k, num_features=num_features,
                            seed=config.seed + ABSTRACTOR_SEED_OFFSET)
 

@@ -53,6 +53,25 @@ def env_config(name: str) -> tuple[str, dict[str, Any]]:
     return env_id, dict(parse_env_option(option) for option in options)
 
 
+def skill_set(explored: run_loop.Run, config: RunConfig) -> dict[str, Any]:
+    """An exploration run held in memory as a skill set for ``exploit`` (its config, the
+    agent's and the world's state: a continuous env's state abstraction comes with it)."""
+    return {"config": config.to_dict(), "agent": explored.agent.state_dict(),
+            "world": explored.world.state_dict()}
+
+
+def task_rewards(config: RunConfig, seed: int, episodes: int, actions: str, tau_e: int,
+                 skills: dict[str, Any] | None) -> list[float]:
+    """The env's own task (``exploit --task env-reward``) on ``config``'s env for
+    ``episodes`` episodes of ``tau_e`` steps, with ``skills`` (else from scratch) and the
+    exSkill's action set ``actions``: the reward of each episode."""
+    task = ExploitConfig(task="env-reward", episodes=episodes, seed=seed,
+                         skills=None if skills is None else "explored",
+                         ex_skill_actions=actions,  # type: ignore[arg-type]
+                         env=config.env, gym=config.gym, agent_options={"tau_e": tau_e})
+    return [float(r["external_reward"]) for r in exploit(task, None, skills)]
+
+
 def one_job(job: tuple[str, int, int, int, int, int]) -> dict[str, Any]:
     """One env and seed: explore, then the env's task with each agent; the per-episode
     rewards."""
@@ -63,16 +82,10 @@ def one_job(job: tuple[str, int, int, int, int, int]) -> dict[str, Any]:
     config = RunConfig(env=f"gym:{env_id}", episodes=explore_episodes, seed=seed,
                        checkpoint_every=explore_episodes, agent=agent, gym=gym)
     explored = run_loop.run(exploration_spec(config))
-    skills = {"config": config.to_dict(), "agent": explored.agent.state_dict(),
-              "world": explored.world.state_dict()}
-    rewards: dict[str, list[float]] = {}
-    for label, actions in AGENTS.items():
-        task = ExploitConfig(task="env-reward", episodes=episodes, seed=seed,
-                             skills=None if label != "skills" else "explored",
-                             ex_skill_actions=actions,  # type: ignore[arg-type]
-                             env=f"gym:{env_id}", gym=gym, agent_options={"tau_e": tau_e})
-        rows = exploit(task, None, skills if label == "skills" else None)
-        rewards[label] = [float(r["external_reward"]) for r in rows]
+    skills = skill_set(explored, config)
+    rewards = {label: task_rewards(config, seed, episodes, actions, tau_e,
+                                   skills if label == "skills" else None)
+               for label, actions in AGENTS.items()}
     return {"env": name, "seed": seed, "states_covered": int(explored.rows[-1]["states_covered"]),
             "n_states": explored.agent.n_states, "rewards": rewards}
 

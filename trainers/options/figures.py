@@ -17,7 +17,7 @@ from tactile_rl.trainers.locations import RELEASED_SKILLS, RUNS_ROOT
 from tactile_rl.trainers.options.executor import add_executor_arguments
 from tactile_rl.trainers.options.exploit import RECORDINGS_CACHE, SLIDE_REFERENCES
 from tactile_rl.trainers.options.explore import QUICK_CALIBRATION_REPETITIONS
-from tactile_rl.trainers.options.values import integer_at_least, unit_interval
+from tactile_rl.trainers.options.values import integer_at_least, positive_number, unit_interval
 
 COUNT = integer_at_least(1)
 """The type of a count of runs, episodes, repeats, repetitions, inSkills or clusters."""
@@ -169,6 +169,39 @@ def env_reward_arguments(parser: argparse.ArgumentParser) -> None:
     add_executor_arguments(parser)
 
 
+STUDY_ENVS: dict[str, int] = {"chain-walk-20": 100, "chain-walk-30-reverse": 150,
+                              "FrozenLake-8x8": 200, "CliffWalking": 150, "Taxi": 300,
+                              "MountainCar-16": 100, "finger": 60}
+"""``reproduce exploration-study``'s envs and their exploration episodes (the default size)."""
+STUDY_QUICK_ENVS = ("chain-walk-20", "FrozenLake-8x8")
+"""``--quick``'s envs: a chain walk (coverage only) and an env with a goal (the task too)."""
+
+
+def exploration_study_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--envs", nargs="+", default=list(STUDY_ENVS), choices=list(STUDY_ENVS),
+                        metavar="ENV", help=f"default: all of {', '.join(STUDY_ENVS)}")
+    parser.add_argument("--seeds", type=integer_at_least(2), default=10,
+                        help="seeds per env and agent (default: 10)")
+    parser.add_argument("--episodes-scale", type=positive_number, default=1.0, metavar="X",
+                        help="every env's exploration episodes times X (default 1: "
+                             + ", ".join(f"{name} {n}" for name, n in STUDY_ENVS.items()) + ")")
+    parser.add_argument("--large-k", type=integer_at_least(5), default=8,
+                        help="the inSkills of the larger curious agent (default: 8)")
+    parser.add_argument("--count-bonus", type=positive_number, default=1.0, metavar="BETA",
+                        help="beta of the count-based explorer's bonus beta / sqrt(n(s, a)) "
+                             "(default: 1)")
+    parser.add_argument("--task-episodes", type=integer_at_least(10), default=30,
+                        help="episodes of the env's own task per agent (default: 30)")
+    parser.add_argument("--task-tau-e", type=COUNT, default=100,
+                        help="primitive steps per task episode (default: 100)")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"{' and '.join(STUDY_QUICK_ENVS)}, 2 seeds, 4 exploration and "
+                             f"10 task episodes of 25 steps")
+    parser.add_argument("--resume", action="store_true", help="keep the units already run")
+    parser.add_argument("--out", type=Path, default=Path("figures"))
+    add_executor_arguments(parser)
+
+
 def fig6_arguments(parser: argparse.ArgumentParser) -> None:
     add_finger_data_arguments(parser)
     parser.add_argument("--export-recordings", type=Path, default=None, metavar="DIR",
@@ -291,6 +324,7 @@ FIGURE_ARGUMENTS: dict[str, Callable[[argparse.ArgumentParser], None]] = {
     "fig10": fig10_arguments,
     "finger-skills": finger_skills_arguments,
     "chain-walk-study": chain_walk_study_arguments,
+    "exploration-study": exploration_study_arguments,
     "gym-study": gym_study_arguments,
     "env-reward": env_reward_arguments,
     "fig6": fig6_arguments,
