@@ -66,6 +66,7 @@ nav:
       - Your own env: gym-study.md
       - Continuous observations: continuous-envs.md
       - Skills on the env's own task: env-reward.md
+      - How well curiosity explores: exploration-study.md
       - Released skill sets: pretrained.md
       - Sweeps: sweeps.md
       - Where things live: layout.md

@@ -10,7 +10,7 @@ knows nothing of module kinds:
 |---|---|---|---|---|
 | inSkill I_j | the model's r_j (cluster j produced) | z_j | no | no |
 | explorer X | exp(-c(s')), c = primitive arrivals in s' | none | no | untried primitive: 1 |
-| X, ``count-bonus`` | beta / sqrt(n(s, a)), n = recorded (s, a) | none | no | untried primitive: beta / (1 - gamma) |
+| X, ``count-bonus`` | beta / sqrt(n(s, a)), n = tries of (s, a) | none | no | untried: V_max |
 | X, ``none`` | 0 | none | no | no |
 | progressor G | per call: I_j's progress (per s: ``per-state``), r_x for X | none | yes | no |
 | exSkill E_i | the model's r (external reward) | z (goal) | no | no |

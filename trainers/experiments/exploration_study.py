@@ -71,6 +71,8 @@ class StudyEnv:
     label: str
     fields: dict[str, Any]
     has_goal: bool
+    tau_e: int | None = None
+    """The episode's primitive steps, if not the agent's default (25; the finger's 20)."""
 
 
 def study_env(name: str) -> StudyEnv:
@@ -88,8 +90,10 @@ def study_env(name: str) -> StudyEnv:
         return StudyEnv("chain walk, 20 states", {"env": "chain-walk"}, False)
     if name == "chain-walk-30-reverse":
         chain = ChainWalkConfig(n_states=30, p_reverse=0.15, goal_states=tuple(range(25, 30)))
+        # 50-step episodes: from state 0 the far end is 29 net moves away, out of reach in
+        # the paper's 25 steps (a primitive moves on with p = 0.75 and back with p = 0.15)
         return StudyEnv("chain walk, 30 states, 15% reverse moves",
-                        {"env": "chain-walk", "chain_walk": chain}, False)
+                        {"env": "chain-walk", "chain_walk": chain}, False, tau_e=50)
     if name == "finger":
         return StudyEnv("simulated finger", {"env": "finger-sim"}, False)
     raise ValueError(f"unknown study env {name!r}; expected one of {', '.join(STUDY_ENVS)}")
@@ -110,6 +114,8 @@ def run_config(name: str, agent: dict[str, Any], seed: int, episodes: int) -> Ru
     """The exploration run of one env, agent and seed (the finger with Table 1's finger
     column)."""
     env = study_env(name)
+    if env.tau_e is not None:
+        agent = {**agent, "tau_e": env.tau_e}
     config = AgentConfig.finger(**agent) if name == "finger" else AgentConfig(**agent)
     return RunConfig(episodes=episodes, seed=seed, checkpoint_every=episodes, agent=config,
                      **env.fields)
@@ -209,10 +215,12 @@ def markdown(results: dict[str, Any], seeds: int) -> str:
              "episodes to cover all (median) | area under the coverage curve |",
              "|---|---|---|---|---|---|"]
     for env in results.values():
-        for label, cov in env["coverage"].items():
+        for row, (label, cov) in enumerate(env["coverage"].items()):
             median = cov["episodes_to_full_median"]
-            lines.append(f"| {env['label']} ({env['reachable']} of {env['n_states']}, "
-                         f"{env['tau_e']} steps/episode) | {label} | "
+            name = "" if row else (f"{env['label']} ({env['reachable']} of {env['n_states']} "
+                                   f"states reached, {len(cov['mean'])} episodes of "
+                                   f"{env['tau_e']} steps)")
+            lines.append(f"| {name} | {label} | "
                          f"{_cell(cov['final'], 1)} | {cov['seeds_full']}/{seeds} | "
                          f"{'-' if median is None else f'{median:g}'} | "
                          f"{_cell(cov['auc'], 3)} |")
@@ -226,9 +234,12 @@ def markdown(results: dict[str, Any], seeds: int) -> str:
                                                  for w in windows) + " |",
                   "|---|---|" + "---|" * len(windows)]
         for env in payoff.values():
-            for label, figures in env["payoff"].items():
-                cells = [_cell(figures[w], 2) for w in windows if w in figures]
-                lines.append(f"| {env['label']} | {label} | " + " | ".join(cells) + " |")
+            small = all(abs(f["mean"]) < 10 for agent in env["payoff"].values()
+                        for f in agent.values())
+            for row, (label, figures) in enumerate(env["payoff"].items()):
+                cells = [_cell(figures[w], 3 if small else 1) for w in windows if w in figures]
+                lines.append(f"| {'' if row else env['label']} | {label} | "
+                             + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -335,7 +346,7 @@ def run(args: argparse.Namespace) -> int:
 
     path = args.out / "exploration-study.json"
     write_text_atomically(path, json.dumps(
-        {"settings": settings, "seconds": round(time.perf_counter() - start, 1),
+        {"settings": settings, "seconds_this_run": round(time.perf_counter() - start, 1),
          "envs": results, "units": measured}, indent=1) + "\n")
     draw_coverage(results, args.out / "exploration-study-coverage.png")
     draw_payoff(results, args.out / "exploration-study-payoff.png")
