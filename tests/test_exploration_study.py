@@ -17,6 +17,7 @@ from tactile_rl.trainers.experiments.exploration_study import (
     run_config,
 )
 from tactile_rl.trainers.exploration import exploration_spec
+from tactile_rl.trainers.units import UnitStore
 
 
 def test_the_random_agent_draws_its_primitives_uniformly():
@@ -48,8 +49,9 @@ def test_a_quick_study_runs_end_to_end_and_resumes(tmp_path, capsys):
     labels = list(agents(8, 1.0))
     chain, lake = data["envs"]["chain-walk-20"], data["envs"]["FrozenLake-8x8"]
     assert "payoff" not in chain and set(lake["payoff"]) == {*labels, *SCRATCH}
+    store = UnitStore(tmp_path / "exploration-study.units", data["settings"], resume=True)
     for name, env in data["envs"].items():
-        runs = {label: [data["units"][f"{name}-{label}-seed{s}"] for s in range(2)]
+        runs = {label: [store.load(f"{name}-{label}-seed{s}") for s in range(2)]
                 for label in labels}
         union = {s for per_seed in runs.values() for run in per_seed for s in run["states"]}
         assert env["reachable"] == len(union) <= env["n_states"]
@@ -58,6 +60,8 @@ def test_a_quick_study_runs_end_to_end_and_resumes(tmp_path, capsys):
                 assert len(run["covered"]) == 4 and run["covered"][-1] == len(run["states"])
                 assert run["covered"] == sorted(run["covered"])
             assert env["coverage"][label] == coverage_summary(per_seed, len(union))
+            assert [data["units"][f"{name}-{label}-seed{s}"]["covered"] for s in range(2)] \
+                == [run["covered"] for run in per_seed]
     per_seed = [statistics.fmean(data["units"][f"FrozenLake-8x8-count-bonus-seed{s}"]
                                  ["rewards"]) for s in range(2)]
     assert lake["payoff"]["count-bonus"]["first_10"]["mean"] == pytest.approx(

@@ -166,7 +166,7 @@ def coverage_summary(runs: list[dict[str, Any]], reachable: int) -> dict[str, An
             for covered in curves]
     reached = [e for e in full if e is not None]
     auc = [statistics.fmean(c / reachable for c in covered) for covered in curves]
-    return {"mean": [m for m, _ in curve], "ci95": [h for _, h in curve],
+    return {"mean": [round(m, 3) for m, _ in curve], "ci95": [round(h, 3) for _, h in curve],
             "final": mean_interval([float(c[-1]) for c in curves]),
             "episodes_to_full": full, "seeds_full": len(reached),
             "episodes_to_full_mean": statistics.fmean(reached) if reached else None,
@@ -345,9 +345,11 @@ def run(args: argparse.Namespace) -> int:
     from tactile_rl.atomic import write_text_atomically
 
     path = args.out / "exploration-study.json"
+    units = {key: {name: value for name, value in unit.items() if name != "states"}
+             for key, unit in measured.items()}  # the covered states stay in the units folder
     write_text_atomically(path, json.dumps(
         {"settings": settings, "seconds_this_run": round(time.perf_counter() - start, 1),
-         "envs": results, "units": measured}, indent=1) + "\n")
+         "envs": results, "units": units}, separators=(",", ":")) + "\n")
     draw_coverage(results, args.out / "exploration-study-coverage.png")
     draw_payoff(results, args.out / "exploration-study-payoff.png")
     tables = markdown(results, seeds)
