@@ -71,15 +71,3 @@ def test_the_novelty_explorer_differs_and_none_ties_everywhere():
 def test_a_bad_beta_is_refused(beta):
     with pytest.raises(ValueError, match="count_bonus"):
         AgentConfig(explorer_reward="count-bonus", count_bonus=beta)
-
-
-def test_the_run_configuration_holds_the_explorer_reward_only_when_changed():
-    from tactile_rl.trainers.run_config import RunConfig
-
-    default = RunConfig().to_dict()["agent"]
-    assert "explorer_reward" not in default and "count_bonus" not in default  # as before
-    assert RunConfig.from_dict(RunConfig().to_dict()) == RunConfig()
-    counted = RunConfig(agent=AgentConfig(k=0, explorer_reward="count-bonus", count_bonus=0.5))
-    values = counted.to_dict()
-    assert values["agent"]["explorer_reward"] == "count-bonus"
-    assert RunConfig.from_dict(values) == counted

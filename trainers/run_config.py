@@ -25,12 +25,6 @@ from tactile_rl.trainers.env_registry import GYM_PREFIX, SECTIONS, EnvEntry, ent
 from tactile_rl.trainers.options.explore import QUICK_CALIBRATION_REPETITIONS, QUICK_EPISODES
 
 
-LATER_AGENT_FIELDS = ("explorer_reward", "count_bonus")
-"""Agent fields added after the released skill sets: a configuration holds them only when
-they are not at their defaults, so that the released sets regenerate byte for byte and a run
-folder made before them still resumes (:meth:`RunConfig.from_dict` fills in the defaults)."""
-
-
 @dataclass(frozen=True)
 class RunConfig:
     """What a run is: the env, the agent and the budget."""
@@ -117,13 +111,8 @@ class RunConfig:
         return f"{env}-k{self.agent.k}{suffix}-seed{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
-        """The common fields and the env's own sections (not the other envs'); the agent's
-        :data:`LATER_AGENT_FIELDS` only when they are not at their defaults."""
+        """The common fields and the env's own sections (not the other envs')."""
         values = dataclasses.asdict(self)
-        defaults = AgentConfig.__dataclass_fields__
-        for name in LATER_AGENT_FIELDS:
-            if values["agent"][name] == defaults[name].default:
-                del values["agent"][name]
         for section in SECTIONS:
             if section not in self.entry.sections:
                 del values[section]
