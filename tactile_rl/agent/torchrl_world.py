@@ -227,8 +227,8 @@ class TorchRLWorld:
                 self.batch_size).copy()
         if self.state_abstraction is not None:
             self._episode.append(self._rows(following.get(self.state_key)).clone())
-        if following.get("done").numpy().any():  # TorchRL's partial reset of the members whose
-            self._root = self.env.maybe_reset(step_mdp(out))  # env episode ended
+        if np.count_nonzero(following.get("done").numpy()):  # TorchRL's partial reset of the
+            self._root = self.env.maybe_reset(step_mdp(out))  # members whose env episode ended
             step.next_start = self._states(self._root.get(self.state_key))
         else:  # (cheaper than step_and_maybe_reset, which moves and checks at every step)
             self._root = following
