@@ -185,8 +185,9 @@ plot of time against entries is `benchmarks/results/scaling.png`. Then the modul
 policy evaluations (the exact LU solve and warm-started Gauss-Seidel) on the same grids after
 40 episodes, warm and cold, with their Q's largest difference: the crossover
 `DIRECT_STATES` (docs/design.md#sparse-solver) is read from it. Last, Taxi-v4 (500 states,
-6 actions, 25-step episodes through TorchRL) on this tree and on the commit before the
-sparse model, three times each, alternating.
+6 actions, 25-step episodes through TorchRL's `GymEnv`) on this tree and on the commit before
+the sparse model, three times each, alternating, by the wall clock and by the process's CPU
+time (which a loaded machine inflates less).
 
 Targets (issue 24): at 4,096 states at most 1 GB of RSS above the interpreter; from 256 to
 4,096 states the time per episode grows at most 10x; Q within 1e-9 between the two

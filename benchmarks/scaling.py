@@ -17,7 +17,7 @@ largest difference: the crossover ``DIRECT_STATES`` is read from it.
 ``--taxi`` times Taxi-v4 (500 states, 6 actions, 25-step episodes, gymnasium through TorchRL)
 on this tree and on ``--base-rev`` (its files from ``git archive`` in a cache folder, as
 ``benchmarks/agent.py`` extracts its baseline; run with PYTHONPATH), three times each,
-alternating.
+alternating, by the wall clock and by the process's CPU time.
 
 Run: ``python benchmarks/scaling.py [--sizes 64 256 1024 4096] [--large] [--episodes 60]
 [--solver] [--taxi] [--base-rev REV] [--json PATH | --no-json]`` (figures also go to
@@ -188,20 +188,24 @@ env.set_seed(0)
 world = TorchRLWorld(env)
 agent = CuriousAgent(500, 6, AgentConfig(k=4, tau_e=25), EqualDivision(4), seeds=0,
                      sensor_key="state", learn_key="state")
-times = []
+times, cpu = [], []
 for _ in range(int(sys.argv[1])):
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     agent.run_episode(world)
     times.append(time.perf_counter() - start)
-print(json.dumps({"ms_per_episode": 1000 * statistics.mean(times[10:])}))
+    cpu.append(time.process_time() - start_cpu)
+print(json.dumps({"ms_per_episode": 1000 * statistics.mean(times[10:]),
+                  "cpu_ms_per_episode": 1000 * statistics.mean(cpu[10:])}))
 """
 
 
-def taxi_ms(tree: Path, episodes: int) -> float:
+def taxi_ms(tree: Path, episodes: int) -> dict[str, float]:
+    """Taxi-v4's ms per episode on ``tree`` by the wall clock (``ms_per_episode``) and by the
+    process's CPU time (``cpu_ms_per_episode``, which a loaded machine inflates less)."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     done = subprocess.run([sys.executable, "-c", TAXI_SCRIPT, str(episodes)], cwd=tree, env=env,
                           check=True, capture_output=True, text=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])["ms_per_episode"]
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def plot(rows: list[dict[str, float]], path: Path) -> None:
@@ -311,12 +315,15 @@ def main() -> None:
         for _ in range(3):
             here.append(taxi_ms(current, args.taxi_episodes))
             base.append(taxi_ms(tree, args.taxi_episodes))
-        now, before = statistics.median(here), statistics.median(base)
-        print(f"Taxi-v4: {now:.1f} ms per episode, {before:.1f} at {args.base_rev}: "
-              f"x{before / now:.2f} faster (target >= 3)")
-        record.add("Taxi-v4 ms per episode", now, "ms")
-        record.add(f"Taxi-v4 ms per episode at {args.base_rev}", before, "ms")
-        record.add("Taxi-v4 speed-up", before / now, "x", (">=", 3.0))
+        for key, clock in (("ms_per_episode", "wall clock"), ("cpu_ms_per_episode", "CPU time")):
+            now = statistics.median(run[key] for run in here)
+            before = statistics.median(run[key] for run in base)
+            print(f"Taxi-v4 by the {clock}: {now:.1f} ms per episode, {before:.1f} at "
+                  f"{args.base_rev}: x{before / now:.2f} faster (target >= 3)")
+            suffix = "" if clock == "wall clock" else " (CPU time)"
+            record.add(f"Taxi-v4 ms per episode{suffix}", now, "ms")
+            record.add(f"Taxi-v4 ms per episode at {args.base_rev}{suffix}", before, "ms")
+            record.add(f"Taxi-v4 speed-up{suffix}", before / now, "x", (">=", 3.0))
     record.write()
 
 

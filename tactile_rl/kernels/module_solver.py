@@ -227,15 +227,34 @@ def _evaluate_sweeps(R, kept_on, entry_next, row_start, policy, A, contraction, 
         else:
             active[n_active] = s
             n_active += 1
+    # The active states' policy rows gathered once, in sweep order, so that every sweep reads
+    # them in sequence: the same products and sums in the same order as on the rows in place.
+    first = np.empty(n_active + 1, dtype=np.int64)
+    reward = np.empty(n_active)
+    n_entries = 0
+    for i in range(n_active):
+        sa = active[i] * A + policy[active[i]]
+        n_entries += row_start[sa + 1] - row_start[sa]
+    kept = np.empty(n_entries)
+    successor = np.empty(n_entries, dtype=np.int64)
+    n_entries = 0
+    for i in range(n_active):
+        sa = active[i] * A + policy[active[i]]
+        first[i] = n_entries
+        reward[i] = R[sa]
+        for e in range(row_start[sa], row_start[sa + 1]):
+            kept[n_entries] = kept_on[e]
+            successor[n_entries] = entry_next[e]
+            n_entries += 1
+    first[n_active] = n_entries
     bound = SWEEP_ERROR * (1.0 - contraction) / contraction if contraction > 0.0 else np.inf
     for _ in range(MAX_SWEEPS):
         change = 0.0
         for i in range(n_active):
             s = active[i]
-            sa = s * A + policy[s]
-            value = R[sa]
-            for e in range(row_start[sa], row_start[sa + 1]):
-                value += kept_on[e] * V[entry_next[e]]
+            value = reward[i]
+            for e in range(first[i], first[i + 1]):
+                value += kept[e] * V[successor[e]]
             change = max(change, abs(value - V[s]))
             V[s] = value
         if change <= bound:
