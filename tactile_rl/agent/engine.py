@@ -205,6 +205,8 @@ class EpisodeRunner:
         self.rules[kernel.R_PROGRESSOR] = layout.progressor
         self.rules[kernel.R_GOAL_ON_TERMINATION] = int(config.ex_skill_goal == "termination")
         self.draws_per_decision = 2 * self.depth_limit  # at most two uniforms per decision
+        self._all_valid = np.ones(size, dtype=np.bool_)  # a step's defaults (never written)
+        self._no_terminal = np.zeros(size, dtype=np.bool_)
         self._make_stacks()
 
     def _stacks(self) -> None:
@@ -376,12 +378,12 @@ class EpisodeRunner:
         if not self.pending:
             raise RuntimeError("observe() needs the primitives of next_action() first")
         B, record, t = self.size, self.record, self.t
-        valid = (np.ones(B, dtype=np.bool_) if step.valid is None
+        valid = (self._all_valid if step.valid is None
                  else np.ascontiguousarray(step.valid, dtype=np.bool_).reshape(B))
         if self.classify is None:
             cluster = np.full(B, -1, dtype=np.int64)
         elif self.bins is not None and step.observation[self.sensor_key].numel() == B:
-            reading = step.observation[self.sensor_key].detach().cpu().numpy()
+            reading = step.observation[self.sensor_key].numpy(force=True)
             cluster = np.empty(B, dtype=np.int64)
             tabular_episode.equal_division(
                 np.ascontiguousarray(reading, dtype=np.float64).reshape(B), *self.bins, cluster)
@@ -392,7 +394,7 @@ class EpisodeRunner:
             self.learned.append(step.observation[self.learn_key])
         reward = np.ascontiguousarray(step.reward, dtype=np.float64).reshape(B)
         next_state = np.ascontiguousarray(step.state, dtype=np.int64).reshape(B)
-        terminated = (np.zeros(B, dtype=np.bool_) if step.terminated is None
+        terminated = (self._no_terminal if step.terminated is None
                       else np.ascontiguousarray(step.terminated, dtype=np.bool_).reshape(B))
         next_start = (next_state if step.next_start is None  # members whose own episode
                       else np.ascontiguousarray(step.next_start, dtype=np.int64).reshape(B))
