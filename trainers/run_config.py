@@ -24,7 +24,6 @@ from tactile_rl.trainers.config_cli import overrides_from_args
 from tactile_rl.trainers.env_registry import GYM_PREFIX, SECTIONS, EnvEntry, entry_of
 from tactile_rl.trainers.options.explore import QUICK_CALIBRATION_REPETITIONS, QUICK_EPISODES
 
-
 LATER_AGENT_FIELDS = ("explorer_reward", "count_bonus")
 """Agent fields added after the released skill sets: a configuration holds them only when
 they are not at their defaults, so that the released sets regenerate byte for byte and a run
