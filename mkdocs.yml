@@ -12,6 +12,7 @@ exclude_docs: |
   *.py
   *.json
   *.csv
+  figures/*.md
 
 theme:
   name: material
