@@ -148,6 +148,7 @@ BASE = AgentConfig(k=3, ex_skill_actions="primitives+explorer+inskills", tau_z=8
     ("explorer_optimism", False), ("ex_skill_actions", "primitives"),
     ("ex_skill_epsilon", 0.5), ("share_external_reward", True), ("epsilon_actions", "primitives"),
     ("max_policy_iterations", 1), ("ex_skill_goal", "termination"),
+    ("explorer_reward", "count-bonus"), ("explorer_reward", "none"),
 ])
 def test_every_agent_config_field_is_honoured_by_the_engine(field, value):
     import dataclasses
@@ -156,12 +157,19 @@ def test_every_agent_config_field_is_honoured_by_the_engine(field, value):
     assert differs(run_with(BASE), run_with(dataclasses.replace(BASE, **{field: value})))
 
 
+def test_the_count_bonus_is_honoured_by_the_engine():
+    import dataclasses
+
+    counted = dataclasses.replace(BASE, explorer_reward="count-bonus")
+    assert differs(run_with(counted), run_with(dataclasses.replace(counted, count_bonus=0.05)))
+
+
 def test_every_agent_config_field_is_covered_by_that_test():
     import dataclasses
 
     tested = {"k", "epsilon", "gamma", "r_x", "tau_e", "tau_z", "caller_cuts_callee",
               "progressor_reward_per_step", "explorer_optimism", "ex_skill_actions",
               "ex_skill_epsilon", "share_external_reward", "epsilon_actions",
-              "max_policy_iterations", "ex_skill_goal",
+              "max_policy_iterations", "ex_skill_goal", "explorer_reward", "count_bonus",
               "model"}  # the model's fields: tests/test_markov_model
     assert {f.name for f in dataclasses.fields(AgentConfig)} == tested
