@@ -12,7 +12,9 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.slow  # each a fresh interpreter running a benchmark
+# Each a fresh interpreter running a benchmark; on one worker, so that the module's update
+# benchmark run (a shared fixture) is made once, not once per worker.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("benchmarks")]
 
 ROOT = Path(__file__).resolve().parent.parent
 UPDATE_ARGS = ("--episodes", "4", "--warmup", "1")
