@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import re
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
@@ -69,6 +70,18 @@ class UnitStore:
 
     def save(self, key: str, result: Any) -> None:
         write_text_atomically(self.path(key), json.dumps({"key": key, "result": result}) + "\n")
+
+
+def progress_printer(label: str) -> Callable[[str, Any, int, int], None]:
+    """A ``progress`` for :func:`run_units` that prints ``label: done/total key (seconds)``
+    after each unit, the seconds counted from this call."""
+    start = time.perf_counter()
+
+    def progress(key: str, _: Any, done: int, total: int) -> None:
+        print(f"{label}: {done}/{total} {key} ({time.perf_counter() - start:.0f} s)",
+              flush=True)
+
+    return progress
 
 
 def run_units(function: Callable[[Job], Any], jobs: Sequence[tuple[str, Job]],

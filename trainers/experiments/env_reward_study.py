@@ -24,7 +24,6 @@ import argparse
 import json
 import math
 import statistics
-import time
 from typing import Any
 
 from tactile_rl.agent import AgentConfig
@@ -36,7 +35,7 @@ from tactile_rl.trainers.exploitation import ExploitConfig, exploit
 from tactile_rl.trainers.exploration import exploration_spec
 from tactile_rl.trainers.options.figures import env_reward_arguments as add_arguments
 from tactile_rl.trainers.run_config import RunConfig
-from tactile_rl.trainers.units import UnitStore, run_units
+from tactile_rl.trainers.units import UnitStore, progress_printer, run_units
 
 AGENTS = {"skills": "primitives+explorer+inskills", "primitives": "primitives",
           "primitives+explorer": "primitives+explorer"}
@@ -169,13 +168,8 @@ def run(args: argparse.Namespace) -> int:
     store = UnitStore(args.out / "env-reward.units",
                       {"explore_episodes": explore_episodes, "episodes": episodes,
                        "inskills": args.inskills, "tau_e": args.tau_e}, args.resume)
-    start = time.perf_counter()
-
-    def progress(key: str, _: object, done: int, total: int) -> None:
-        print(f"env-reward: {done}/{total} {key} ({time.perf_counter() - start:.0f} s)",
-              flush=True)
-
-    measured = run_units(one_job, jobs, executor_from_args(args), store, progress)
+    measured = run_units(one_job, jobs, executor_from_args(args), store,
+                         progress_printer("env-reward"))
     results: dict[str, Any] = {}
     for name in envs:
         runs = [measured[key] for key, job in jobs if job[0] == name]

@@ -53,7 +53,7 @@ from tactile_rl.trainers.exploration import exploration_spec
 from tactile_rl.trainers.options.figures import STUDY_ENVS, STUDY_QUICK_ENVS
 from tactile_rl.trainers.options.figures import exploration_study_arguments as add_arguments
 from tactile_rl.trainers.run_config import RunConfig
-from tactile_rl.trainers.units import UnitStore, run_units
+from tactile_rl.trainers.units import UnitStore, progress_printer, run_units
 
 SCRATCH = {"scratch: primitives": "primitives",
            "scratch: primitives+explorer": "primitives+explorer"}
@@ -329,12 +329,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     store = UnitStore(args.out / "exploration-study.units", settings, args.resume)
     start = time.perf_counter()
-
-    def progress(key: str, _: object, done: int, total: int) -> None:
-        print(f"exploration-study: {done}/{total} {key} ({time.perf_counter() - start:.0f} s)",
-              flush=True)
-
-    measured = run_units(one_job, jobs, executor_from_args(args), store, progress)
+    measured = run_units(one_job, jobs, executor_from_args(args), store,
+                         progress_printer("exploration-study"))
     results: dict[str, Any] = {}
     for name in names:
         explored = {label: [measured[f"{name}-{label}-seed{seed}"] for seed in range(seeds)]
